@@ -1,0 +1,78 @@
+"""``tactilegcn`` console script: one subcommand per pipeline stage (what ``dvc.yaml`` runs).
+
+Each subcommand reads ``params.yaml`` (the composed configuration that DVC tracks) and calls the
+library; a failure prints one clear message and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Sequence
+
+from .config import ConfigError, data_config, graph_config, load_params
+from .download import DownloadError, fetch_dataset, progress_enabled
+from .schema import SchemaError
+
+log = logging.getLogger("tactilegcn")
+
+
+def _download(args: argparse.Namespace) -> None:
+    results = fetch_dataset(data_config(load_params(args.params)))
+    fetched = sum(r.action == "downloaded" for r in results)
+    log.info("download: %d fetched, %d already verified", fetched, len(results) - fetched)
+
+
+def _graphs(args: argparse.Namespace) -> None:
+    from .graphs import build_graph_caches  # torch import only where needed
+
+    params = load_params(args.params)
+    build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())
+
+
+def _export_params(args: argparse.Namespace) -> None:
+    from .hydra_conf import write_params
+
+    write_params(args.config_dir, args.params)
+    log.info("wrote %s from %s", args.params, args.config_dir)
+
+
+COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
+    "download": (_download, "fetch and verify the dataset CSVs into data.raw_dir"),
+    "graphs": (_graphs, "build the graph caches for every k in graph.cache_ks"),
+    "export-params": (_export_params, "compose conf/ and write it as params.yaml"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tactilegcn", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--params", default="params.yaml", help="params file (default: %(default)s)"
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (func, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        p.set_defaults(func=func)
+        if name == "export-params":
+            p.add_argument("--config-dir", default="conf", help="Hydra config folder")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        args.func(args)
+    except (ConfigError, DownloadError, SchemaError, FileNotFoundError) as exc:
+        print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""Compose the Hydra configuration in ``conf/`` into plain data (and into ``params.yaml``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .files import atomic_path
+
+PARAMS_HEADER = (
+    "# Generated from conf/ by `tactilegcn export-params`: edit conf/, then regenerate.\n"
+    "# This is what `dvc repro` reads; tests/test_config.py checks it equals conf/ composed.\n"
+)
+
+
+def compose_config(
+    config_dir: str | Path = "conf", overrides: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Compose ``config.yaml`` of ``config_dir`` with overrides, resolved, as plain dicts."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(Path(config_dir).resolve()), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=list(overrides))
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def write_params(config_dir: str | Path, params_path: str | Path) -> None:
+    """Write the composed configuration as a params file (atomically)."""
+    text = yaml.safe_dump(
+        compose_config(config_dir), sort_keys=False, default_flow_style=None, width=200
+    )
+    with atomic_path(params_path) as tmp:
+        tmp.write_text(PARAMS_HEADER + text)

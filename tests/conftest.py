@@ -1,0 +1,81 @@
+"""Shared fixtures: the project root, the dataset mirror, params files in tmp dirs."""
+
+from __future__ import annotations
+
+import copy
+import os
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tactilegcn.config import data_config
+from tactilegcn.download import fetch_dataset
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _mirror() -> Path | None:
+    env = os.environ.get("TACTILEGCN_TEST_MIRROR") or os.environ.get("TACTILEGCN_DATA_URL")
+    for cand in (env, REPO.parent / "shared" / "biotacsp-stability-set-v2"):
+        if cand and Path(cand).is_dir() and (Path(cand) / "SHA256SUMS").is_file():
+            return Path(cand)
+    return None
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    mirror = _mirror()
+    if mirror is None:
+        if os.environ.get("CI"):
+            pytest.fail("dataset mirror ../shared/biotacsp-stability-set-v2 missing in CI")
+        pytest.skip("dataset mirror not available (set TACTILEGCN_TEST_MIRROR)")
+    return mirror.parent
+
+
+@pytest.fixture(scope="session")
+def mirror_dir(shared_dir: Path) -> Path:
+    return shared_dir / "biotacsp-stability-set-v2"
+
+
+@pytest.fixture(scope="session")
+def reference_dir(shared_dir: Path) -> Path:
+    return shared_dir / "reference"
+
+
+@pytest.fixture(scope="session")
+def project_params() -> dict:
+    with open(REPO / "params.yaml") as fh:
+        return yaml.safe_load(fh)
+
+
+@pytest.fixture
+def make_params(tmp_path: Path, project_params: dict):
+    """Write a params file whose output folders live in tmp_path; returns its path."""
+
+    def make(**sections) -> Path:
+        params = copy.deepcopy(project_params)
+        params["data"]["raw_dir"] = str(tmp_path / "raw")
+        params["graph"]["root"] = str(tmp_path / "graphs")
+        for name, values in sections.items():
+            params[name].update(values)
+        path = tmp_path / "params.yaml"
+        path.write_text(yaml.safe_dump(params, sort_keys=False))
+        return path
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def raw_dir(tmp_path_factory, mirror_dir: Path, project_params: dict) -> Path:
+    """The six CSVs fetched (and verified) once per session from the local mirror."""
+    params = copy.deepcopy(project_params)
+    dest = tmp_path_factory.mktemp("raw")
+    params["data"]["raw_dir"] = str(dest)
+    fetch_dataset(data_config(params), source=str(mirror_dir))
+    return dest
