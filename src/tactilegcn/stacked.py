@@ -1,0 +1,277 @@
+"""Train many TactileGCN members (e.g. all folds of a cross-validation) in one loop.
+
+All members of a :class:`~tactilegcn.models.StackedDenseGCN` take one optimiser step together on
+one mini-batch each. One ``torch.optim.Adam`` over all stacked parameters is exactly equivalent to
+one Adam per member: Adam is element-wise, and member ``i``'s parameters receive gradient only from
+member ``i``'s loss when the members' losses are summed. Weight decay (L2 added to the gradient) is
+element-wise as well.
+
+The batching rule is shared with lone training through :func:`batch_schedule`, so a member can be
+retrained alone (e.g. through plain PyG) on exactly the same batches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from tactilegcn.models import StackedDenseGCN
+
+
+@dataclass(frozen=True)
+class StackedHistory:
+    """Per-epoch metrics of :func:`train_stacked`, float tensors on the CPU.
+
+    Attributes:
+        train_loss: [epochs, S] mean training NLL of each member over the samples of the epoch
+            (each taken with the weights it had when its batch was used).
+        val_acc: [epochs, S] accuracy of each member on its validation indices after the epoch.
+    """
+
+    train_loss: Tensor
+    val_acc: Tensor
+
+
+@dataclass(frozen=True)
+class BatchSchedule:
+    """The mini-batches of one epoch for ``S`` members, padded to a common length ``L``.
+
+    Attributes:
+        index: [num_steps, S, L] long sample ids; ``index[t, i, :counts[t, i]]`` is member ``i``'s
+            batch at step ``t`` and the remaining slots repeat a valid id of the same member.
+        mask: [num_steps, S, L] bool, true for the valid (leading) slots.
+        counts: [num_steps, S] long batch sizes; they differ by at most one within a member.
+    """
+
+    index: Tensor
+    mask: Tensor
+    counts: Tensor
+
+    @property
+    def num_steps(self) -> int:
+        return self.index.size(0)
+
+    def member_batches(self, member: int) -> list[Tensor]:
+        """Member ``member``'s batches of this epoch, in order, without padding."""
+        counts = self.counts[:, member].tolist()
+        return [self.index[t, member, :c] for t, c in enumerate(counts)]
+
+
+def steps_per_epoch(train_sizes: Sequence[int], batch_size: int) -> int:
+    """Optimiser steps per epoch: ``ceil(max(train_sizes) / batch_size)``."""
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    if not train_sizes:
+        raise ValueError("need at least one member")
+    return -(-max(train_sizes) // batch_size)
+
+
+def batch_schedule(
+    train_idx: Sequence[Tensor], batch_size: int, generator: torch.Generator
+) -> BatchSchedule:
+    """Draw one epoch of mini-batches for every member.
+
+    Member ``i`` shuffles its own indices with ``torch.randperm(len(train_idx[i]),
+    generator=generator)`` (members in order, one draw each, nothing else is drawn) and splits the
+    permutation into ``steps_per_epoch(sizes, batch_size)`` consecutive chunks exactly as
+    ``torch.tensor_split`` does: sizes ``ceil`` first, then ``floor``, differing by at most one. All
+    members therefore take the same number of steps and none ever gets an empty batch, even when
+    the fold sizes differ.
+
+    Args:
+        train_idx: per member, a 1-D tensor of sample ids.
+        batch_size: the nominal batch size of the largest member.
+        generator: source of the permutations; the result lives on its device.
+
+    Raises:
+        ValueError: if a member has fewer samples than there are steps per epoch.
+    """
+    sizes = [int(t.numel()) for t in train_idx]
+    num_steps = steps_per_epoch(sizes, batch_size)
+    if min(sizes) < num_steps:
+        raise ValueError(
+            f"a member has only {min(sizes)} training samples, fewer than the {num_steps} steps "
+            f"per epoch that the largest member ({max(sizes)} samples) needs at batch_size="
+            f"{batch_size}"
+        )
+    device = generator.device
+    s, max_n = len(sizes), max(sizes)
+    perm_ids = torch.zeros(s, max_n, dtype=torch.long, device=device)
+    for i, (idx, n) in enumerate(zip(train_idx, sizes, strict=True)):
+        perm = torch.randperm(n, generator=generator, device=device)
+        perm_ids[i, :n] = idx.to(device=device, dtype=torch.long)[perm]
+
+    n_t = torch.tensor(sizes, device=device)
+    steps = torch.arange(num_steps, device=device)
+    q, r = (n_t // num_steps)[:, None], (n_t % num_steps)[:, None]
+    counts = q + (steps < r)  # [S, num_steps], tensor_split's layout
+    starts = steps * q + torch.minimum(steps, r)
+    slots = torch.arange(-(-max_n // num_steps), device=device)
+    mask = slots < counts[..., None]  # [S, num_steps, L]
+    # Padding slots point at position 0 of the member's permutation: a valid id of that member.
+    pos = torch.where(mask, starts[..., None] + slots, 0)
+    index = perm_ids.gather(1, pos.view(s, -1)).view(pos.shape)
+    return BatchSchedule(
+        index=index.transpose(0, 1).contiguous(),
+        mask=mask.transpose(0, 1).contiguous(),
+        counts=counts.t().contiguous(),
+    )
+
+
+def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tensor, Tensor]:
+    # [S, L] ids padded with 0 (any valid id will do; padded slots are masked out) and the mask.
+    sizes = [int(t.numel()) for t in indices]
+    length = max(sizes)
+    index = torch.zeros(len(indices), length, dtype=torch.long, device=device)
+    mask = torch.zeros(len(indices), length, dtype=torch.bool, device=device)
+    for i, (idx, n) in enumerate(zip(indices, sizes, strict=True)):
+        index[i, :n] = idx.to(device=device, dtype=torch.long)
+        mask[i, :n] = True
+    return index, mask
+
+
+@torch.no_grad()
+def _member_accuracy(
+    model: StackedDenseGCN,
+    x: Tensor,
+    y: Tensor,
+    mask: Tensor,
+    adj: Tensor,
+    chunk: int,
+) -> Tensor:
+    # x [S, L, nodes, C], y/mask [S, L] -> [S] accuracy over the valid slots.
+    correct = torch.zeros(x.size(0), dtype=torch.long, device=x.device)
+    for start in range(0, x.size(1), chunk):
+        sl = slice(start, start + chunk)
+        pred = model(x[:, sl], adj).argmax(dim=-1)
+        correct += ((pred == y[:, sl]) & mask[:, sl]).sum(dim=1)
+    return correct / mask.sum(dim=1)
+
+
+def train_stacked(
+    model: StackedDenseGCN,
+    x: Tensor,
+    y: Tensor,
+    train_idx: Sequence[Tensor],
+    val_idx: Sequence[Tensor],
+    adj: Tensor,
+    *,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    weight_decay: float,
+    generator: torch.Generator,
+    scale: tuple[Tensor, Tensor] | None = None,
+    on_epoch: Callable[[int, Tensor, Tensor], None] | None = None,
+    eval_batch_size: int = 2048,
+) -> StackedHistory:
+    """Train all members of ``model`` together with one Adam, each on its own folds.
+
+    Every epoch draws a fresh :func:`batch_schedule` (the only use of ``generator``), then takes
+    one step per chunk: member ``i``'s loss is the mean NLL over its valid samples of the chunk
+    and the step minimises the sum of the members' losses. Afterwards each member's accuracy on
+    its own validation indices is measured in eval mode.
+
+    The hot loop never waits for the device: the epoch's inputs are gathered once up front and
+    losses are accumulated on the device. Everything runs on the device of ``model``'s
+    parameters (``x``, ``y``, ``adj`` and ``scale`` are moved there once).
+
+    Args:
+        model: the stacked members (S of them), trained in place.
+        x: [N, num_nodes, C] raw node features of all samples.
+        y: [N] long labels.
+        train_idx: S 1-D tensors of training sample ids, one per member.
+        val_idx: S 1-D tensors of validation sample ids, one per member.
+        adj: [num_nodes, num_nodes] or [S, num_nodes, num_nodes] propagation matrices
+            (:func:`~tactilegcn.models.normalized_adjacency`).
+        epochs: number of epochs.
+        batch_size: nominal batch size (of the member with the most training samples).
+        lr: Adam learning rate.
+        weight_decay: Adam weight decay (L2).
+        generator: RNG for the per-epoch shuffles.
+        scale: optional per-member feature scaling ``(shift, factor)``, both [S, 1, 1, C]; member
+            ``i`` sees ``(x - shift[i]) * factor[i]``. The scaled copies of ``x`` (S x N samples)
+            are materialised once.
+        on_epoch: called as ``on_epoch(epoch, train_loss, val_acc)`` after each epoch, with the
+            0-based epoch and [S] tensors on the model's device (reading them synchronises).
+        eval_batch_size: validation samples per member per forward pass.
+
+    Returns:
+        The per-epoch history, on the CPU.
+    """
+    s = model.num_members
+    if len(train_idx) != s or len(val_idx) != s:
+        raise ValueError(
+            f"need one train and one val index tensor per member ({s}), "
+            f"got {len(train_idx)} and {len(val_idx)}"
+        )
+    param = next(model.parameters())
+    device, dtype = param.device, param.dtype
+    x = x.to(device=device, dtype=dtype)
+    y = y.to(device=device, dtype=torch.long)
+    adj = adj.to(device=device, dtype=dtype)
+    num_samples = x.size(0)
+
+    # Members index one flat [S*N, nodes, C] table of their own scaled copies; without scaling
+    # they share x and need no offsets.
+    if scale is not None:
+        shift, factor = (t.to(device=device, dtype=dtype) for t in scale)
+        scaled = (x.unsqueeze(0) - shift) * factor
+        if scaled.shape != (s, *x.shape):
+            raise ValueError(
+                f"scale tensors must broadcast to [{s}, 1, 1, {x.size(-1)}], "
+                f"got {tuple(shift.shape)} and {tuple(factor.shape)}"
+            )
+        source = scaled.reshape(s * num_samples, *x.shape[1:])
+        offsets = torch.arange(s, device=device) * num_samples
+    else:
+        source, offsets = x, None
+
+    def rows(index: Tensor) -> Tensor:
+        # index [..., S, L] of sample ids -> rows of `source`.
+        return index if offsets is None else index + offsets[:, None]
+
+    # Shuffling happens on the generator's device; move the ids there once, not every epoch.
+    train_idx = [t.to(device=generator.device, dtype=torch.long) for t in train_idx]
+    n_train = torch.tensor([t.numel() for t in train_idx], device=device, dtype=dtype)
+
+    val_index, val_mask = _pad_indices(val_idx, device)
+    x_val, y_val = source[rows(val_index)], y[val_index]
+
+    # The fused kernel updates each parameter in a single pass instead of ~10 elementwise ops;
+    # with tens of members the optimiser step otherwise dominates (about 2x overall on CPU).
+    fused = True if device.type in ("cpu", "cuda") else None
+    optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
+    train_loss = torch.zeros(epochs, s, device=device, dtype=dtype)
+    val_acc = torch.zeros(epochs, s, device=device, dtype=dtype)
+    was_training = model.training
+
+    for epoch in range(epochs):
+        model.train()
+        sched = batch_schedule(train_idx, batch_size, generator)
+        index = sched.index.to(device)
+        counts = sched.counts.to(device=device, dtype=dtype)
+        # Per-slot weights turn a masked sum into each member's mean over its valid samples.
+        weights = sched.mask.to(device=device, dtype=dtype) / counts[..., None]
+        xb_all, yb_all = source[rows(index)], y[index].unsqueeze(-1)
+        loss_sum = train_loss[epoch]
+        for step in range(sched.num_steps):
+            logp = model(xb_all[step], adj)  # [S, L, classes]
+            nll = -logp.gather(-1, yb_all[step]).squeeze(-1)
+            member_loss = (nll * weights[step]).sum(dim=1)
+            optimizer.zero_grad(set_to_none=True)
+            member_loss.sum().backward()
+            optimizer.step()
+            loss_sum.addcmul_(member_loss.detach(), counts[step])
+        loss_sum.div_(n_train)
+
+        model.eval()
+        val_acc[epoch] = _member_accuracy(model, x_val, y_val, val_mask, adj, eval_batch_size)
+        if on_epoch is not None:
+            on_epoch(epoch, train_loss[epoch], val_acc[epoch])
+
+    model.train(was_training)
+    return StackedHistory(train_loss=train_loss.cpu(), val_acc=val_acc.cpu())

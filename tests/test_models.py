@@ -1,0 +1,248 @@
+import math
+
+import pytest
+import torch
+from torch_geometric.data import Batch, Data
+from torch_geometric.nn import GCNConv
+
+from tactilegcn.models import (
+    PAPER_WIDTHS,
+    StackedDenseGCN,
+    TactileGCN,
+    normalized_adjacency,
+    widths_for_depth,
+)
+
+NUM_NODES = 24
+
+
+def ring_with_chords(num_nodes: int = NUM_NODES) -> torch.Tensor:
+    # Undirected ring plus chords to the node half-way across, both directions listed.
+    src, dst = [], []
+    for i in range(num_nodes):
+        for j in ((i + 1) % num_nodes, (i + num_nodes // 2) % num_nodes):
+            src += [i, j]
+            dst += [j, i]
+    return torch.tensor([src, dst])
+
+
+def knn_graph(points: torch.Tensor, k: int) -> torch.Tensor:
+    # Directed k-NN by brute force: an edge from each of node t's k nearest neighbours into t.
+    dist = torch.cdist(points, points)
+    dist.fill_diagonal_(math.inf)
+    nbrs = dist.topk(k, largest=False).indices  # [N, k]
+    dst = torch.arange(points.size(0)).repeat_interleave(k)
+    return torch.stack([nbrs.reshape(-1), dst])
+
+
+def batched(x: torch.Tensor, edge_index: torch.Tensor) -> Batch:
+    # x [B, nodes, C] -> one PyG mini-batch of B graphs sharing the topology.
+    return Batch.from_data_list([Data(x=xi, edge_index=edge_index) for xi in x])
+
+
+def small_model(**kwargs) -> TactileGCN:
+    args = {"widths": (4, 6), "num_nodes": 5, "hidden_channels": 8}
+    args.update(kwargs)
+    return TactileGCN(**args)
+
+
+SMALL_EDGES = torch.tensor([[0, 1, 2, 3, 4, 0], [1, 2, 3, 4, 0, 2]])
+
+
+@pytest.mark.parametrize("batch_size", [1, 7])
+def test_tactilegcn_output_shape(batch_size: int) -> None:
+    torch.manual_seed(0)
+    model = small_model()
+    data = batched(torch.randn(batch_size, 5, 3), SMALL_EDGES)
+    out = model(data.x, data.edge_index, data.batch)
+    assert out.shape == (batch_size, 2)
+    # log-probabilities
+    torch.testing.assert_close(out.exp().sum(dim=1), torch.ones(batch_size))
+
+
+@pytest.mark.parametrize("activation", [None, "relu", "elu", "tanh"])
+def test_head_activations(activation: str | None) -> None:
+    model = small_model(head_activation=activation, num_classes=3)
+    data = batched(torch.randn(2, 5, 3), SMALL_EDGES)
+    assert model(data.x, data.edge_index).shape == (2, 3)
+
+
+def test_unknown_activation_raises() -> None:
+    with pytest.raises(ValueError, match="head_activation"):
+        small_model(head_activation="gelu")
+
+
+def test_bad_node_count_raises() -> None:
+    model = small_model()
+    with pytest.raises(ValueError, match="multiple of num_nodes=5"):
+        model(torch.randn(12, 3), SMALL_EDGES)
+
+
+def test_reset_parameters_changes_weights() -> None:
+    model = small_model()
+    before = [p.clone() for p in model.parameters()]
+    model.reset_parameters()
+    changed = [not torch.equal(a, b) for a, b in zip(before, model.parameters(), strict=True)]
+    assert any(changed)
+
+
+def test_normalized_adjacency_by_hand() -> None:
+    # 0->1, 0->2, 2->1: with self loops the in-degrees are d0=1, d1=3, d2=2.
+    adj = normalized_adjacency(torch.tensor([[0, 0, 2], [1, 2, 1]]), 3)
+    expected = torch.tensor(
+        [
+            [1.0, 0.0, 0.0],
+            [1 / math.sqrt(3), 1 / 3, 1 / math.sqrt(6)],
+            [1 / math.sqrt(2), 0.0, 1 / 2],
+        ]
+    )
+    torch.testing.assert_close(adj, expected)
+
+
+@pytest.mark.parametrize(
+    "edge_index",
+    [
+        torch.tensor([[0, 0, 2], [1, 2, 1]]),
+        # duplicate edges, an explicit self loop (PyG replaces it by one of weight 1) and an
+        # isolated node 3
+        torch.tensor([[0, 0, 0, 2, 1, 1], [1, 1, 2, 1, 1, 0]]),
+    ],
+)
+def test_normalized_adjacency_matches_gcnconv(edge_index: torch.Tensor) -> None:
+    torch.manual_seed(0)
+    conv = GCNConv(3, 4)
+    torch.nn.init.normal_(conv.bias)
+    x = torch.randn(4, 3)
+    adj = normalized_adjacency(edge_index, 4)
+    dense = adj @ (x @ conv.lin.weight.t()) + conv.bias
+    torch.testing.assert_close(dense, conv(x, edge_index), atol=1e-6, rtol=1e-5)
+
+
+def test_normalized_adjacency_rejects_bad_input() -> None:
+    with pytest.raises(ValueError, match="shape"):
+        normalized_adjacency(torch.tensor([0, 1]), 2)
+    with pytest.raises(ValueError, match="outside"):
+        normalized_adjacency(torch.tensor([[0], [3]]), 3)
+
+
+def graphs() -> dict[str, torch.Tensor]:
+    gen = torch.Generator().manual_seed(1)
+    return {
+        "ring": ring_with_chords(),
+        "knn3": knn_graph(torch.rand(NUM_NODES, 2, generator=gen), 3),
+    }
+
+
+@pytest.mark.parametrize("graph", ["ring", "knn3"])
+@pytest.mark.parametrize("activation", [None, "elu"])
+def test_stacked_matches_pyg(graph: str, activation: str | None) -> None:
+    edge_index = graphs()[graph]
+    torch.manual_seed(0)
+    members = [TactileGCN(head_activation=activation) for _ in range(2)]
+    for m in members:
+        # non-zero conv biases, so that a bias/transposition mix-up cannot hide
+        for conv in m.convs:
+            torch.nn.init.normal_(conv.bias, std=0.1)
+    stacked = StackedDenseGCN.from_modules(members)
+    adj = normalized_adjacency(edge_index, NUM_NODES)
+
+    x = torch.randn(2, 5, NUM_NODES, 3)
+    fast = stacked(x, adj)
+    assert fast.shape == (2, 5, 2)
+    for i, m in enumerate(members):
+        data = batched(x[i], edge_index)
+        ref = m(data.x, data.edge_index, data.batch)
+        assert (fast[i] - ref).abs().max() <= 1e-5
+
+
+def test_stacked_per_member_adjacency() -> None:
+    g = graphs()
+    torch.manual_seed(0)
+    members = [TactileGCN(widths=(8, 16)) for _ in range(2)]
+    stacked = StackedDenseGCN.from_modules(members)
+    adj = torch.stack(
+        [normalized_adjacency(g["ring"], NUM_NODES), normalized_adjacency(g["knn3"], NUM_NODES)]
+    )
+    x = torch.randn(2, 3, NUM_NODES, 3)
+    fast = stacked(x, adj)
+    for i, (m, edges) in enumerate(zip(members, (g["ring"], g["knn3"]), strict=True)):
+        data = batched(x[i], edges)
+        assert (fast[i] - m(data.x, data.edge_index)).abs().max() <= 1e-5
+
+
+def test_stacked_gradients_match_pyg() -> None:
+    edge_index = graphs()["knn3"]
+    torch.manual_seed(0)
+    members = [TactileGCN(widths=(8, 16)) for _ in range(2)]
+    stacked = StackedDenseGCN.from_modules(members)
+    adj = normalized_adjacency(edge_index, NUM_NODES)
+    x = torch.randn(2, 4, NUM_NODES, 3)
+    stacked(x, adj).logsumexp(-1).sum().backward()  # any scalar of the outputs will do
+    for i, m in enumerate(members):
+        data = batched(x[i], edge_index)
+        m(data.x, data.edge_index).logsumexp(-1).sum().backward()
+        torch.testing.assert_close(stacked.conv_weights[0].grad[i], m.convs[0].lin.weight.grad.t())
+        torch.testing.assert_close(stacked.lin1_weight.grad[i], m.lin1.weight.grad.t())
+        torch.testing.assert_close(stacked.lin2_bias.grad[i], m.lin2.bias.grad)
+
+
+def test_stacked_shape_errors() -> None:
+    stacked = StackedDenseGCN(2, widths=(4,))
+    adj = torch.eye(NUM_NODES)
+    with pytest.raises(ValueError, match="x must have shape"):
+        stacked(torch.randn(3, 1, NUM_NODES, 3), adj)
+    with pytest.raises(ValueError, match="adj must have shape"):
+        stacked(torch.randn(2, 1, NUM_NODES, 3), torch.eye(5))
+
+
+def test_member_round_trip() -> None:
+    torch.manual_seed(0)
+    members = [TactileGCN(widths=(8, 8, 16), head_activation="tanh") for _ in range(3)]
+    stacked = StackedDenseGCN.from_modules(members)
+    for i, m in enumerate(members):
+        back = stacked.member(i)
+        assert back.widths == m.widths and back.head_activation == "tanh"
+        a, b = m.state_dict(), back.state_dict()
+        assert a.keys() == b.keys()
+        for key in a:
+            assert torch.equal(a[key], b[key]), key
+    with pytest.raises(IndexError):
+        stacked.member(3)
+
+
+def test_from_modules_rejects_mixed_architectures() -> None:
+    with pytest.raises(ValueError, match="module 1"):
+        StackedDenseGCN.from_modules([TactileGCN(widths=(8,)), TactileGCN(widths=(16,))])
+
+
+def test_stacked_init_statistics() -> None:
+    # Members start independent and with the spread of a fresh TactileGCN.
+    gen = torch.Generator().manual_seed(0)
+    stacked = StackedDenseGCN(64, widths=(8, 16))
+    stacked.reset_parameters(generator=gen)
+    w = stacked.conv_weights[1]
+    bound = math.sqrt(6 / (8 + 16))
+    assert w.abs().max() <= bound and w.abs().max() > 0.9 * bound
+    assert not torch.equal(w[0], w[1])
+    assert torch.count_nonzero(stacked.conv_biases[0]) == 0
+    lin_bound = 1 / math.sqrt(NUM_NODES * 16)
+    assert stacked.lin1_weight.abs().max() <= lin_bound
+    assert stacked.lin1_bias.abs().max() <= lin_bound
+    fresh = TactileGCN(widths=(8, 16))
+    assert torch.allclose(stacked.lin1_weight.std(), fresh.lin1.weight.std(), rtol=0.05)
+    assert torch.allclose(w.std(), fresh.convs[1].lin.weight.std(), rtol=0.2)
+    # same generator state -> same parameters
+    again = StackedDenseGCN(64, widths=(8, 16))
+    again.reset_parameters(generator=torch.Generator().manual_seed(0))
+    assert all(
+        torch.equal(p, q) for p, q in zip(stacked.parameters(), again.parameters(), strict=True)
+    )
+
+
+def test_widths_for_depth() -> None:
+    assert widths_for_depth(5) == (8, 8, 16, 16, 32)
+    assert widths_for_depth(10) == PAPER_WIDTHS
+    assert widths_for_depth(2, (3, 4, 5)) == (3, 4)
+    for depth in (0, 11):
+        with pytest.raises(ValueError, match="between 1 and 10"):
+            widths_for_depth(depth)
