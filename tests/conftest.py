@@ -79,3 +79,17 @@ def raw_dir(tmp_path_factory, mirror_dir: Path, project_params: dict) -> Path:
     params["data"]["raw_dir"] = str(dest)
     fetch_dataset(data_config(params), source=str(mirror_dir))
     return dest
+
+
+@pytest.fixture(scope="session")
+def graph_root(raw_dir: Path, tmp_path_factory, project_params: dict) -> Path:
+    """Graph caches for k = 0 and k = 3 built once per session from the downloaded data."""
+    from tactilegcn.config import graph_config
+    from tactilegcn.graphs import build_graph_caches
+
+    params = copy.deepcopy(project_params)
+    params["data"]["raw_dir"] = str(raw_dir)
+    root = tmp_path_factory.mktemp("graphs")
+    params["graph"].update(root=str(root), cache_ks=[0, 3])
+    build_graph_caches(data_config(params), graph_config(params), progress=False)
+    return root

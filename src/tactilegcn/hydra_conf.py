@@ -28,10 +28,20 @@ def compose_config(
     return OmegaConf.to_container(cfg, resolve=True)
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """Block-style mappings, one-line lists of scalars: params.yaml stays easy to diff."""
+
+
+def _represent_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
+    flow = all(not isinstance(v, dict | list) for v in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+_ParamsDumper.add_representer(list, _represent_list)
+
+
 def write_params(config_dir: str | Path, params_path: str | Path) -> None:
     """Write the composed configuration as a params file (atomically)."""
-    text = yaml.safe_dump(
-        compose_config(config_dir), sort_keys=False, default_flow_style=None, width=200
-    )
+    text = yaml.dump(compose_config(config_dir), Dumper=_ParamsDumper, sort_keys=False, width=200)
     with atomic_path(params_path) as tmp:
         tmp.write_text(PARAMS_HEADER + text)

@@ -1,0 +1,144 @@
+"""MLflow tracking: store resolution, experiment set-up, sweep parent runs, batched logging.
+
+The default store is an embedded SQLite database in the project (``sqlite:///mlflow.db``,
+artifacts under ``mlruns/``), so nothing has to be started; ``MLFLOW_TRACKING_URI`` overrides it
+(e.g. a shared ``mlflow server``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+
+log = logging.getLogger(__name__)
+
+PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
+PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
+_BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
+
+
+def tracking_uri(tracking: Mapping[str, Any]) -> str:
+    """``$MLFLOW_TRACKING_URI`` if set, else ``tracking.uri`` from config."""
+    return os.environ.get("MLFLOW_TRACKING_URI") or str(tracking["uri"])
+
+
+def setup_experiment(tracking: Mapping[str, Any]) -> str:
+    """Point MLflow at the configured store and create the experiment if needed; its id.
+
+    Creating the experiment migrates a new SQLite database, so call this once before parallel
+    workers start (the sweep callback does), or they race on the schema.
+    """
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    uri = tracking_uri(tracking)
+    mlflow.set_tracking_uri(uri)
+    name = str(tracking["experiment"])
+    exp = mlflow.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    artifact_root = tracking.get("artifact_root")
+    location = None
+    if artifact_root and uri.startswith("sqlite:"):
+        # Only a local store gets a local artifact root; a server keeps its own.
+        location = Path(str(artifact_root)).resolve().as_uri()
+    try:
+        return mlflow.create_experiment(name, artifact_location=location)
+    except MlflowException:  # created meanwhile by another worker
+        exp = mlflow.get_experiment_by_name(name)
+        if exp is None:
+            raise
+        return exp.experiment_id
+
+
+def git_commit(cwd: str | os.PathLike | None = None) -> str:
+    """The checkout's commit (with ``-dirty`` if it has local changes), or "unknown"."""
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return f"{sha}-dirty" if dirty else sha
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
+    """Nested config -> {"a.b.c": "value"} with lists and scalars as strings."""
+    out: dict[str, str] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = str(value)
+    return out
+
+
+def log_metric_series(client: Any, run_id: str, series: Iterable[tuple[str, float, int]]) -> None:
+    """Log (key, value, step) triples with as few ``log_batch`` calls as MLflow allows."""
+    from mlflow.entities import Metric
+
+    now = int(time.time() * 1000)
+    batch: list[Metric] = []
+    for key, value, step in series:
+        batch.append(Metric(key, float(value), now, int(step)))
+        if len(batch) == _BATCH:
+            client.log_batch(run_id, metrics=batch)
+            batch = []
+    if batch:
+        client.log_batch(run_id, metrics=batch)
+
+
+class MlflowSweepCallback(Callback):
+    """Hydra callback: one MLflow parent run per multirun, children attach to it.
+
+    The parent's id travels to the jobs (also joblib workers, which inherit the environment)
+    in ``$TACTILEGCN_MLFLOW_PARENT_RUN_ID``.
+    """
+
+    def __init__(self) -> None:
+        self._run_id: str | None = None
+
+    def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        import mlflow
+        from hydra.core.hydra_config import HydraConfig
+
+        tracking = config.tracking
+        experiment_id = setup_experiment(tracking)
+        overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+        client = mlflow.MlflowClient(tracking_uri(tracking))
+        run = client.create_run(
+            experiment_id,
+            run_name=str(config.get("sweep_name") or "sweep"),
+            tags={
+                "tactilegcn.kind": "sweep",
+                "tactilegcn.profile": str(config.train.profile),
+                "tactilegcn.overrides": " ".join(overrides),
+                "git.commit": git_commit(),
+            },
+        )
+        self._run_id = run.info.run_id
+        os.environ[PARENT_RUN_ENV] = self._run_id
+        log.info("MLflow sweep parent run %s in %s", self._run_id, tracking_uri(tracking))
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        import mlflow
+
+        if self._run_id is not None:
+            mlflow.MlflowClient(tracking_uri(config.tracking)).set_terminated(self._run_id)
+        os.environ.pop(PARENT_RUN_ENV, None)
+        self._run_id = None

@@ -1,0 +1,259 @@
+"""Cross-validated training of one configuration, logged as one MLflow run.
+
+``train(cfg)`` is the testable entry point behind ``train.py``: it trains all
+``rounds x folds`` fold-models of the configuration at once (one stacked network, one Adam),
+summarises them under the paper's protocol and a selection-free one, and logs everything.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .folds import Fold, cv_folds
+from .graphs import TactileGraphs, load_graphs
+from .models import StackedDenseGCN, normalized_adjacency, widths_for_depth
+from .scaling import fit_stacked_scalers
+from .stacked import StackedHistory, train_stacked
+
+log = logging.getLogger(__name__)
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` picks CUDA when present, else the CPU; anything else is passed to torch."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def model_widths(model: Mapping[str, Any]) -> tuple[int, ...]:
+    return widths_for_depth(int(model["depth"]), tuple(model["width_schedule"]))
+
+
+@dataclass
+class CVResult:
+    """Per-epoch history of every fold-model plus the folds they were trained on."""
+
+    folds: list[Fold]
+    history: StackedHistory
+    seconds: float
+
+    def summary(self, rounds: int) -> dict[str, float]:
+        """The configuration's summary metrics.
+
+        ``val/acc_best_epoch``: per fold the maximum validation accuracy over epochs (the
+        paper's protocol, which selects on validation data), averaged. ``val/acc_final``: the
+        last epoch's validation accuracy, averaged (selection-free). ``_std``: standard
+        deviation over rounds of the per-round mean (0 with one round).
+        """
+        acc = self.history.val_acc.double().numpy()  # [epochs, members]
+        out = {}
+        for name, per_member in (("best_epoch", acc.max(0)), ("final", acc[-1])):
+            per_round = per_member.reshape(rounds, -1).mean(1)
+            out[f"val/acc_{name}"] = float(per_member.mean())
+            out[f"val/acc_{name}_std"] = float(per_round.std(ddof=1)) if rounds > 1 else 0.0
+        out["train/loss_final"] = float(self.history.train_loss[-1].mean())
+        out["time/train_s"] = self.seconds
+        return out
+
+    def fold_table(self) -> list[dict[str, Any]]:
+        acc, loss = self.history.val_acc.numpy(), self.history.train_loss.numpy()
+        return [
+            {
+                "round": f.round,
+                "fold": f.fold,
+                "n_train": len(f.train_idx),
+                "n_val": len(f.val_idx),
+                "best_epoch": int(acc[:, m].argmax()) + 1,
+                "val_acc_best": float(acc[:, m].max()),
+                "val_acc_final": float(acc[-1, m]),
+                "train_loss_final": float(loss[-1, m]),
+            }
+            for m, f in enumerate(self.folds)
+        ]
+
+
+def cross_validate(
+    graphs: TactileGraphs,
+    model_cfg: Mapping[str, Any],
+    train_cfg: Mapping[str, Any],
+    device: torch.device,
+    progress: bool = False,
+) -> CVResult:
+    """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
+    from tqdm import tqdm
+
+    folds = cv_folds(
+        graphs.labels.numpy(),
+        int(train_cfg["rounds"]),
+        int(train_cfg["folds"]),
+        int(train_cfg["seed"]),
+    )
+    train_idx = [torch.from_numpy(f.train_idx) for f in folds]
+    val_idx = [torch.from_numpy(f.val_idx) for f in folds]
+    init = torch.Generator().manual_seed(int(train_cfg["seed"]))
+    model = StackedDenseGCN(
+        len(folds),
+        in_channels=graphs.readings.shape[-1],
+        widths=model_widths(model_cfg),
+        num_nodes=graphs.readings.shape[1],
+        hidden_channels=int(model_cfg["hidden_channels"]),
+        head_activation=model_cfg.get("head_activation"),
+    )
+    model.reset_parameters(init)
+    model.to(device)
+    adj = normalized_adjacency(graphs.edge_index, graphs.readings.shape[1])
+    # scaling statistics come from each fold's training part only
+    scale = fit_stacked_scalers(graphs.readings, train_idx, str(train_cfg["scaling"]))
+    epochs = int(train_cfg["epochs"])
+    bar = tqdm(total=epochs, desc="epochs", unit="ep", disable=not progress, leave=False)
+
+    def on_epoch(epoch: int, loss: torch.Tensor, acc: torch.Tensor) -> None:
+        if progress:
+            bar.set_postfix(loss=f"{float(loss.mean()):.4f}", val_acc=f"{float(acc.mean()):.4f}")
+        bar.update(1)
+
+    # Denormal floats (softmax terms of confident predictions) made CPU epochs ~10x slower.
+    # The flag is per thread: this covers the calling thread, and torch's pool threads only if
+    # they start after it (train.py sets it first thing for that reason).
+    torch.set_flush_denormal(True)
+    start = time.perf_counter()
+    with bar:
+        history = train_stacked(
+            model,
+            graphs.readings,
+            graphs.labels,
+            train_idx,
+            val_idx,
+            adj,
+            epochs=epochs,
+            batch_size=int(train_cfg["batch_size"]),
+            lr=float(train_cfg["lr"]),
+            weight_decay=float(train_cfg["weight_decay"]),
+            generator=torch.Generator().manual_seed(int(train_cfg["seed"]) + 1),
+            scale=scale,
+            on_epoch=on_epoch,
+        )
+    return CVResult(folds, history, time.perf_counter() - start)
+
+
+def train(cfg: Any) -> dict[str, float]:
+    """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
+    import mlflow
+    from omegaconf import OmegaConf
+
+    from .tracking import PARENT_RUN_ENV, PARENT_TAG, flatten, git_commit, setup_experiment
+
+    conf = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
+    tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
+    if int(tcfg.get("threads") or 0) > 0:
+        torch.set_num_threads(int(tcfg["threads"]))
+    device = resolve_device(str(tcfg["device"]))
+    graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
+    widths = model_widths(mcfg)
+    name = f"depth{mcfg['depth']}-k{gcfg['k']}"
+    progress = not os.environ.get("CI")
+
+    experiment_id = setup_experiment(conf["tracking"])
+    tags = {
+        "tactilegcn.kind": "configuration",
+        "tactilegcn.profile": str(tcfg["profile"]),
+        "git.commit": git_commit(),
+        "model.widths": "-".join(map(str, widths)),
+        **{f"data.sha256.{k}": v for k, v in graphs.meta["sources"].items()},
+    }
+    if os.environ.get(PARENT_RUN_ENV):
+        tags[PARENT_TAG] = os.environ[PARENT_RUN_ENV]
+    params = flatten({k: v for k, v in conf.items() if k != "data"})
+    params["data.raw_dir"] = str(conf["data"]["raw_dir"])
+    log.info(
+        "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
+        name,
+        tcfg["rounds"],
+        tcfg["folds"],
+        tcfg["epochs"],
+        "-".join(map(str, widths)),
+        device,
+    )
+    with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
+        mlflow.log_params(params)
+        result = cross_validate(graphs, mcfg, tcfg, device, progress=progress)
+        summary = result.summary(int(tcfg["rounds"]))
+        _log_results(run.info.run_id, conf, result, summary)
+    log.info(
+        "%s: val/acc_best_epoch %.4f, val/acc_final %.4f (%.1f s)",
+        name,
+        summary["val/acc_best_epoch"],
+        summary["val/acc_final"],
+        result.seconds,
+    )
+    return summary
+
+
+def _log_results(run_id: str, conf: dict, result: CVResult, summary: dict[str, float]) -> None:
+    import mlflow
+    import yaml
+
+    from .tracking import log_metric_series
+
+    client = mlflow.MlflowClient()
+    acc, loss = result.history.val_acc.numpy(), result.history.train_loss.numpy()
+
+    def series():
+        yield "model.depth", conf["model"]["depth"], 0
+        yield "graph.k", conf["graph"]["k"], 0
+        for key, value in summary.items():
+            yield key, value, 0
+        for epoch in range(acc.shape[0]):
+            yield "val/acc", acc[epoch].mean(), epoch + 1
+            yield "train/loss", loss[epoch].mean(), epoch + 1
+        if conf["tracking"].get("log_fold_curves", True):
+            for m, f in enumerate(result.folds):
+                key = f"fold/r{f.round}_f{f.fold}"
+                for epoch in range(acc.shape[0]):
+                    yield f"{key}/val_acc", acc[epoch, m], epoch + 1
+                    yield f"{key}/train_loss", loss[epoch, m], epoch + 1
+
+    log_metric_series(client, run_id, series())
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "config.yaml").write_text(yaml.safe_dump(conf, sort_keys=False))
+        import pandas as pd
+
+        pd.DataFrame(result.fold_table()).to_csv(tmp / "folds.csv", index=False)
+        _learning_curve(acc, loss, tmp / "learning_curve.png")
+        client.log_artifacts(run_id, str(tmp))
+
+
+def _learning_curve(acc: np.ndarray, loss: np.ndarray, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = np.arange(1, acc.shape[0] + 1)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    mean, std = acc.mean(1), acc.std(1)
+    ax.plot(epochs, mean, label="validation accuracy (mean over folds)")
+    ax.fill_between(epochs, mean - std, mean + std, alpha=0.25, label="± std over folds")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("accuracy")
+    ax2 = ax.twinx()
+    ax2.plot(epochs, loss.mean(1), color="tab:red", label="training loss")
+    ax2.set_ylabel("training NLL")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
+    ax.set_title("Learning curve")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,84 @@
+"""`train.py -m` sweeps: a parent MLflow run with one child per configuration."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import mlflow
+import pytest
+
+
+def run_train(repo_root, tmp_path, graph_root, *args: str) -> str:
+    cmd = [
+        sys.executable,
+        str(repo_root / "train.py"),
+        *args,
+        "train=ci",
+        "train.epochs=2",
+        f"graph.root={graph_root}",
+        f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+        f"tracking.artifact_root={tmp_path}/mlruns",
+        f"hydra.sweep.dir={tmp_path}/multirun",
+        f"hydra.run.dir={tmp_path}/outputs",
+    ]
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | {"CI": "true"}
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, f"train.py failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
+    return proc.stdout + proc.stderr
+
+
+def sweep_runs(tmp_path):
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    parents = [r for r in runs if r.data.tags.get("tactilegcn.kind") == "sweep"]
+    children = [r for r in runs if r.data.tags.get("tactilegcn.kind") == "configuration"]
+    assert len(parents) == 1, [r.data.tags for r in runs]
+    return parents[0], children
+
+
+def test_smoke_multirun_with_inclusive_range(repo_root, graph_root, tmp_path):
+    run_train(repo_root, tmp_path, graph_root, "-m", "model.depth=1..2", "graph.k=0,3")
+    parent, children = sweep_runs(tmp_path)
+    assert len(children) == 4
+    assert {r.data.tags["mlflow.parentRunId"] for r in children} == {parent.info.run_id}
+    got = {(int(r.data.metrics["model.depth"]), int(r.data.metrics["graph.k"])) for r in children}
+    assert got == {(1, 0), (1, 3), (2, 0), (2, 3)}
+    for r in children:
+        for key in (
+            "val/acc_best_epoch",
+            "val/acc_final",
+            "val/acc_best_epoch_std",
+            "val/acc_final_std",
+        ):
+            assert 0.0 <= r.data.metrics[key] <= 1.0
+        assert r.info.status == "FINISHED"
+    assert parent.info.status == "FINISHED"
+    # no timestamped folders: Hydra writes only under the fixed sweep dir
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mlflow.db", "mlruns", "multirun"]
+
+
+def test_joblib_launcher_parallel_workers(repo_root, graph_root, tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    run_train(
+        repo_root,
+        tmp_path,
+        graph_root,
+        "-m",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "train.threads=1",
+        "model.depth=1,2",
+    )
+    parent, children = sweep_runs(tmp_path)
+    assert len(children) == 2
+    assert {r.data.tags["mlflow.parentRunId"] for r in children} == {parent.info.run_id}
+    assert {int(r.data.metrics["model.depth"]) for r in children} == {1, 2}
+
+
+def test_single_run_has_no_parent(repo_root, graph_root, tmp_path):
+    run_train(repo_root, tmp_path, graph_root, "model.depth=1")
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    assert len(runs) == 1 and "mlflow.parentRunId" not in runs[0].data.tags

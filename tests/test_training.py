@@ -1,0 +1,67 @@
+"""End-to-end training of one configuration and its MLflow run."""
+
+from __future__ import annotations
+
+import mlflow
+import pytest
+
+from tactilegcn.hydra_conf import compose_config
+from tactilegcn.training import train
+
+
+@pytest.fixture
+def ci_config(repo_root, graph_root, tmp_path):
+    def make(*overrides: str) -> dict:
+        return compose_config(
+            repo_root / "conf",
+            [
+                "train=ci",
+                f"graph.root={graph_root}",
+                f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+                f"tracking.artifact_root={tmp_path}/mlruns",
+                *overrides,
+            ],
+        )
+
+    return make
+
+
+def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
+    monkeypatch.setenv("CI", "true")
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    cfg = ci_config()
+    assert cfg["model"]["depth"] == 5 and cfg["graph"]["k"] == 0
+    summary = train(cfg)
+    # measured 0.81-0.82 on this profile (chance is 0.50): proves the pipeline trains for real
+    assert summary["val/acc_final"] >= 0.78
+    assert summary["val/acc_best_epoch"] >= summary["val/acc_final"]
+    assert summary["val/acc_final_std"] == 0.0  # one round
+
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    assert len(runs) == 1
+    run = runs[0]
+    m, p, t = run.data.metrics, run.data.params, run.data.tags
+    assert m["model.depth"] == 5 and m["graph.k"] == 0
+    assert m["val/acc_final"] == pytest.approx(summary["val/acc_final"])
+    assert p["train.profile"] == "ci" and p["model.depth"] == "5" and p["train.epochs"] == "12"
+    assert t["tactilegcn.profile"] == "ci" and t["model.widths"] == "8-8-16-16-32"
+    assert len(t["data.sha256.bts3v2_palm_45.csv"]) == 64 and "git.commit" in t
+    client = mlflow.MlflowClient()
+    assert len(client.get_metric_history(run.info.run_id, "val/acc")) == 12
+    assert len(client.get_metric_history(run.info.run_id, "fold/r0_f4/val_acc")) == 12
+    arts = {a.path for a in client.list_artifacts(run.info.run_id)}
+    assert arts == {"config.yaml", "folds.csv", "learning_curve.png"}
+    import pandas as pd
+
+    folds = pd.read_csv(client.download_artifacts(run.info.run_id, "folds.csv", str(tmp_path)))
+    assert len(folds) == 5 and folds["n_val"].sum() == 4682
+    assert folds["val_acc_final"].mean() == pytest.approx(summary["val/acc_final"], abs=1e-6)
+
+
+def test_same_params_same_numbers(ci_config, monkeypatch):
+    monkeypatch.setenv("CI", "true")
+    cfg = ci_config("train.epochs=2", "graph.k=3", "model.depth=2")
+    first, second = train(cfg), train(cfg)
+    first.pop("time/train_s"), second.pop("time/train_s")
+    assert first == second
