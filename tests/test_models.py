@@ -126,14 +126,23 @@ def test_normalized_adjacency_rejects_bad_input() -> None:
 
 
 def graphs() -> dict[str, torch.Tensor]:
+    from tactilegcn.graphs import edge_index_for
+
     gen = torch.Generator().manual_seed(1)
     return {
         "ring": ring_with_chords(),
         "knn3": knn_graph(torch.rand(NUM_NODES, 2, generator=gen), 3),
+        # the project's own tactile graphs: hand-made k = 0 (as published, with its two one-way
+        # edges, and symmetric) and the directed k = 3 nearest-neighbour graph
+        "tactile_k0": edge_index_for(0, manual_symmetric=True),
+        "tactile_k0_published": edge_index_for(0, manual_symmetric=False),
+        "tactile_k3": edge_index_for(3),
     }
 
 
-@pytest.mark.parametrize("graph", ["ring", "knn3"])
+@pytest.mark.parametrize(
+    "graph", ["ring", "knn3", "tactile_k0", "tactile_k0_published", "tactile_k3"]
+)
 @pytest.mark.parametrize("activation", [None, "elu"])
 def test_stacked_matches_pyg(graph: str, activation: str | None) -> None:
     edge_index = graphs()[graph]
