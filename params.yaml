@@ -83,3 +83,29 @@ tracking:
   experiment: tactilegcn
   artifact_root: mlruns
   log_fold_curves: true
+pipeline:
+  depth_sweep:
+    depths: 1..10
+    k: 0
+  connectivity_sweep:
+    ks: 0,1,3,5,7,9,11,13,15,17,19,21,23
+    depth: 5
+  generalization:
+    depth: 5
+    k: 0
+  results_dir: results
+  report_dir: reports
+sweep:
+  name: null
+  summary: null
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/train
+  sweep:
+    dir: multirun
+    subdir: ${hydra.job.num}
+  callbacks:
+    mlflow_sweep:
+      _target_: tactilegcn.tracking.MlflowSweepCallback

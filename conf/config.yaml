@@ -6,7 +6,14 @@ defaults:
   - model: gcn
   - train: laptop
   - tracking: sqlite
+  - pipeline: paper
   - _self_
+
+# Set by the pipeline's sweep stages: the name tags the sweep's parent run, and with `summary`
+# set the sweep writes its runs' metrics there when it ends (for dvc metrics/plots and the report).
+sweep:
+  name: null
+  summary: null
 
 hydra:
   job:

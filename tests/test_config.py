@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from tactilegcn.config import ConfigError, data_config, graph_config
 from tactilegcn.hydra_conf import compose_config
 
 
 def test_params_yaml_equals_composed_conf(repo_root, project_params):
-    assert compose_config(repo_root / "conf") == project_params
+    params = dict(project_params)
+    hydra_section = params.pop("hydra")
+    assert compose_config(repo_root / "conf") == params
+    conf = yaml.safe_load((repo_root / "conf" / "config.yaml").read_text())
+    assert hydra_section == conf["hydra"]
+    assert hydra_section["callbacks"]["mlflow_sweep"]["_target_"].endswith("MlflowSweepCallback")
 
 
 def test_data_checksums_equal_mirror_sha256sums(mirror_dir, project_params):

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 
 from .config import ConfigError, data_config, graph_config, load_params
 from .download import DownloadError, fetch_dataset, progress_enabled
+from .results import MissingRunError
 from .schema import SchemaError
 
 log = logging.getLogger("tactilegcn")
@@ -31,17 +32,31 @@ def _graphs(args: argparse.Namespace) -> None:
     build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())
 
 
+def _generalize(args: argparse.Namespace) -> None:
+    from .generalization import generalize
+
+    generalize(load_params(args.params))
+
+
+def _report(args: argparse.Namespace) -> None:
+    from .report import build_report
+
+    build_report(load_params(args.params))
+
+
 def _export_params(args: argparse.Namespace) -> None:
     from .hydra_conf import write_params
 
-    write_params(args.config_dir, args.params)
-    log.info("wrote %s from %s", args.params, args.config_dir)
+    write_params(args.config_dir, args.params, args.overrides)
+    log.info("wrote %s from %s %s", args.params, args.config_dir, " ".join(args.overrides))
 
 
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
     "download": (_download, "fetch and verify the dataset CSVs into data.raw_dir"),
     "graphs": (_graphs, "build the graph caches for every k in graph.cache_ks"),
-    "export-params": (_export_params, "compose conf/ and write it as params.yaml"),
+    "generalize": (_generalize, "train on all training grasps, score the three test sets"),
+    "report": (_report, "render reports/ from the runs in MLflow"),
+    "export-params": (_export_params, "compose conf/ (with overrides) and write params.yaml"),
 }
 
 
@@ -57,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=func)
         if name == "export-params":
             p.add_argument("--config-dir", default="conf", help="Hydra config folder")
+            p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train=ci")
     return parser
 
 
@@ -68,7 +84,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         args.func(args)
-    except (ConfigError, DownloadError, SchemaError, FileNotFoundError) as exc:
+    except (ConfigError, DownloadError, SchemaError, FileNotFoundError, MissingRunError) as exc:
         print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -120,7 +120,7 @@ def _transfer(name: str, source: str, dest: Path, cfg: DataConfig) -> str:
 
 
 def _http_get_with_retries(url: str, dest: Path, cfg: DataConfig) -> None:
-    name = dest.name
+    name = url.rsplit("/", 1)[-1]
     for attempt in range(cfg.retries + 1):
         try:
             _http_get(url, dest, cfg.timeout_s)
@@ -128,7 +128,7 @@ def _http_get_with_retries(url: str, dest: Path, cfg: DataConfig) -> None:
         except _Transient as exc:
             if attempt == cfg.retries:
                 raise DownloadError(
-                    f"{url.rsplit('/', 1)[-1]}: giving up after {attempt + 1} attempts: {exc}"
+                    f"{name}: giving up after {attempt + 1} attempts: {exc}"
                 ) from None
             delay = cfg.backoff_s * 2**attempt
             log.warning("%s: %s; retrying in %.1f s", name, exc, delay)

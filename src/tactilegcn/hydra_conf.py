@@ -28,6 +28,12 @@ def compose_config(
     return OmegaConf.to_container(cfg, resolve=True)
 
 
+def hydra_settings(config_dir: str | Path = "conf") -> dict[str, Any]:
+    """The ``hydra:`` section of ``config.yaml``, unresolved."""
+    with open(Path(config_dir) / "config.yaml") as fh:
+        return yaml.safe_load(fh).get("hydra", {})
+
+
 class _ParamsDumper(yaml.SafeDumper):
     """Block-style mappings, one-line lists of scalars: params.yaml stays easy to diff."""
 
@@ -40,8 +46,14 @@ def _represent_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
 _ParamsDumper.add_representer(list, _represent_list)
 
 
-def write_params(config_dir: str | Path, params_path: str | Path) -> None:
-    """Write the composed configuration as a params file (atomically)."""
-    text = yaml.dump(compose_config(config_dir), Dumper=_ParamsDumper, sort_keys=False, width=200)
+def write_params(
+    config_dir: str | Path, params_path: str | Path, overrides: Sequence[str] = ()
+) -> None:
+    """Write the composed configuration (with overrides) as a params file (atomically)."""
+    params = compose_config(config_dir, overrides)
+    # Hydra's own settings (fixed output dirs, the MLflow sweep callback) travel along, so that
+    # `train.py --config-path . --config-name params` (the DVC sweep stages) behaves like conf/.
+    params["hydra"] = hydra_settings(config_dir)
+    text = yaml.dump(params, Dumper=_ParamsDumper, sort_keys=False, width=200)
     with atomic_path(params_path) as tmp:
         tmp.write_text(PARAMS_HEADER + text)

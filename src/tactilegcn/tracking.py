@@ -21,7 +21,8 @@ log = logging.getLogger(__name__)
 
 PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
-_BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
+_BATCH = 1000
+PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # MLflow's per-request cap on metrics in log_batch
 
 
 def tracking_uri(tracking: Mapping[str, Any]) -> str:
@@ -64,12 +65,11 @@ def git_commit(cwd: str | os.PathLike | None = None) -> str:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, check=True
         ).stdout.strip()
+        # files the pipeline itself rewrites while it runs do not make the code dirty
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            check=True,
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+             *(f":!{p}" for p in PIPELINE_OUTPUTS)],
+            cwd=cwd, capture_output=True, text=True, check=True,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -123,9 +123,10 @@ class MlflowSweepCallback(Callback):
         client = mlflow.MlflowClient(tracking_uri(tracking))
         run = client.create_run(
             experiment_id,
-            run_name=str(config.get("sweep_name") or "sweep"),
+            run_name=str(config.sweep.name or "sweep"),
             tags={
                 "tactilegcn.kind": "sweep",
+                "tactilegcn.sweep": str(config.sweep.name or ""),
                 "tactilegcn.profile": str(config.train.profile),
                 "tactilegcn.overrides": " ".join(overrides),
                 "git.commit": git_commit(),
@@ -138,7 +139,22 @@ class MlflowSweepCallback(Callback):
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         import mlflow
 
-        if self._run_id is not None:
-            mlflow.MlflowClient(tracking_uri(config.tracking)).set_terminated(self._run_id)
-        os.environ.pop(PARENT_RUN_ENV, None)
-        self._run_id = None
+        from .results import write_sweep_summary
+
+        if self._run_id is None:
+            return
+        client = mlflow.MlflowClient(tracking_uri(config.tracking))
+        try:
+            if config.sweep.summary:
+                write_sweep_summary(
+                    client,
+                    self._run_id,
+                    str(config.sweep.name or "sweep"),
+                    str(config.train.profile),
+                    config.sweep.summary,
+                )
+                log.info("sweep summary written to %s", config.sweep.summary)
+        finally:
+            client.set_terminated(self._run_id)
+            os.environ.pop(PARENT_RUN_ENV, None)
+            self._run_id = None

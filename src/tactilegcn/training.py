@@ -82,37 +82,50 @@ class CVResult:
         ]
 
 
-def cross_validate(
+@dataclass
+class FittedMembers:
+    """A trained stack of members with what is needed to apply it to new data."""
+
+    model: StackedDenseGCN
+    history: StackedHistory
+    adj: torch.Tensor
+    scale: tuple[torch.Tensor, torch.Tensor]
+    seconds: float
+
+    @torch.no_grad()
+    def predict(self, readings: torch.Tensor) -> torch.Tensor:
+        """Class predictions [S, N] of every member for raw ``readings`` [N, 24, 3]."""
+        param = next(self.model.parameters())
+        shift, factor = (t.to(param.device) for t in self.scale)
+        x = (readings.to(param.device).unsqueeze(0) - shift) * factor  # each member's scaling
+        self.model.eval()
+        return self.model(x, self.adj.to(param.device)).argmax(-1).cpu()
+
+
+def fit_members(
     graphs: TactileGraphs,
+    train_idx: list[torch.Tensor],
+    val_idx: list[torch.Tensor],
     model_cfg: Mapping[str, Any],
     train_cfg: Mapping[str, Any],
     device: torch.device,
     progress: bool = False,
-) -> CVResult:
-    """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
+) -> FittedMembers:
+    """Train one stacked member per (train_idx, val_idx) pair on ``graphs``, together."""
     from tqdm import tqdm
 
-    folds = cv_folds(
-        graphs.labels.numpy(),
-        int(train_cfg["rounds"]),
-        int(train_cfg["folds"]),
-        int(train_cfg["seed"]),
-    )
-    train_idx = [torch.from_numpy(f.train_idx) for f in folds]
-    val_idx = [torch.from_numpy(f.val_idx) for f in folds]
-    init = torch.Generator().manual_seed(int(train_cfg["seed"]))
     model = StackedDenseGCN(
-        len(folds),
+        len(train_idx),
         in_channels=graphs.readings.shape[-1],
         widths=model_widths(model_cfg),
         num_nodes=graphs.readings.shape[1],
         hidden_channels=int(model_cfg["hidden_channels"]),
         head_activation=model_cfg.get("head_activation"),
     )
-    model.reset_parameters(init)
+    model.reset_parameters(torch.Generator().manual_seed(int(train_cfg["seed"])))
     model.to(device)
     adj = normalized_adjacency(graphs.edge_index, graphs.readings.shape[1])
-    # scaling statistics come from each fold's training part only
+    # scaling statistics come from each member's training part only
     scale = fit_stacked_scalers(graphs.readings, train_idx, str(train_cfg["scaling"]))
     epochs = int(train_cfg["epochs"])
     bar = tqdm(total=epochs, desc="epochs", unit="ep", disable=not progress, leave=False)
@@ -143,50 +156,97 @@ def cross_validate(
             scale=scale,
             on_epoch=on_epoch,
         )
-    return CVResult(folds, history, time.perf_counter() - start)
+    return FittedMembers(model, history, adj, scale, time.perf_counter() - start)
+
+
+def cross_validate(
+    graphs: TactileGraphs,
+    model_cfg: Mapping[str, Any],
+    train_cfg: Mapping[str, Any],
+    device: torch.device,
+    progress: bool = False,
+) -> CVResult:
+    """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
+    folds = cv_folds(
+        graphs.labels.numpy(),
+        int(train_cfg["rounds"]),
+        int(train_cfg["folds"]),
+        int(train_cfg["seed"]),
+    )
+    fitted = fit_members(
+        graphs,
+        [torch.from_numpy(f.train_idx) for f in folds],
+        [torch.from_numpy(f.val_idx) for f in folds],
+        model_cfg,
+        train_cfg,
+        device,
+        progress,
+    )
+    return CVResult(folds, fitted.history, fitted.seconds)
+
+
+def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
+    """Tags of a training run: what it is, the profile, the code and the data it used."""
+    from .tracking import PARENT_RUN_ENV, PARENT_TAG, git_commit
+
+    tags = {
+        "tactilegcn.kind": kind,
+        "tactilegcn.profile": str(conf["train"]["profile"]),
+        "git.commit": git_commit(),
+        "model.widths": "-".join(map(str, model_widths(conf["model"]))),
+        **{f"data.sha256.{k}": v for k, v in graphs.meta["sources"].items()},
+    }
+    if os.environ.get(PARENT_RUN_ENV):
+        tags[PARENT_TAG] = os.environ[PARENT_RUN_ENV]
+    return tags
+
+
+def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
+    """The resolved config, flattened, as MLflow params."""
+    from .tracking import flatten
+
+    # data.files is identity (tagged as checksums); pipeline/sweep describe the caller, not the run
+    params = flatten({k: v for k, v in conf.items() if k not in ("data", "pipeline", "sweep")})
+    params["data.raw_dir"] = str(conf["data"]["raw_dir"])
+    return params
+
+
+def prepare(cfg: Any) -> dict[str, Any]:
+    """Resolved config as plain data, with the process set up as it asks (threads)."""
+    from omegaconf import OmegaConf
+
+    conf = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
+    if int(conf["train"].get("threads") or 0) > 0:
+        torch.set_num_threads(int(conf["train"]["threads"]))
+    return conf
 
 
 def train(cfg: Any) -> dict[str, float]:
     """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
     import mlflow
-    from omegaconf import OmegaConf
 
-    from .tracking import PARENT_RUN_ENV, PARENT_TAG, flatten, git_commit, setup_experiment
+    from .tracking import setup_experiment
 
-    conf = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
+    conf = prepare(cfg)
     tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
-    if int(tcfg.get("threads") or 0) > 0:
-        torch.set_num_threads(int(tcfg["threads"]))
     device = resolve_device(str(tcfg["device"]))
     graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
-    widths = model_widths(mcfg)
     name = f"depth{mcfg['depth']}-k{gcfg['k']}"
-    progress = not os.environ.get("CI")
-
     experiment_id = setup_experiment(conf["tracking"])
-    tags = {
-        "tactilegcn.kind": "configuration",
-        "tactilegcn.profile": str(tcfg["profile"]),
-        "git.commit": git_commit(),
-        "model.widths": "-".join(map(str, widths)),
-        **{f"data.sha256.{k}": v for k, v in graphs.meta["sources"].items()},
-    }
-    if os.environ.get(PARENT_RUN_ENV):
-        tags[PARENT_TAG] = os.environ[PARENT_RUN_ENV]
-    params = flatten({k: v for k, v in conf.items() if k != "data"})
-    params["data.raw_dir"] = str(conf["data"]["raw_dir"])
     log.info(
         "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
         name,
         tcfg["rounds"],
         tcfg["folds"],
         tcfg["epochs"],
-        "-".join(map(str, widths)),
+        "-".join(map(str, model_widths(mcfg))),
         device,
     )
-    with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
-        mlflow.log_params(params)
-        result = cross_validate(graphs, mcfg, tcfg, device, progress=progress)
+    with mlflow.start_run(
+        experiment_id=experiment_id, run_name=name, tags=run_tags(conf, graphs, "configuration")
+    ) as run:
+        mlflow.log_params(run_params(conf))
+        result = cross_validate(graphs, mcfg, tcfg, device, progress=not os.environ.get("CI"))
         summary = result.summary(int(tcfg["rounds"]))
         _log_results(run.info.run_id, conf, result, summary)
     log.info(

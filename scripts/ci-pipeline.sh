@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# CI pipeline check, run in a fresh clone: the whole pipeline on the `ci` profile, then the
+# report files, DVC's no-op rerun and a k-list change that must rerun only what it touches.
+# Changes params.yaml of the checkout it runs in, so run it in a scratch clone only.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+bash scripts/setup-env.sh
+export PATH="$PWD/.venv/bin:$PATH"
+
+tactilegcn export-params train=ci
+echo "ci-pipeline: dvc repro (ci profile)"
+dvc repro
+
+echo "ci-pipeline: checking reports/"
+for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxel_coordinates.md \
+         tables/depth_sweep.md tables/connectivity_sweep.md tables/generalization.md \
+         tables/generalization.csv figures/tactile_graph_3d.png figures/sample_graphs_stable.png \
+         figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png; do
+  [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
+done
+python - <<'PY'
+import json, sys
+m = json.load(open("reports/metrics.json"))
+if not m["dataset_matches_paper"] or m["profile"] != "ci":
+    sys.exit(f"ci-pipeline: unexpected report headline {m}")
+PY
+python - <<'PY'
+# the dataset table must equal the paper's, checked against the paper's own numbers
+import pandas as pd
+from tactilegcn import paper
+t = pd.read_csv("reports/tables/dataset.csv", index_col=0)
+for row, counts in paper.DATASET.items():
+    assert tuple(int(v) for v in t.loc[row]) == tuple(counts), (row, tuple(t.loc[row]), counts)
+PY
+
+echo "ci-pipeline: a second dvc repro must do nothing"
+again=$(dvc repro 2>&1)
+if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
+dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
+
+echo "ci-pipeline: changing only the k list reruns only sweep_connectivity and report"
+sed -i 's/^    ks: .*/    ks: 0,1,3/' params.yaml
+changed=$(dvc repro 2>&1)
+ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
+expected="Running stage 'report' Running stage 'sweep_connectivity' "
+[[ "$ran" == "$expected" ]] || { echo "ci-pipeline: ran [$ran], expected [$expected]" >&2; exit 1; }
+git checkout -- params.yaml
+echo "ci-pipeline: ok"

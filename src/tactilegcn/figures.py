@@ -1,0 +1,505 @@
+"""The report's figures: the tactile graph, sample graphs and the paper's two accuracy studies.
+
+Every function renders one PNG with matplotlib's Agg backend (no display needed), writes it
+atomically (an interrupted run never leaves a half-written figure under the final name) and returns
+the labels of the series it plotted, in legend order, so callers and tests can check what was drawn.
+Titles and axis labels follow the paper's.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .files import atomic_path
+from .paper import CONNECTIVITY, DEPTH_WIDTH, DepthWidthPoint
+
+FINGER_NAMES = ("index (ff)", "middle (mf)", "thumb (th)")  # reading columns 0, 1, 2
+
+BEST_LABEL = "ours, best epoch (paper protocol)"
+FINAL_LABEL = "ours, final epoch (selection-free)"
+PAPER_LABEL = "paper (IJCNN 2019)"
+
+DEPTH_TITLE = "Validation Accuracy vs Network Depth (and Width)"
+DEPTH_XLABEL = "Network Depth [layers]"
+K_TITLE = "Validation Accuracy vs Connectivity"
+K_XLABEL = "Connectivity [k]"
+ACC_YLABEL = "Accuracy [%/100]"
+
+_DPI = 150
+_FONT = {"font.size": 10, "axes.titlesize": 11, "legend.fontsize": 9}
+# Marker and line style per series; colour carries width (depth figure) or nothing (k figure).
+_STYLE = {
+    BEST_LABEL: {"marker": "o", "linestyle": "-", "filled": True},
+    FINAL_LABEL: {"marker": "s", "linestyle": ":", "filled": True},
+    PAPER_LABEL: {"marker": "D", "linestyle": "--", "filled": False},
+}
+_SERIES_COLOR = {BEST_LABEL: "tab:blue", FINAL_LABEL: "tab:orange", PAPER_LABEL: "0.25"}
+_NEUTRAL = "0.35"
+# Our two series are shifted sideways by this much (in x units) so their error bars do not hide
+# one another; the paper's points stay at their true x.
+_DODGE = {
+    BEST_LABEL: -0.12,
+    FINAL_LABEL: 0.12,
+    PAPER_LABEL: 0.0,
+}  # the trend lines of the depth figure, whose points are coloured by width
+
+
+# -- helpers ------------------------------------------------------------------------------------
+def _pyplot():
+    """pyplot on the Agg backend: figures render to files on machines without a display."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | os.PathLike) -> None:
+    """Write ``fig`` as PNG to ``path`` atomically, then close it (also when saving fails)."""
+    plt = _pyplot()
+    try:
+        with atomic_path(path) as tmp:
+            # The temporary name ends in ".part", so the format cannot come from the suffix.
+            fig.savefig(tmp, format="png", dpi=_DPI, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+
+
+def _undirected_pairs(edge_index: Any, num_nodes: int) -> list[tuple[int, int]]:
+    """Distinct node pairs (i < j) of an ``edge_index`` [2, E]; reverse edges and loops dropped."""
+    edges = np.asarray(edge_index)
+    if edges.ndim != 2 or edges.shape[0] != 2:
+        raise ValueError(f"edge_index must have shape [2, E], got {list(edges.shape)}")
+    if edges.size and (edges.min() < 0 or edges.max() >= num_nodes):
+        raise ValueError(f"edge_index refers to nodes outside 0..{num_nodes - 1}")
+    pairs = {(min(s, t), max(s, t)) for s, t in edges.T.tolist() if s != t}
+    return sorted(pairs)
+
+
+def _check_coords(coords_in: np.ndarray) -> np.ndarray:
+    coords = np.asarray(coords_in, dtype=np.float64)
+    if coords.ndim != 2 or coords.shape[1] != 3 or len(coords) == 0:
+        raise ValueError(f"coords_in must have shape [N, 3], got {list(coords.shape)}")
+    return coords
+
+
+def _records(rows: Any, required: Sequence[str], what: str) -> list[dict[str, Any]]:
+    """``rows`` (mappings or a DataFrame) as dicts, refusing empty input and missing keys."""
+    if hasattr(rows, "to_dict") and hasattr(rows, "columns"):  # a pandas DataFrame
+        records = rows.to_dict("records")
+    elif isinstance(rows, Mapping):  # iterating it would silently yield its keys
+        raise ValueError(f"{what}: rows must be a sequence of mappings or a DataFrame, not one")
+    else:
+        records = [dict(r) for r in rows]
+    if not records:
+        raise ValueError(f"{what}: rows is empty, there is nothing to plot")
+    for i, rec in enumerate(records):
+        missing = [key for key in required if key not in rec]
+        if missing:
+            raise ValueError(
+                f"{what}: row {i} lacks the key {missing[0]!r} (needs {list(required)})"
+            )
+    return records
+
+
+def _number(value: Any) -> float:
+    """A float, with None (and NaN) as NaN: a missing value, drawn as no point or no error bar."""
+    return math.nan if value is None else float(value)
+
+
+def _integer(rec: Mapping[str, Any], key: str, what: str) -> int:
+    value = _number(rec[key])
+    if not math.isfinite(value) or value != int(value):
+        raise ValueError(f"{what}: {key!r} must be an integer, got {rec[key]!r}")
+    return int(value)
+
+
+def _column(records: Iterable[Mapping[str, Any]], key: str) -> np.ndarray:
+    """Values of ``key`` as floats; an absent key (optional std columns) gives NaN."""
+    return np.array([_number(r.get(key)) for r in records], dtype=np.float64)
+
+
+def _ours(
+    records: list[dict[str, Any]], x_key: str, what: str
+) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray]], list[dict[str, Any]]]:
+    """Sorted x values and (mean, std) per protocol, refusing duplicate x and all-missing data."""
+    xs = [_integer(r, x_key, what) for r in records]
+    dupes = sorted({x for x in xs if xs.count(x) > 1})
+    if dupes:
+        raise ValueError(f"{what}: more than one row for {x_key} = {dupes}")
+    order = np.argsort(xs, kind="stable")
+    records = [records[i] for i in order]
+    series = {
+        BEST_LABEL: (_column(records, "acc_best_epoch"), _column(records, "acc_best_epoch_std")),
+        FINAL_LABEL: (_column(records, "acc_final"), _column(records, "acc_final_std")),
+    }
+    if not any(np.isfinite(mean).any() for mean, _ in series.values()):
+        raise ValueError(f"{what}: every accuracy is missing (None/NaN), there is nothing to plot")
+    return np.array(xs)[order], series, records
+
+
+def _style_handle(label: str, color: str):
+    from matplotlib.lines import Line2D
+
+    style = _STYLE[label]
+    return Line2D(
+        [],
+        [],
+        color=color,
+        marker=style["marker"],
+        linestyle=style["linestyle"],
+        markerfacecolor=color if style["filled"] else "white",
+        markeredgecolor=color,
+        markersize=6,
+    )
+
+
+def _errorbars(ax, x: np.ndarray, mean: np.ndarray, std: np.ndarray, color: Any) -> None:
+    """Error bars only where a std exists: NaN/None std means "not measured", not zero."""
+    ok = np.isfinite(mean) & np.isfinite(std)
+    if ok.any():
+        ax.errorbar(
+            x[ok], mean[ok], yerr=std[ok], fmt="none", ecolor=color, elinewidth=1.1, capsize=3
+        )
+
+
+def _finish_accuracy_axes(ax, title: str, xlabel: str, xticks: Sequence[int]) -> None:
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ACC_YLABEL)
+    ax.set_xticks(list(xticks))
+    ax.grid(True, color="0.9", linewidth=0.6)
+    ax.set_axisbelow(True)
+
+
+# -- the tactile graph --------------------------------------------------------------------------
+def plot_tactile_graph_3d(
+    coords_in: np.ndarray,
+    edge_index: Any,
+    path: str | os.PathLike,
+    *,
+    title: str = "Tactile graph (k = 0)",
+) -> list[str]:
+    """3-D view of the taxels and the edges between them (the paper's tactile-graph figure).
+
+    Args:
+        coords_in: taxel positions [24, 3] (X, Y, Z) in inches; row t is taxel t+1.
+        edge_index: [2, E] tensor or array of 0-based node indices; a pair connected both ways
+            is drawn once.
+        path: the PNG to write.
+        title: figure title.
+
+    Returns:
+        The legend labels: ``["taxels", "edges"]`` (``["taxels"]`` for a graph without edges).
+    """
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    coords = _check_coords(coords_in)
+    pairs = _undirected_pairs(edge_index, len(coords))
+    node_style = {"color": "tab:blue", "markeredgecolor": "navy"}
+    edge_style = {"color": "0.2", "linewidth": 1.2}
+    handles = [Line2D([], [], marker="o", linestyle="none", **node_style)]
+    labels = ["taxels"]
+    if pairs:
+        handles.append(Line2D([], [], **edge_style))
+        labels.append("edges")
+
+    with plt.rc_context(_FONT):
+        fig = plt.figure(figsize=(7.5, 6.5))
+        ax = fig.add_subplot(projection="3d")
+        for i, j in pairs:
+            ax.plot(*coords[[i, j]].T, **edge_style)
+        ax.scatter(*coords.T, s=60, color="tab:blue", edgecolor="navy", depthshade=False)
+        # Offset the numbers a little towards +Y (off the sensor surface) so they clear the dots.
+        offset = 0.03 * np.ptp(coords, axis=0).max()
+        for t, (x, y, z) in enumerate(coords, start=1):
+            ax.text(x, y + offset, z, str(t), fontsize=8, ha="center", va="bottom", zorder=5)
+        ax.set_title(title)
+        ax.set_xlabel("X (in)")
+        ax.set_ylabel("Y (in)")
+        ax.set_zlabel("Z (in)")
+        # Equal scale on the three axes: the sensor's shape must not be distorted.
+        ax.set_box_aspect(np.maximum(np.ptp(coords, axis=0), 1e-9))
+        # Y is the sensor's shallow axis: few ticks, or their labels run into one another.
+        ax.yaxis.set_major_locator(MaxNLocator(3, steps=[1, 2, 5, 10]))
+        ax.yaxis.labelpad = 8
+        ax.view_init(elev=25, azim=-60)
+        ax.legend(handles, labels, loc="upper left")
+        _save(fig, path)
+    return labels
+
+
+def plot_sample_graphs(
+    readings: np.ndarray,
+    coords_in: np.ndarray,
+    edge_indices: Mapping[int, Any],
+    path: str | os.PathLike,
+    title: str | None = None,
+    *,
+    value_range: tuple[float, float] | None = None,
+) -> list[str]:
+    """One grasp's readings as tactile graphs: one row per k, one column per finger.
+
+    Each panel shows the finger's readings as a contour plot over the taxel plane (X horizontal,
+    Z vertical, the plane the kNN graphs are built in), the taxels as blue semi-transparent
+    circles and the graph's edges as black lines (a kNN edge and its reverse drawn once).
+
+    Circle area grows with ``|reading - median|``, the reading's deviation from that finger's
+    median over its 24 taxels, on one scale for all panels. The raw value is not used because its
+    direction with respect to pressure is not assumed here (BioTac electrode values can fall as
+    pressure rises); the deviation highlights the taxels that differ from the rest either way.
+
+    Args:
+        readings: [24, 3] raw readings of one grasp; column 0 ff, 1 mf, 2 th.
+        coords_in: taxel positions [24, 3] (X, Y, Z) in inches.
+        edge_indices: k -> ``edge_index`` [2, E], in the row order wanted (e.g. k = 0, 2, 4, 8).
+        path: the PNG to write.
+        title: optional figure title.
+        value_range: colour scale (vmin, vmax); default the readings' own range. The paper uses
+            (0, 4096), the full ADC range, which leaves little contrast on typical grasps.
+
+    Returns:
+        The panel titles, row by row (``len(edge_indices) * 3`` of them), e.g. "k = 2 · index (ff)".
+    """
+    plt = _pyplot()
+    from matplotlib.collections import LineCollection
+    from matplotlib.ticker import MaxNLocator
+    from matplotlib.tri import Triangulation
+
+    coords = _check_coords(coords_in)
+    values = np.asarray(readings, dtype=np.float64)
+    if values.shape != (len(coords), len(FINGER_NAMES)):
+        raise ValueError(
+            f"readings must have shape [{len(coords)}, {len(FINGER_NAMES)}], "
+            f"got {list(values.shape)}"
+        )
+    if not np.isfinite(values).all():
+        raise ValueError("readings contain NaN or infinite values")
+    if not edge_indices:
+        raise ValueError("edge_indices is empty: give at least one k -> edge_index")
+    pairs = {k: _undirected_pairs(e, len(coords)) for k, e in edge_indices.items()}
+
+    vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
+    if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
+        vmin, vmax = vmin - 1.0, vmax + 1.0
+    # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
+    levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
+    if value_range is not None:
+        levels = levels[(levels >= vmin) & (levels <= vmax)]
+    extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
+
+    deviation = np.abs(values - np.median(values, axis=0))
+    scale = deviation.max()
+    sizes = 20.0 + 300.0 * (deviation / scale if scale > 0 else deviation)
+    # Pad the panels so the circles of the outermost taxels are not cut off.
+    pad = 0.08 * np.ptp(coords[:, [0, 2]], axis=0).max()
+
+    x, z = coords[:, 0], coords[:, 2]
+    tri = Triangulation(x, z)
+    n_rows = len(pairs)
+    titles: list[str] = []
+    with plt.rc_context(_FONT):
+        fig, axes = plt.subplots(
+            n_rows,
+            len(FINGER_NAMES),
+            figsize=(11.0, 2.75 * n_rows + (0.5 if title else 0.2)),
+            squeeze=False,
+            sharex=True,
+            sharey=True,
+            layout="constrained",
+        )
+        mappable = None
+        for row, (k, k_pairs) in enumerate(pairs.items()):
+            segments = [coords[[i, j]][:, [0, 2]] for i, j in k_pairs]
+            for col, finger in enumerate(FINGER_NAMES):
+                ax = axes[row, col]
+                mappable = ax.tricontourf(
+                    tri, values[:, col], levels=levels, cmap="YlOrRd", extend=extend
+                )
+                ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8))
+                ax.scatter(
+                    x,
+                    z,
+                    s=sizes[:, col],
+                    color="#1f4fff",
+                    alpha=0.5,
+                    edgecolor="navy",
+                    linewidth=0.6,
+                    zorder=3,
+                )
+                panel = f"k = {k} · {finger}"
+                titles.append(panel)
+                ax.set_title(panel)
+                ax.set_aspect("equal")
+                ax.set_xlim(x.min() - pad, x.max() + pad)
+                ax.set_ylim(z.min() - pad, z.max() + pad)
+                if row == n_rows - 1:
+                    ax.set_xlabel("X (in)")
+                if col == 0:
+                    ax.set_ylabel("Z (in)")
+        fig.colorbar(mappable, ax=axes, label="raw electrode reading", shrink=0.9, aspect=30)
+        if title:
+            fig.suptitle(title)
+        _save(fig, path)
+    return titles
+
+
+# -- the accuracy studies -----------------------------------------------------------------------
+def plot_accuracy_vs_depth(
+    rows: Any,
+    path: str | os.PathLike,
+    paper: Sequence[DepthWidthPoint] | None = DEPTH_WIDTH,
+) -> list[str]:
+    """Validation accuracy per network depth, coloured by the last layer's width, with the paper's.
+
+    Args:
+        rows: mappings (or a DataFrame), one per depth, with keys ``depth``, ``width`` (features
+            of the last GCN layer), ``acc_best_epoch`` and ``acc_final``; ``acc_best_epoch_std``
+            and ``acc_final_std`` (std over rounds) are optional, None/NaN or absent meaning no
+            error bar.
+        path: the PNG to write.
+        paper: the paper's (depth, width, acc) points to overlay; None or empty for none.
+
+    Returns:
+        The legend labels: one "Width w" per width (ours and the paper's, ascending), then the
+        series styles: ours best epoch, ours final epoch and, when overlaid, the paper.
+
+    Raises:
+        ValueError: ``rows`` is empty, a row lacks a needed key, or a depth repeats.
+    """
+    what = "plot_accuracy_vs_depth"
+    records = _records(rows, ("depth", "width", "acc_best_epoch", "acc_final"), what)
+    depth, series, records = _ours(records, "depth", what)
+    width = np.array([_integer(r, "width", what) for r in records])
+    paper = list(paper or ())
+
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+
+    widths = sorted({*width.tolist(), *(p.width for p in paper)})
+    cmap = plt.get_cmap("tab10")
+    color = {w: cmap(i % 10) for i, w in enumerate(widths)}
+    styles = [BEST_LABEL, FINAL_LABEL] + ([PAPER_LABEL] if paper else [])
+
+    with plt.rc_context(_FONT):
+        fig, ax = plt.subplots(figsize=(9.0, 4.6))
+        points = {label: (depth, mean, std, width) for label, (mean, std) in series.items()}
+        if paper:
+            p_depth = np.array([p.depth for p in paper])
+            p_acc = np.array([p.acc for p in paper], dtype=np.float64)
+            p_width = np.array([p.width for p in paper])
+            points[PAPER_LABEL] = (p_depth, p_acc, np.full(len(paper), np.nan), p_width)
+        for label in styles:
+            xs, mean, std, ws = points[label]
+            xs = xs + _DODGE[label]
+            style = _STYLE[label]
+            ax.plot(xs, mean, color=_NEUTRAL, linestyle=style["linestyle"], lw=1.0, zorder=1)
+            for w in np.unique(ws):
+                sel = ws == w
+                _errorbars(ax, xs[sel], mean[sel], std[sel], color[w])
+                ax.plot(
+                    xs[sel],
+                    mean[sel],
+                    linestyle="none",
+                    marker=style["marker"],
+                    markersize=6.5,
+                    color=color[w],
+                    markerfacecolor=color[w] if style["filled"] else "white",
+                    markeredgewidth=1.4,
+                    zorder=3,
+                )
+        xticks = sorted({*depth.tolist(), *(p.depth for p in paper)})
+        _finish_accuracy_axes(ax, DEPTH_TITLE, DEPTH_XLABEL, xticks)
+
+        handles = [
+            Line2D([], [], linestyle="none", marker="s", markersize=8, color=color[w])
+            for w in widths
+        ]
+        handles += [_style_handle(label, _NEUTRAL) for label in styles]
+        labels = [f"Width {w}" for w in widths] + styles
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        _save(fig, path)
+    return labels
+
+
+def plot_accuracy_vs_k(
+    rows: Any,
+    path: str | os.PathLike,
+    paper: Mapping[int, float] | None = CONNECTIVITY,
+) -> list[str]:
+    """Validation accuracy per graph connectivity k (0 = hand-made graph), with the paper's.
+
+    Args:
+        rows: mappings (or a DataFrame), one per k, with keys ``k``, ``acc_best_epoch`` and
+            ``acc_final``; ``acc_best_epoch_std`` and ``acc_final_std`` are optional, None/NaN
+            or absent meaning no error bar.
+        path: the PNG to write.
+        paper: the paper's k -> accuracy curve to overlay; None or empty for none.
+
+    Returns:
+        The legend labels: ours best epoch, ours final epoch and, when overlaid, the paper.
+
+    Raises:
+        ValueError: ``rows`` is empty, a row lacks a needed key, or a k repeats.
+    """
+    what = "plot_accuracy_vs_k"
+    records = _records(rows, ("k", "acc_best_epoch", "acc_final"), what)
+    ks, series, _ = _ours(records, "k", what)
+    paper = dict(paper or {})
+
+    plt = _pyplot()
+    labels = [BEST_LABEL, FINAL_LABEL] + ([PAPER_LABEL] if paper else [])
+
+    with plt.rc_context(_FONT):
+        fig, ax = plt.subplots(figsize=(9.0, 4.2))
+        points = {label: (ks, mean, std) for label, (mean, std) in series.items()}
+        if paper:
+            p_k = np.array(sorted(paper))
+            p_acc = np.array([paper[k] for k in p_k], dtype=np.float64)
+            points[PAPER_LABEL] = (p_k, p_acc, np.full(len(p_k), np.nan))
+        handles = []
+        for label in labels:
+            xs, mean, std = points[label]
+            xs = xs + _DODGE[label]
+            c = _SERIES_COLOR[label]
+            _errorbars(ax, xs, mean, std, c)
+            style = _STYLE[label]
+            (line,) = ax.plot(
+                xs,
+                mean,
+                color=c,
+                marker=style["marker"],
+                linestyle=style["linestyle"],
+                markersize=6,
+                markerfacecolor=c if style["filled"] else "white",
+                markeredgewidth=1.3,
+                linewidth=1.4,
+                label=label,
+                zorder=3,
+            )
+            handles.append(line)
+        lo, hi = min(*ks.tolist(), *paper), max(*ks.tolist(), *paper)
+        # Every k on a short axis, every other one (as the paper) on a long one.
+        xticks = list(range(lo, hi + 1, 1 if hi - lo <= 12 else 2))
+        _finish_accuracy_axes(ax, K_TITLE, K_XLABEL, xticks)
+        # Outside the axes, as in the depth figure: inside it could hide points wherever they lie.
+        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        _save(fig, path)
+    return labels
+
+
+__all__ = [
+    "FINGER_NAMES",
+    "plot_accuracy_vs_depth",
+    "plot_accuracy_vs_k",
+    "plot_sample_graphs",
+    "plot_tactile_graph_3d",
+]

@@ -1,0 +1,116 @@
+"""Reading runs back from MLflow, and the small per-stage results files DVC tracks.
+
+A training stage writes ``{results_dir}/{stage}/metrics.json`` naming the MLflow run(s) it
+logged; the report resolves those names in MLflow, so it never mixes runs of other pipeline runs
+or profiles, and fails loudly when the store lacks one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .files import atomic_path
+
+SUMMARY = {  # metric key in MLflow -> column in the points tables
+    "val/acc_best_epoch": "acc_best_epoch",
+    "val/acc_best_epoch_std": "acc_best_epoch_std",
+    "val/acc_final": "acc_final",
+    "val/acc_final_std": "acc_final_std",
+}
+
+
+class MissingRunError(LookupError):
+    """MLflow lacks a run (or a metric) that a results file refers to."""
+
+
+def write_json(path: str | Path, payload: Mapping[str, Any]) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(payload, indent=2, sort_keys=False) + "\n")
+
+
+def read_json(path: str | Path, stage: str) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise MissingRunError(
+            f"{path}: results of stage '{stage}' not found; run `dvc repro {stage}`"
+        )
+    return json.loads(path.read_text())
+
+
+def child_runs(client: Any, parent_run_id: str) -> list[Any]:
+    """The configuration runs nested under a sweep's parent run."""
+    try:
+        parent = client.get_run(parent_run_id)
+    except Exception as exc:  # MlflowException: RESOURCE_DOES_NOT_EXIST
+        raise MissingRunError(
+            f"MLflow store {client.tracking_uri!r} has no run {parent_run_id}: rerun the stage "
+            f"that logged it (`dvc repro -f <stage>`) or point MLFLOW_TRACKING_URI at its store"
+        ) from exc
+    runs = client.search_runs(
+        [parent.info.experiment_id],
+        filter_string=f"tags.`mlflow.parentRunId` = '{parent_run_id}'",
+        max_results=10_000,
+    )
+    return list(runs)
+
+
+def sweep_points(runs: Sequence[Any]) -> list[dict[str, Any]]:
+    """One row per configuration run: depth, k, last width and the summary metrics."""
+    rows = []
+    for run in runs:
+        m, tags = run.data.metrics, run.data.tags
+        missing = [key for key in ("model.depth", "graph.k", *SUMMARY) if key not in m]
+        if missing:
+            raise MissingRunError(f"MLflow run {run.info.run_id} lacks metric(s) {missing}")
+        widths = tags.get("model.widths", "")
+        rows.append(
+            {
+                "depth": int(m["model.depth"]),
+                "k": int(m["graph.k"]),
+                "width": int(widths.split("-")[-1]) if widths else None,
+                **{col: float(m[key]) for key, col in SUMMARY.items()},
+                "run_id": run.info.run_id,
+            }
+        )
+    return sorted(rows, key=lambda r: (r["depth"], r["k"]))
+
+
+def write_sweep_summary(
+    client: Any, parent_run_id: str, name: str, profile: str, out_dir: str | Path
+) -> dict[str, Any]:
+    """Write ``metrics.json`` (for ``dvc metrics``) and ``points.csv`` (for ``dvc plots``)."""
+    import pandas as pd
+
+    points = sweep_points(child_runs(client, parent_run_id))
+    if not points:
+        raise MissingRunError(f"sweep {name!r} (parent run {parent_run_id}) logged no runs")
+    out_dir = Path(out_dir)
+    best = max(points, key=lambda r: r["acc_final"])
+    payload = {
+        "sweep": name,
+        "profile": profile,
+        "parent_run_id": parent_run_id,
+        "runs": len(points),
+        "best_final": {k: best[k] for k in ("depth", "k", "acc_final", "acc_best_epoch")},
+        "points": {
+            f"depth{r['depth']}_k{r['k']}": {
+                key: value
+                for key, value in r.items()
+                if key not in ("depth", "k", "run_id", "width") and not _nan(value)
+            }
+            for r in points
+        },
+    }
+    write_json(out_dir / "metrics.json", payload)
+    frame = pd.DataFrame(points).drop(columns=["run_id"])
+    with atomic_path(out_dir / "points.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    return payload
+
+
+def _nan(value: Any) -> bool:
+    return isinstance(value, float) and math.isnan(value)

@@ -1,0 +1,130 @@
+"""The report's tables, as DataFrames, with a small Markdown renderer.
+
+Each builder takes plain inputs (paths, points read back from MLflow, the paper's constants) so
+it can be tested on fixed values.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from . import paper
+from .config import ORIENTATIONS, DataConfig
+from .files import atomic_path
+from .schema import read_grasps
+from .sensor import taxel_coordinates_in
+
+ORIENTATION_NAMES = {"palm_down": "Palm Down", "palm_side": "Palm Side", "palm_45": "Palm 45"}
+COUNT_COLUMNS = ("train_stable", "train_slip", "test_stable", "test_slip")
+
+
+def dataset_table(data: DataConfig) -> pd.DataFrame:
+    """Stable/slip counts per orientation and split, counted from the downloaded CSVs."""
+    counts = {o: dict.fromkeys(COUNT_COLUMNS, 0) for o in ORIENTATIONS}
+    for spec in data.files:
+        labels = read_grasps(data.raw_dir / spec.name).labels  # counted, not taken from config
+        counts[spec.orientation][f"{spec.split}_stable"] += int((labels == 0).sum())
+        counts[spec.orientation][f"{spec.split}_slip"] += int((labels == 1).sum())
+    frame = pd.DataFrame.from_dict(counts, orient="index", columns=list(COUNT_COLUMNS))
+    frame.loc["total"] = frame.sum()
+    frame.index.name = "configuration"
+    return frame
+
+
+def dataset_mismatches(frame: pd.DataFrame) -> list[str]:
+    """Cells where the counted dataset differs from the paper's table (empty: identical)."""
+    out = []
+    for row, counts in paper.DATASET.items():
+        for col, want in zip(COUNT_COLUMNS, counts, strict=True):
+            got = int(frame.loc[row, col]) if row in frame.index else None
+            if got != want:
+                out.append(f"{row}/{col}: paper {want}, data {got}")
+    return out
+
+
+def taxel_table() -> pd.DataFrame:
+    coords = taxel_coordinates_in()
+    frame = pd.DataFrame(coords, columns=["x_in", "y_in", "z_in"])
+    frame.insert(0, "taxel", range(1, len(coords) + 1))
+    return frame
+
+
+def depth_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """Depth sweep: the paper's accuracy beside ours under both protocols."""
+    paper_acc = {p.depth: p.acc for p in paper.DEPTH_WIDTH}
+    rows = [
+        {
+            "depth": p["depth"],
+            "width": p["width"],
+            "paper": paper_acc.get(p["depth"]),
+            "ours_best_epoch": p["acc_best_epoch"],
+            "ours_best_epoch_std": p["acc_best_epoch_std"],
+            "ours_final": p["acc_final"],
+            "ours_final_std": p["acc_final_std"],
+        }
+        for p in sorted(points, key=lambda p: p["depth"])
+    ]
+    return pd.DataFrame(rows)
+
+
+def connectivity_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """Connectivity sweep: the paper's accuracy (odd k and 0 only) beside ours."""
+    rows = [
+        {
+            "k": p["k"],
+            "paper": paper.CONNECTIVITY.get(p["k"]),
+            "ours_best_epoch": p["acc_best_epoch"],
+            "ours_best_epoch_std": p["acc_best_epoch_std"],
+            "ours_final": p["acc_final"],
+            "ours_final_std": p["acc_final_std"],
+        }
+        for p in sorted(points, key=lambda p: p["k"])
+    ]
+    return pd.DataFrame(rows)
+
+
+def generalization_table(test: Mapping[str, Mapping[str, Any]]) -> pd.DataFrame:
+    """Generalization: per test set, the paper's four metrics beside ours (mean and std)."""
+    rows = []
+    for name, ref in paper.GENERALIZATION.items():
+        if name not in test:
+            raise KeyError(f"generalization results lack test set {name!r}")
+        ours = test[name]
+        row: dict[str, Any] = {"test_set": name, "n": ours.get("n")}
+        for key, ref_value in zip(("acc", "precision", "recall", "f1"), ref, strict=True):
+            row[f"paper_{key}"] = ref_value
+            row[f"ours_{key}"] = ours[key]
+            row[f"ours_{key}_std"] = ours.get(f"{key}_std")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _cell(value: Any, digits: int) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def to_markdown(frame: pd.DataFrame, digits: int = 3, index: bool = False) -> str:
+    """A GitHub-flavoured Markdown table (no extra dependency)."""
+    frame = frame.reset_index() if index else frame
+    header = [str(c) for c in frame.columns]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in frame.itertuples(index=False):
+        lines.append("| " + " | ".join(_cell(v, digits) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(frame: pd.DataFrame, stem: Path, index: bool = False, digits: int = 3) -> None:
+    """Write ``stem.csv`` and ``stem.md`` atomically."""
+    with atomic_path(stem.with_suffix(".csv")) as tmp:
+        frame.to_csv(tmp, index=index)
+    with atomic_path(stem.with_suffix(".md")) as tmp:
+        tmp.write_text(to_markdown(frame, digits=digits, index=index))
