@@ -78,6 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "generalize":
+        import torch
+
+        # Before torch starts its thread pool (the flag is per thread; see train.py): denormal
+        # floats otherwise make CPU training several times slower.
+        torch.set_flush_denormal(True)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",

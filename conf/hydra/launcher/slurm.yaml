@@ -1,0 +1,17 @@
+# SLURM via submitit: `python train.py -m hydra/launcher=slurm hydra.launcher.partition=gpu ...`
+# One job per configuration; each trains all rounds x folds fold-models of it on one GPU.
+# Point MLFLOW_TRACKING_URI at a shared `mlflow server` (see README, "Scaling out") so that
+# jobs on other nodes log to one store; the sweep's parent run id reaches them via the
+# environment (submitit copies it into the job).
+defaults:
+  - submitit_slurm
+
+partition: null          # your cluster's partition
+timeout_min: 60
+nodes: 1
+tasks_per_node: 1
+cpus_per_task: 4
+gpus_per_node: 1
+mem_gb: 16
+array_parallelism: 32    # at most this many configurations at once
+submitit_folder: ${hydra.sweep.dir}/.submitit/%j
