@@ -105,7 +105,6 @@ hydra:
     dir: outputs/train
   sweep:
     dir: multirun
-    subdir: ${hydra.job.num}
   callbacks:
     mlflow_sweep:
       _target_: tactilegcn.tracking.MlflowSweepCallback

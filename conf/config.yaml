@@ -21,8 +21,7 @@ hydra:
   run:
     dir: outputs/train      # fixed names (git-ignored): no timestamped folders
   sweep:
-    dir: multirun
-    subdir: ${hydra.job.num}
+    dir: multirun           # jobs in multirun/<job number> (Hydra's default subdir)
   callbacks:
     mlflow_sweep:           # one MLflow parent run per multirun
       _target_: tactilegcn.tracking.MlflowSweepCallback

@@ -45,4 +45,14 @@ ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
 expected="Running stage 'report' Running stage 'sweep_connectivity' "
 [[ "$ran" == "$expected" ]] || { echo "ci-pipeline: ran [$ran], expected [$expected]" >&2; exit 1; }
 git checkout -- params.yaml
+tactilegcn export-params train=ci
+
+echo "ci-pipeline: a DVC experiment with another train.epochs, listed by dvc exp show"
+export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
+export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_COMMITTER_EMAIL:-ci@localhost}
+dvc exp run -S train.epochs=2 -n ci-epochs2
+shown=$(dvc exp show --no-pager --csv)
+grep -q "ci-epochs2" <<<"$shown" && grep -q "depth5_k0.val_acc_final" <<<"$shown" \
+  || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
+git checkout -- params.yaml
 echo "ci-pipeline: ok"
