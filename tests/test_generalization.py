@@ -27,11 +27,18 @@ def test_score_against_hand_counts():
 
 @pytest.fixture
 def gen_config(repo_root, graph_root, tmp_path):
-    return compose_config(repo_root / "conf", [
-        "train=ci", "train.epochs=2", "train.rounds=2", f"graph.root={graph_root}",
-        f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_root={tmp_path}/mlruns",
-        f"pipeline.results_dir={tmp_path}/results",
-    ])
+    return compose_config(
+        repo_root / "conf",
+        [
+            "train=ci",
+            "train.epochs=2",
+            "train.rounds=2",
+            f"graph.root={graph_root}",
+            f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
+            f"tracking.artifact_root={tmp_path}/mlruns",
+            f"pipeline.results_dir={tmp_path}/results",
+        ],
+    )
 
 
 def loss_curve(run_id: str) -> list[float]:
@@ -51,8 +58,10 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
         for cm in entry["confusion_per_model"]:
             cm = np.array(cm)
             assert cm.sum() == n
-            assert cm[1].sum() == {"palm_down": 163, "palm_side": 165, "palm_45": 261,
-                                   "all": 589}[group]  # true slips, from the paper's table
+            assert (
+                cm[1].sum()
+                == {"palm_down": 163, "palm_side": 165, "palm_45": 261, "all": 589}[group]
+            )  # true slips, from the paper's table
         accs = [np.trace(np.array(cm)) / n for cm in entry["confusion_per_model"]]
         assert entry["acc"] == pytest.approx(np.mean(accs))
     run = mlflow.MlflowClient().get_run(payload["run_id"])
@@ -77,5 +86,6 @@ def test_test_data_does_not_influence_training(gen_config, monkeypatch):
     monkeypatch.setattr(generalization, "load_graphs", scrambled)
     second = generalize(gen_config)
     assert loss_curve(first["run_id"]) == loss_curve(second["run_id"])
-    assert first["test"]["all"]["confusion_per_model"] != second["test"]["all"][
-        "confusion_per_model"]
+    assert (
+        first["test"]["all"]["confusion_per_model"] != second["test"]["all"]["confusion_per_model"]
+    )

@@ -15,13 +15,24 @@ ACC = {1: 0.81, 2: 0.83, 5: 0.86}  # made-up accuracies for the store
 
 
 def log_configuration(client, exp, parent, depth, k, acc):
-    run = client.create_run(exp, run_name=f"depth{depth}-k{k}", tags={
-        "mlflow.parentRunId": parent, "tactilegcn.kind": "configuration",
-        "tactilegcn.profile": "ci", "model.widths": "-".join(["8", "8", "16", "16", "32"][:depth]),
-    })
-    for key, value in {"model.depth": depth, "graph.k": k, "val/acc_best_epoch": acc + 0.02,
-                       "val/acc_best_epoch_std": 0.01, "val/acc_final": acc,
-                       "val/acc_final_std": 0.015}.items():
+    run = client.create_run(
+        exp,
+        run_name=f"depth{depth}-k{k}",
+        tags={
+            "mlflow.parentRunId": parent,
+            "tactilegcn.kind": "configuration",
+            "tactilegcn.profile": "ci",
+            "model.widths": "-".join(["8", "8", "16", "16", "32"][:depth]),
+        },
+    )
+    for key, value in {
+        "model.depth": depth,
+        "graph.k": k,
+        "val/acc_best_epoch": acc + 0.02,
+        "val/acc_best_epoch_std": 0.01,
+        "val/acc_final": acc,
+        "val/acc_final_std": 0.015,
+    }.items():
         client.log_metric(run.info.run_id, key, value)
     client.set_terminated(run.info.run_id)
     return run.info.run_id
@@ -38,21 +49,31 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     ids = {}
     for name, configs in (("depth", [(1, 0), (2, 0), (5, 0)]), ("connectivity", [(5, 0), (5, 1)])):
         parent = client.create_run(exp, tags={"tactilegcn.kind": "sweep"}).info.run_id
-        ids[name] = [log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k)
-                     for d, k in configs]
+        ids[name] = [
+            log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k) for d, k in configs
+        ]
         write_sweep_summary(client, parent, name, "ci", results / f"sweep_{name}")
-    gen = client.create_run(exp, tags={"tactilegcn.kind": "generalization",
-                                       "tactilegcn.profile": "ci"}).info.run_id
+    gen = client.create_run(
+        exp, tags={"tactilegcn.kind": "generalization", "tactilegcn.profile": "ci"}
+    ).info.run_id
     test = {}
-    for i, (group, n) in enumerate((("palm_down", 316), ("palm_side", 322), ("palm_45", 511),
-                                    ("all", 1149))):
+    for i, (group, n) in enumerate(
+        (("palm_down", 316), ("palm_side", 322), ("palm_45", 511), ("all", 1149))
+    ):
         test[group] = {"n": n, "confusion": [[100.0, 50.0], [60.0, n - 210.0]]}
         for m in ("acc", "precision", "recall", "f1"):
             client.log_metric(gen, f"test/{group}/{m}", 0.7 + 0.01 * i)
             client.log_metric(gen, f"test/{group}/{m}_std", 0.0)
     art = tmp_path / "gen_art"
-    payload = {"run_id": gen, "profile": "ci", "models": 1, "epochs": 12, "depth": 5, "k": 0,
-               "test": test}
+    payload = {
+        "run_id": gen,
+        "profile": "ci",
+        "models": 1,
+        "epochs": 12,
+        "depth": 5,
+        "k": 0,
+        "test": test,
+    }
     write_json(art / "test_metrics.json", payload)
     client.log_artifacts(gen, str(art))
     write_json(results / "generalization" / "metrics.json", payload)
@@ -66,12 +87,21 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
 def test_report_renders_from_mlflow(store):
     params, _, _, out = store
     headline = build_report(params)
-    for rel in ("README.md", "metrics.json", "tables/dataset.md", "tables/dataset.csv",
-                "tables/taxel_coordinates.csv", "tables/depth_sweep.md",
-                "tables/connectivity_sweep.csv", "tables/generalization.md",
-                "figures/tactile_graph_3d.png", "figures/sample_graphs_stable.png",
-                "figures/sample_graphs_slip.png", "figures/accuracy_vs_depth.png",
-                "figures/accuracy_vs_k.png"):
+    for rel in (
+        "README.md",
+        "metrics.json",
+        "tables/dataset.md",
+        "tables/dataset.csv",
+        "tables/taxel_coordinates.csv",
+        "tables/depth_sweep.md",
+        "tables/connectivity_sweep.csv",
+        "tables/generalization.md",
+        "figures/tactile_graph_3d.png",
+        "figures/sample_graphs_stable.png",
+        "figures/sample_graphs_slip.png",
+        "figures/accuracy_vs_depth.png",
+        "figures/accuracy_vs_k.png",
+    ):
         assert (out / rel).stat().st_size > 0, rel
     assert headline["dataset_matches_paper"] is True and headline["profile"] == "ci"
     # read back from the store: depth 5 at k = 0 was logged with final 0.86, best 0.88

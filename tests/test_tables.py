@@ -26,8 +26,15 @@ def test_dataset_table_equals_paper(raw_dir, project_params):
 
 
 def point(depth, k, best, final):
-    return {"depth": depth, "k": k, "width": {1: 8, 5: 32}.get(depth), "acc_best_epoch": best,
-            "acc_best_epoch_std": 0.01, "acc_final": final, "acc_final_std": 0.02}
+    return {
+        "depth": depth,
+        "k": k,
+        "width": {1: 8, 5: 32}.get(depth),
+        "acc_best_epoch": best,
+        "acc_best_epoch_std": 0.01,
+        "acc_final": final,
+        "acc_final_std": 0.02,
+    }
 
 
 def test_sweep_tables_put_paper_beside_ours():

@@ -21,8 +21,8 @@ log = logging.getLogger(__name__)
 
 PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
-_BATCH = 1000
-PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # MLflow's per-request cap on metrics in log_batch
+_BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
+PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # rewritten by the pipeline itself
 
 
 def tracking_uri(tracking: Mapping[str, Any]) -> str:
@@ -67,9 +67,19 @@ def git_commit(cwd: str | os.PathLike | None = None) -> str:
         ).stdout.strip()
         # files the pipeline itself rewrites while it runs do not make the code dirty
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
-             *(f":!{p}" for p in PIPELINE_OUTPUTS)],
-            cwd=cwd, capture_output=True, text=True, check=True,
+            [
+                "git",
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                ".",
+                *(f":!{p}" for p in PIPELINE_OUTPUTS),
+            ],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            check=True,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
