@@ -136,7 +136,7 @@ def generalize(cfg: Any) -> dict[str, Any]:
             write_json(Path(tmp) / "test_metrics.json", payload)
             client.log_artifacts(run.info.run_id, tmp)
     out = Path(conf["pipeline"]["results_dir"]) / "generalization" / "metrics.json"
-    write_json(out, {key: value for key, value in payload.items()})
+    write_json(out, payload)
     for group, entry in results.items():
         log.info(
             "%s: acc %.3f precision %.3f recall %.3f f1 %.3f",

@@ -147,7 +147,9 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             figures / f"sample_graphs_{name}.png",
             title=f"{first.orientation}, row {n + 1}: {grasps.objects[n]} ({name})",
         )
-    plot_accuracy_vs_depth(depth_rows(found), figures / "accuracy_vs_depth.png")
+    plot_accuracy_vs_depth(
+        found["sweeps"]["sweep_depth"]["points"], figures / "accuracy_vs_depth.png"
+    )
     plot_accuracy_vs_k(
         found["sweeps"]["sweep_connectivity"]["points"], figures / "accuracy_vs_k.png"
     )
@@ -160,10 +162,6 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         tmp.write_text(text)
     log.info("report written to %s (profile %s)", out, found["profile"])
     return headline
-
-
-def depth_rows(found: Mapping[str, Any]) -> list[dict[str, Any]]:
-    return found["sweeps"]["sweep_depth"]["points"]
 
 
 def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[str, Any]:

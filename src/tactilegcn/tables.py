@@ -54,6 +54,14 @@ def taxel_table() -> pd.DataFrame:
     return frame
 
 
+def _ours(point: Mapping[str, Any]) -> dict[str, Any]:
+    """Our two protocols' columns of a sweep point."""
+    return {
+        f"ours_{name}": point[f"acc_{name}"]
+        for name in ("best_epoch", "best_epoch_std", "final", "final_std")
+    }
+
+
 def depth_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     """Depth sweep: the paper's accuracy beside ours under both protocols."""
     paper_acc = {p.depth: p.acc for p in paper.DEPTH_WIDTH}
@@ -62,10 +70,7 @@ def depth_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
             "depth": p["depth"],
             "width": p["width"],
             "paper": paper_acc.get(p["depth"]),
-            "ours_best_epoch": p["acc_best_epoch"],
-            "ours_best_epoch_std": p["acc_best_epoch_std"],
-            "ours_final": p["acc_final"],
-            "ours_final_std": p["acc_final_std"],
+            **_ours(p),
         }
         for p in sorted(points, key=lambda p: p["depth"])
     ]
@@ -78,10 +83,7 @@ def connectivity_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
         {
             "k": p["k"],
             "paper": paper.CONNECTIVITY.get(p["k"]),
-            "ours_best_epoch": p["acc_best_epoch"],
-            "ours_best_epoch_std": p["acc_best_epoch_std"],
-            "ours_final": p["acc_final"],
-            "ours_final_std": p["acc_final_std"],
+            **_ours(p),
         }
         for p in sorted(points, key=lambda p: p["k"])
     ]
