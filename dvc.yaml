@@ -35,6 +35,8 @@ stages:
     cmd: >-
       python train.py --config-path . --config-name params -m
       model.depth=${pipeline.depth_sweep.depths} graph.k=${pipeline.depth_sweep.k}
+      hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
+      train.threads=${pipeline.threads_per_job}
       sweep.name=depth sweep.summary=${pipeline.results_dir}/sweep_depth
     deps:
       - ${graph.root}
@@ -44,8 +46,11 @@ stages:
       - src/tactilegcn/training.py
       - src/tactilegcn/folds.py
       - src/tactilegcn/scaling.py
+      - src/tactilegcn/collapse.py
     params:
       - pipeline.depth_sweep
+      - pipeline.jobs
+      - pipeline.threads_per_job
       - model
       - train
       - tracking.experiment
@@ -60,6 +65,8 @@ stages:
     cmd: >-
       python train.py --config-path . --config-name params -m
       graph.k=${pipeline.connectivity_sweep.ks} model.depth=${pipeline.connectivity_sweep.depth}
+      hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
+      train.threads=${pipeline.threads_per_job}
       sweep.name=connectivity sweep.summary=${pipeline.results_dir}/sweep_connectivity
     deps:
       - ${graph.root}
@@ -69,8 +76,11 @@ stages:
       - src/tactilegcn/training.py
       - src/tactilegcn/folds.py
       - src/tactilegcn/scaling.py
+      - src/tactilegcn/collapse.py
     params:
       - pipeline.connectivity_sweep
+      - pipeline.jobs
+      - pipeline.threads_per_job
       - model
       - train
       - tracking.experiment
@@ -99,6 +109,59 @@ stages:
       - ${pipeline.results_dir}/generalization/metrics.json:
           cache: false
 
+  # The two long measurements below are frozen: `dvc repro` (also -f) never reruns them, the
+  # report renders their committed results (results/recipe_search, results/authors_protocol:
+  # written from their MLflow runs when they ran). To rerun one:
+  #   dvc unfreeze recipe_search && dvc repro recipe_search && dvc freeze recipe_search
+  # The training-recipe search (~75 min on a 2-core CPU): stage A's grid, then stages B and B1
+  # around A's winner (conf/experiment/recipe_search_*.yaml). It runs on conf/ (not params.yaml)
+  # and states every value it uses, so profile changes never touch it.
+  recipe_search:
+    frozen: true
+    cmd:
+      - python train.py -m +experiment=recipe_search_a
+      - >-
+        python train.py -m +experiment=recipe_search_b
+        $(tactilegcn recipe-winner results/recipe_search/a --keys scaling lr init lr_schedule)
+      - >-
+        python train.py -m +experiment=recipe_search_b1
+        $(tactilegcn recipe-winner results/recipe_search/a --keys scaling init lr_schedule)
+    deps:
+      - ${graph.root}
+      - train.py
+      - conf/experiment/_recipe_protocol.yaml
+      - conf/experiment/recipe_search_a.yaml
+      - conf/experiment/recipe_search_b.yaml
+      - conf/experiment/recipe_search_b1.yaml
+      - src/tactilegcn/models.py
+      - src/tactilegcn/stacked.py
+      - src/tactilegcn/training.py
+      - src/tactilegcn/folds.py
+      - src/tactilegcn/scaling.py
+      - src/tactilegcn/collapse.py
+      - src/tactilegcn/trials.py
+    outs:
+      - ${pipeline.results_dir}/recipe_search:
+          cache: false
+
+  # The authors' own protocol (batch size 1, raw readings, ...), cut to ~15 min on a 2-core CPU
+  # (conf/experiment/authors_partial.yaml); the full one is `python train.py train=authors`.
+  authors_protocol:
+    frozen: true
+    cmd: python train.py -m +experiment=authors_partial
+    deps:
+      - ${graph.root}
+      - train.py
+      - conf/train/authors.yaml
+      - conf/experiment/authors_partial.yaml
+      - src/tactilegcn/models.py
+      - src/tactilegcn/stacked.py
+      - src/tactilegcn/training.py
+      - src/tactilegcn/trials.py
+    outs:
+      - ${pipeline.results_dir}/authors_protocol:
+          cache: false
+
   report:
     cmd: tactilegcn report
     deps:
@@ -106,6 +169,8 @@ stages:
       - ${pipeline.results_dir}/sweep_depth/metrics.json
       - ${pipeline.results_dir}/sweep_connectivity/metrics.json
       - ${pipeline.results_dir}/generalization/metrics.json
+      - ${pipeline.results_dir}/recipe_search
+      - ${pipeline.results_dir}/authors_protocol
       - src/tactilegcn/report.py
       - src/tactilegcn/tables.py
       - src/tactilegcn/figures.py

@@ -70,11 +70,16 @@ train:
   profile: laptop
   rounds: 2
   folds: 5
-  epochs: 48
-  batch_size: 32
-  lr: 0.01
+  epochs: 64
+  cv: random
+  batch_size: 64
+  lr: 0.003
+  lr_schedule: cosine
+  warmup_epochs: 2
+  grad_clip: null
   weight_decay: 0.0005
-  scaling: zscore
+  init: kaiming
+  scaling: per_grasp
   seed: 0
   device: auto
   threads: 0
@@ -95,9 +100,12 @@ pipeline:
     k: 0
   results_dir: results
   report_dir: reports
+  jobs: 2
+  threads_per_job: 1
 sweep:
   name: null
   summary: null
+  summary_format: points
 hydra:
   job:
     chdir: false

@@ -10,10 +10,13 @@ defaults:
   - _self_
 
 # Set by the pipeline's sweep stages: the name tags the sweep's parent run, and with `summary`
-# set the sweep writes its runs' metrics there when it ends (for dvc metrics/plots and the report).
+# set the sweep writes its runs' metrics there when it ends (for dvc metrics/plots and the report):
+# as one point per (depth, k) (`points`), or one row per run with its recipe (`trials`: the
+# recipe search, several recipes per configuration).
 sweep:
   name: null
   summary: null
+  summary_format: points
 
 hydra:
   job:

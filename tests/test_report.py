@@ -12,6 +12,7 @@ from tactilegcn.report import build_report
 from tactilegcn.results import MissingRunError, write_json, write_sweep_summary
 
 ACC = {1: 0.81, 2: 0.83, 5: 0.86}  # made-up accuracies for the store
+COLLAPSED = {(2, 0): 1}  # made-up: one of depth 2's five fold-models collapsed
 
 
 def log_configuration(client, exp, parent, depth, k, acc):
@@ -32,6 +33,8 @@ def log_configuration(client, exp, parent, depth, k, acc):
         "val/acc_best_epoch_std": 0.01,
         "val/acc_final": acc,
         "val/acc_final_std": 0.015,
+        "val/collapsed": COLLAPSED.get((depth, k), 0),
+        "val/members": 5,
     }.items():
         client.log_metric(run.info.run_id, key, value)
     client.set_terminated(run.info.run_id)
@@ -111,7 +114,8 @@ def test_report_renders_from_mlflow(store):
     assert headline["test_accuracy"]["palm_45"] == {"paper": 0.774, "ours": pytest.approx(0.72)}
     readme = (out / "README.md").read_text()
     assert "profile: **ci**" in readme and "Warning:** profile `ci`" in readme
-    assert "| 5 | 32 | 0.927 | 0.880 | 0.010 | 0.860 | 0.015 |" in readme
+    assert "| 5 | 32 | 0.927 | 0.880 | 0.010 | 0.860 | 0.015 | 0 | 5 |" in readme
+    assert "| 2 | 8 | 0.862 | 0.850 | 0.010 | 0.830 | 0.015 | 1 | 5 |" in readme
     assert "Identical to the paper's table." in readme
     assert json.loads((out / "metrics.json").read_text()) == headline
 

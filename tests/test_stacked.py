@@ -108,11 +108,41 @@ def test_batch_schedule_follows_tensor_split() -> None:
         assert torch.isin(sched.index[:, i], idx).all()
 
 
-def test_batch_schedule_rejects_tiny_member() -> None:
-    with pytest.raises(ValueError, match="fewer than the 4 steps"):
-        batch_schedule([torch.arange(64), torch.arange(3)], 16, torch.Generator())
+def test_batch_schedule_wraps_a_member_smaller_than_the_steps() -> None:
+    # 64 samples at batch 16 take 4 steps; a 3-sample member restarts its permutation so that
+    # every step still carries one of its samples (the batch-1 case: folds differing by one).
+    gen = torch.Generator().manual_seed(3)
+    replay = torch.Generator().set_state(gen.get_state())
+    sched = batch_schedule([torch.arange(64), torch.arange(3) + 100], 16, gen)
+    assert sched.num_steps == 4
+    torch.randperm(64, generator=replay)  # member 0's draw
+    perm = (torch.arange(3) + 100)[torch.randperm(3, generator=replay)]
+    got = sched.member_batches(1)
+    assert [b.tolist() for b in got] == [
+        [int(perm[0])],
+        [int(perm[1])],
+        [int(perm[2])],
+        [int(perm[0])],
+    ]
+    assert sched.counts[:, 0].tolist() == [16, 16, 16, 16]
+
+
+def test_batch_size_one_steps_every_member_once_per_sample() -> None:
+    sizes = [10, 9, 10]
+    sched = batch_schedule([torch.arange(n) for n in sizes], 1, torch.Generator().manual_seed(0))
+    assert sched.num_steps == 10 and sched.index.shape == (10, 3, 1)
+    assert sched.counts.eq(1).all()
+    for i, n in enumerate(sizes):
+        seen = sched.index[:, i, 0].tolist()
+        assert sorted(set(seen)) == list(range(n))  # every sample of the member, none foreign
+        assert len(seen) == 10  # the 9-sample member sees one of them twice
+
+
+def test_batch_schedule_rejects_bad_sizes() -> None:
     with pytest.raises(ValueError, match="batch_size"):
         batch_schedule([torch.arange(4)], 0, torch.Generator())
+    with pytest.raises(ValueError, match="at least one training sample"):
+        batch_schedule([torch.arange(4), torch.arange(0)], 2, torch.Generator())
 
 
 @pytest.mark.parametrize("use_scale", [False, True])

@@ -11,3 +11,9 @@ generalization:          # trained on all training grasps, scored on the three t
   k: 0
 results_dir: results     # small metrics/points files per stage (dvc metrics / plots)
 report_dir: reports
+# The sweep stages run their configurations in parallel with Hydra's joblib launcher: `jobs`
+# processes of `threads_per_job` torch threads each (keep jobs x threads <= cores). On 2 cores,
+# 2 x 1 trains ~1.4x faster than 1 x 2 (tiny matmuls scale badly over threads) and gives the same
+# numbers. On a GPU use jobs: 1, threads_per_job: 0 (torch's default).
+jobs: 2
+threads_per_job: 1

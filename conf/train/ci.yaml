@@ -1,18 +1,9 @@
-# Small and fast, for tests and the CI pipeline: one round of 5-fold CV, 12 epochs. Still learns
-# (val/acc_final ~0.8 at depth 5, k = 0), so CI checks real training.
+# Small and fast, for tests and the CI pipeline: the recipe of base.yaml, one round of 5-fold
+# CV, 12 epochs. Still learns (val/acc_final ~0.85 at depth 5, k = 0), so CI checks real training.
+defaults:
+  - base
+  - _self_
 profile: ci
 rounds: 1
 folds: 5
 epochs: 12
-# The paper does not state its batch size (the authors' code could only run 1). 32 is our
-# default, not tuned: it keeps the stacked trainer fast; try train.batch_size=1 for theirs.
-batch_size: 32
-lr: 0.01
-weight_decay: 5.0e-4
-# zscore (per finger, fitted on each fold's training part) | minmax (the authors' per-finger
-# min-max) | none. With lr 0.01, min-max-scaled inputs left every fold at chance accuracy
-# (0.50 after 8 epochs) while z-scored ones reached 0.80; see README.
-scaling: zscore
-seed: 0
-device: auto        # auto: CUDA when present, else CPU
-threads: 0          # torch threads; 0 keeps torch's default (set 1 per joblib worker)

@@ -1,18 +1,9 @@
-# The default profile (`dvc repro`): the paper's protocol cut down so that the whole pipeline
-# (both sweeps and the generalization model) finishes in about 20 min on a 2-core laptop CPU.
+# The default profile (`dvc repro`): the recipe of base.yaml on a budget that runs the whole
+# pipeline (both sweeps and the generalization model) in about 15 min on a 2-core laptop CPU.
+defaults:
+  - base
+  - _self_
 profile: laptop
 rounds: 2
 folds: 5
-epochs: 48
-# The paper does not state its batch size (the authors' code could only run 1). 32 is our
-# default, not tuned: it keeps the stacked trainer fast; try train.batch_size=1 for theirs.
-batch_size: 32
-lr: 0.01
-weight_decay: 5.0e-4
-# zscore (per finger, fitted on each fold's training part) | minmax (the authors' per-finger
-# min-max) | none. With lr 0.01, min-max-scaled inputs left every fold at chance accuracy
-# (0.50 after 8 epochs) while z-scored ones reached 0.80; see README.
-scaling: zscore
-seed: 0
-device: auto        # auto: CUDA when present, else CPU
-threads: 0          # torch threads; 0 keeps torch's default (set 1 per joblib worker)
+epochs: 64

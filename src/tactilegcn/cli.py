@@ -44,6 +44,16 @@ def _report(args: argparse.Namespace) -> None:
     build_report(load_params(args.params))
 
 
+def _recipe_winner(args: argparse.Namespace) -> None:
+    from .trials import RECIPE_KEYS, winner_overrides
+
+    keys = args.keys or list(RECIPE_KEYS)
+    unknown = sorted(set(keys) - set(RECIPE_KEYS))
+    if unknown:
+        raise ConfigError(f"--keys: {unknown} are not recipe keys; expected some of {RECIPE_KEYS}")
+    print(" ".join(winner_overrides(args.dirs, keys)))
+
+
 def _export_params(args: argparse.Namespace) -> None:
     from .hydra_conf import write_params
 
@@ -57,6 +67,10 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
     "generalize": (_generalize, "train on all training grasps, score the three test sets"),
     "report": (_report, "render reports/ from the runs in MLflow"),
     "export-params": (_export_params, "compose conf/ (with overrides) and write params.yaml"),
+    "recipe-winner": (
+        _recipe_winner,
+        "print the best recipe of recipe-search summaries as Hydra overrides (train.lr=...)",
+    ),
 }
 
 
@@ -73,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "export-params":
             p.add_argument("--config-dir", default="conf", help="Hydra config folder")
             p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train=ci")
+        if name == "recipe-winner":
+            p.add_argument("dirs", nargs="+", help="summary folders (with trials.csv)")
+            p.add_argument("--keys", nargs="+", help="recipe keys to print (default: all)")
     return parser
 
 

@@ -353,6 +353,69 @@ def plot_sample_graphs(
 
 
 # -- the accuracy studies -----------------------------------------------------------------------
+COLLAPSED_LABEL = "configuration with collapsed fold-models (count)"
+_COLLAPSED_COLOR = "#d62728"
+
+
+def _collapsed_counts(records: Sequence[Mapping[str, Any]], what: str) -> np.ndarray:
+    # The optional `collapsed` column: fold-models that collapsed per configuration (0 if absent).
+    out = []
+    for r in records:
+        value = r.get("collapsed")
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            out.append(0)
+        elif _number(value) < 0:
+            raise ValueError(f"{what}: collapsed must be >= 0, got {value!r}")
+        else:
+            out.append(int(_number(value)))
+    return np.array(out, dtype=np.int64)
+
+
+def _flag_collapsed(ax, xs: np.ndarray, ys: np.ndarray, counts: np.ndarray) -> bool:
+    """Ring every configuration with collapsed members in red and write the count above it."""
+    sel = counts > 0
+    if not sel.any():
+        return False
+    ax.plot(
+        xs[sel],
+        ys[sel],
+        linestyle="none",
+        marker="o",
+        markersize=15,
+        markerfacecolor="none",
+        markeredgecolor=_COLLAPSED_COLOR,
+        markeredgewidth=1.8,
+        zorder=4,
+    )
+    for x, y, n in zip(xs[sel], ys[sel], counts[sel], strict=True):
+        ax.annotate(
+            f"{n} collapsed",
+            (x, y),
+            xytext=(0, -16),
+            textcoords="offset points",
+            ha="center",
+            va="top",
+            fontsize=8,
+            color=_COLLAPSED_COLOR,
+        )
+    return True
+
+
+def _collapsed_handle():
+    from matplotlib.lines import Line2D
+
+    return Line2D(
+        [],
+        [],
+        linestyle="none",
+        marker="o",
+        markersize=11,
+        markerfacecolor="none",
+        markeredgecolor=_COLLAPSED_COLOR,
+        markeredgewidth=1.8,
+    )
+
+
 def plot_accuracy_vs_depth(
     rows: Any,
     path: str | os.PathLike,
@@ -364,13 +427,15 @@ def plot_accuracy_vs_depth(
         rows: mappings (or a DataFrame), one per depth, with keys ``depth``, ``width`` (features
             of the last GCN layer), ``acc_best_epoch`` and ``acc_final``; ``acc_best_epoch_std``
             and ``acc_final_std`` (std over rounds) are optional, None/NaN or absent meaning no
-            error bar.
+            error bar; ``collapsed`` (fold-models that collapsed) is optional, and a depth with
+            any is ringed in red with its count.
         path: the PNG to write.
         paper: the paper's (depth, width, acc) points to overlay; None or empty for none.
 
     Returns:
         The legend labels: one "Width w" per width (ours and the paper's, ascending), then the
-        series styles: ours best epoch, ours final epoch and, when overlaid, the paper.
+        series styles: ours best epoch, ours final epoch and, when overlaid, the paper; last,
+        :data:`COLLAPSED_LABEL` when a depth has collapsed fold-models.
 
     Raises:
         ValueError: ``rows`` is empty, a row lacks a needed key, or a depth repeats.
@@ -379,6 +444,7 @@ def plot_accuracy_vs_depth(
     records = _records(rows, ("depth", "width", "acc_best_epoch", "acc_final"), what)
     depth, series, records = _ours(records, "depth", what)
     width = np.array([_integer(r, "width", what) for r in records])
+    dead = _collapsed_counts(records, what)
     paper = list(paper or ())
 
     plt = _pyplot()
@@ -416,6 +482,8 @@ def plot_accuracy_vs_depth(
                     markeredgewidth=1.4,
                     zorder=3,
                 )
+        final_mean = series[FINAL_LABEL][0]
+        flagged = _flag_collapsed(ax, depth + _DODGE[FINAL_LABEL], final_mean, dead)
         xticks = sorted({*depth.tolist(), *(p.depth for p in paper)})
         _finish_accuracy_axes(ax, DEPTH_TITLE, DEPTH_XLABEL, xticks)
 
@@ -425,6 +493,9 @@ def plot_accuracy_vs_depth(
         ]
         handles += [_style_handle(label, _NEUTRAL) for label in styles]
         labels = [f"Width {w}" for w in widths] + styles
+        if flagged:
+            handles.append(_collapsed_handle())
+            labels.append(COLLAPSED_LABEL)
         ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         _save(fig, path)
     return labels
@@ -440,19 +511,22 @@ def plot_accuracy_vs_k(
     Args:
         rows: mappings (or a DataFrame), one per k, with keys ``k``, ``acc_best_epoch`` and
             ``acc_final``; ``acc_best_epoch_std`` and ``acc_final_std`` are optional, None/NaN
-            or absent meaning no error bar.
+            or absent meaning no error bar; ``collapsed`` is optional, and a k with collapsed
+            fold-models is ringed in red with its count.
         path: the PNG to write.
         paper: the paper's k -> accuracy curve to overlay; None or empty for none.
 
     Returns:
-        The legend labels: ours best epoch, ours final epoch and, when overlaid, the paper.
+        The legend labels: ours best epoch, ours final epoch and, when overlaid, the paper; last,
+        :data:`COLLAPSED_LABEL` when a k has collapsed fold-models.
 
     Raises:
         ValueError: ``rows`` is empty, a row lacks a needed key, or a k repeats.
     """
     what = "plot_accuracy_vs_k"
     records = _records(rows, ("k", "acc_best_epoch", "acc_final"), what)
-    ks, series, _ = _ours(records, "k", what)
+    ks, series, records = _ours(records, "k", what)
+    dead = _collapsed_counts(records, what)
     paper = dict(paper or {})
 
     plt = _pyplot()
@@ -486,6 +560,9 @@ def plot_accuracy_vs_k(
                 zorder=3,
             )
             handles.append(line)
+        if _flag_collapsed(ax, ks + _DODGE[FINAL_LABEL], series[FINAL_LABEL][0], dead):
+            handles.append(_collapsed_handle())
+            labels = [*labels, COLLAPSED_LABEL]
         lo, hi = min(*ks.tolist(), *paper), max(*ks.tolist(), *paper)
         # Every k on a short axis, every other one (as the paper) on a long one.
         xticks = list(range(lo, hi + 1, 1 if hi - lo <= 12 else 2))
@@ -497,6 +574,7 @@ def plot_accuracy_vs_k(
 
 
 __all__ = [
+    "COLLAPSED_LABEL",
     "FINGER_NAMES",
     "plot_accuracy_vs_depth",
     "plot_accuracy_vs_k",

@@ -1,11 +1,24 @@
-"""The paper's cross-validation protocol: ``rounds`` x ``folds``-fold CV, stratified by label."""
+"""Cross-validation folds: ``rounds`` x ``folds``-fold CV, stratified by label.
+
+Two protocols (``train.cv``):
+
+* ``random`` (the paper's): stratified k-fold over all training grasps, so grasps of the same
+  object sit in training and validation folds;
+* ``grouped``: stratified *group* k-fold with the object as the group (scikit-learn's
+  ``StratifiedGroupKFold``): every object's grasps, of all three orientations, are in one
+  validation fold only, so validation measures objects the model has never touched, as the
+  test sets do.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.model_selection import StratifiedKFold
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
+
+CV_METHODS = ("random", "grouped")
 
 
 @dataclass(frozen=True)
@@ -23,19 +36,46 @@ def round_seed(seed: int, round_: int) -> int:
     return int(np.random.SeedSequence([seed, round_]).generate_state(1)[0])
 
 
-def cv_folds(labels: np.ndarray, rounds: int, folds: int, seed: int) -> list[Fold]:
+def cv_folds(
+    labels: np.ndarray,
+    rounds: int,
+    folds: int,
+    seed: int,
+    method: str = "random",
+    groups: Sequence[str] | np.ndarray | None = None,
+) -> list[Fold]:
     """Stratified ``folds``-fold splits for each of ``rounds`` rounds, in (round, fold) order.
 
-    The same (labels, rounds, folds, seed) always give the same splits; each round shuffles
-    with its own seed, so rounds differ from each other.
+    The same (labels, rounds, folds, seed, method, groups) always give the same splits; each
+    round shuffles with its own seed, so rounds differ from each other.
+
+    Args:
+        method: ``random`` or ``grouped`` (see the module docstring).
+        groups: the group (object) of every sample; required for ``grouped``.
     """
     labels = np.asarray(labels)
     if rounds < 1 or folds < 2:
         raise ValueError(f"need rounds >= 1 and folds >= 2, got rounds={rounds}, folds={folds}")
+    if method not in CV_METHODS:
+        raise ValueError(f"train.cv: expected one of {CV_METHODS}, got {method!r}")
+    if method == "grouped":
+        if groups is None or len(groups) != len(labels):
+            raise ValueError("grouped cross-validation needs one group (object) per sample")
+        n_groups = len(set(np.asarray(groups).tolist()))
+        if n_groups < folds:
+            raise ValueError(f"grouped CV: {n_groups} object(s), fewer than folds={folds}")
     out = []
     placeholder = np.zeros(len(labels))
     for r in range(rounds):
-        splitter = StratifiedKFold(n_splits=folds, shuffle=True, random_state=round_seed(seed, r))
-        for f, (tr, va) in enumerate(splitter.split(placeholder, labels)):
+        rs = round_seed(seed, r)
+        if method == "random":
+            splits = StratifiedKFold(n_splits=folds, shuffle=True, random_state=rs).split(
+                placeholder, labels
+            )
+        else:
+            splits = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=rs).split(
+                placeholder, labels, np.asarray(groups)
+            )
+        for f, (tr, va) in enumerate(splits):
             out.append(Fold(r, f, tr.astype(np.int64), va.astype(np.int64)))
     return out

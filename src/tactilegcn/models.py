@@ -26,6 +26,11 @@ PAPER_WIDTHS: tuple[int, ...] = (8, 8, 16, 16, 32, 32, 48, 48, 64, 64)
 
 HEAD_ACTIVATIONS: tuple[str, ...] = ("relu", "elu", "tanh")
 
+#: Initialisations of the GCN weights: ``glorot`` (PyG's ``GCNConv`` default, the authors') or
+#: ``kaiming`` (He uniform, variance 2 / fan_in, which keeps a ReLU stack's signal from
+#: shrinking layer by layer; the heads always use ``torch.nn.Linear``'s default).
+INITS: tuple[str, ...] = ("glorot", "kaiming")
+
 
 def widths_for_depth(depth: int, schedule: Sequence[int] = PAPER_WIDTHS) -> tuple[int, ...]:
     """Return the first ``depth`` GCN widths of ``schedule``.
@@ -244,16 +249,23 @@ class StackedDenseGCN(torch.nn.Module):
         self.reset_parameters()
 
     @torch.no_grad()
-    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
+    def reset_parameters(
+        self, generator: torch.Generator | None = None, init: str = "glorot"
+    ) -> None:
         """Initialise every member independently, as a freshly built TactileGCN would be.
 
-        Conv weights: Glorot uniform; conv biases: zero; linears: ``torch.nn.Linear``'s default,
-        i.e. weight and bias uniform in ``±1/sqrt(fan_in)``. Draws come from ``generator`` (the
+        Conv weights: Glorot uniform (``init="glorot"``, ``GCNConv``'s default: bound
+        ``sqrt(6 / (fan_in + fan_out))``) or He uniform (``init="kaiming"``: bound
+        ``sqrt(6 / fan_in)``); conv biases: zero; linears: ``torch.nn.Linear``'s default, i.e.
+        weight and bias uniform in ``±1/sqrt(fan_in)``. Draws come from ``generator`` (the
         global RNG if ``None``), which must live on the parameters' device.
         """
+        if init not in INITS:
+            raise ValueError(f"train.init: expected one of {INITS}, got {init!r}")
         for w, b in zip(self.conv_weights, self.conv_biases, strict=True):
             fan_in, fan_out = w.shape[1], w.shape[2]
-            bound = math.sqrt(6.0 / (fan_in + fan_out))
+            fan = fan_in + fan_out if init == "glorot" else fan_in
+            bound = math.sqrt(6.0 / fan)
             w.uniform_(-bound, bound, generator=generator)
             b.zero_()
         for w, b in ((self.lin1_weight, self.lin1_bias), (self.lin2_weight, self.lin2_bias)):

@@ -20,7 +20,10 @@ SUMMARY = {  # metric key in MLflow -> column in the points tables
     "val/acc_best_epoch_std": "acc_best_epoch_std",
     "val/acc_final": "acc_final",
     "val/acc_final_std": "acc_final_std",
+    "val/collapsed": "collapsed",
+    "val/members": "members",
 }
+COUNTS = ("collapsed", "members")  # columns that hold whole numbers
 
 
 class MissingRunError(LookupError):
@@ -72,7 +75,10 @@ def sweep_points(runs: Sequence[Any]) -> list[dict[str, Any]]:
                 "depth": int(m["model.depth"]),
                 "k": int(m["graph.k"]),
                 "width": int(widths.split("-")[-1]) if widths else None,
-                **{col: float(m[key]) for key, col in SUMMARY.items()},
+                **{
+                    col: int(m[key]) if col in COUNTS else float(m[key])
+                    for key, col in SUMMARY.items()
+                },
                 "run_id": run.info.run_id,
             }
         )

@@ -12,6 +12,7 @@ retrained alone (e.g. through plain PyG) on exactly the same batches.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -29,10 +30,13 @@ class StackedHistory:
         train_loss: [epochs, S] mean training NLL of each member over the samples of the epoch
             (each taken with the weights it had when its batch was used).
         val_acc: [epochs, S] accuracy of each member on its validation indices after the epoch.
+        val_pos_rate: [epochs, S] share of each member's validation grasps it predicted as
+            class 1 (slip) after the epoch; 0 or 1 means it predicts one class for everything.
     """
 
     train_loss: Tensor
     val_acc: Tensor
+    val_pos_rate: Tensor
 
 
 @dataclass(frozen=True)
@@ -81,28 +85,30 @@ def batch_schedule(
     members therefore take the same number of steps and none ever gets an empty batch, even when
     the fold sizes differ.
 
+    A member with fewer samples than there are steps (at batch size 1, any member smaller than
+    the largest) continues its permutation from the start, so that every step still advances
+    it by at least one sample: at batch size 1 with folds of 3745 and 3746 grasps, the smaller
+    member sees its first-drawn grasp twice in that epoch.
+
     Args:
         train_idx: per member, a 1-D tensor of sample ids.
         batch_size: the nominal batch size of the largest member.
         generator: source of the permutations; the result lives on its device.
-
-    Raises:
-        ValueError: if a member has fewer samples than there are steps per epoch.
     """
     sizes = [int(t.numel()) for t in train_idx]
     num_steps = steps_per_epoch(sizes, batch_size)
-    if min(sizes) < num_steps:
-        raise ValueError(
-            f"a member has only {min(sizes)} training samples, fewer than the {num_steps} steps "
-            f"per epoch that the largest member ({max(sizes)} samples) needs at batch_size="
-            f"{batch_size}"
-        )
+    if min(sizes) < 1:
+        raise ValueError("every member needs at least one training sample")
     device = generator.device
     s, max_n = len(sizes), max(sizes)
     perm_ids = torch.zeros(s, max_n, dtype=torch.long, device=device)
     for i, (idx, n) in enumerate(zip(train_idx, sizes, strict=True)):
         perm = torch.randperm(n, generator=generator, device=device)
-        perm_ids[i, :n] = idx.to(device=device, dtype=torch.long)[perm]
+        order = idx.to(device=device, dtype=torch.long)[perm]
+        if n < num_steps:  # wrap around: one sample per step
+            order = order[torch.arange(num_steps, device=device) % n]
+        perm_ids[i, : order.numel()] = order
+    sizes = [max(n, num_steps) for n in sizes]
 
     n_t = torch.tensor(sizes, device=device)
     steps = torch.arange(num_steps, device=device)
@@ -133,6 +139,42 @@ def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tenso
     return index, mask
 
 
+SCHEDULES = ("constant", "cosine")
+
+
+def lr_factor(step: int, total_steps: int, schedule: str, warmup_steps: int = 0) -> float:
+    """Multiplier of the base learning rate before optimiser step ``step`` (0-based).
+
+    A linear warm-up over the first ``warmup_steps`` steps (from ``1 / warmup_steps`` to 1),
+    then ``constant`` (1) or ``cosine`` (half a cosine from 1 down to 0 at the last step).
+    """
+    if schedule not in SCHEDULES:
+        raise ValueError(f"train.lr_schedule: expected one of {SCHEDULES}, got {schedule!r}")
+    if step < warmup_steps:
+        return (step + 1) / warmup_steps
+    if schedule == "constant":
+        return 1.0
+    span = max(total_steps - warmup_steps, 1)
+    return 0.5 * (1.0 + math.cos(math.pi * (step - warmup_steps) / span))
+
+
+@torch.no_grad()
+def clip_member_grad_norms_(params: Sequence[Tensor], max_norm: float) -> Tensor:
+    """Clip each member's gradient to L2 norm ``max_norm``, in place; the norms before.
+
+    Every parameter is stacked along dim 0 (one slice per member), so the norm of member ``i``
+    is taken over slice ``i`` of every gradient: members stay independent, exactly as if each
+    were clipped on its own with ``torch.nn.utils.clip_grad_norm_``.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    sq = torch.stack([g.pow(2).flatten(1).sum(1) for g in grads]).sum(0)
+    norms = sq.sqrt()
+    factor = (max_norm / (norms + 1e-6)).clamp_(max=1.0)
+    for g in grads:
+        g.mul_(factor.view(-1, *([1] * (g.dim() - 1))))
+    return norms
+
+
 @torch.no_grad()
 def _member_accuracy(
     model: StackedDenseGCN,
@@ -141,14 +183,18 @@ def _member_accuracy(
     mask: Tensor,
     adj: Tensor,
     chunk: int,
-) -> Tensor:
-    # x [S, L, nodes, C], y/mask [S, L] -> [S] accuracy over the valid slots.
+) -> tuple[Tensor, Tensor]:
+    # x [S, L, nodes, C], y/mask [S, L] -> [S] accuracy and [S] share predicted as class 1, over
+    # the valid slots.
     correct = torch.zeros(x.size(0), dtype=torch.long, device=x.device)
+    positive = torch.zeros_like(correct)
     for start in range(0, x.size(1), chunk):
         sl = slice(start, start + chunk)
         pred = model(x[:, sl], adj).argmax(dim=-1)
         correct += ((pred == y[:, sl]) & mask[:, sl]).sum(dim=1)
-    return correct / mask.sum(dim=1)
+        positive += ((pred == 1) & mask[:, sl]).sum(dim=1)
+    n = mask.sum(dim=1)
+    return correct / n, positive / n
 
 
 def train_stacked(
@@ -167,6 +213,9 @@ def train_stacked(
     scale: tuple[Tensor, Tensor] | None = None,
     on_epoch: Callable[[int, Tensor, Tensor], None] | None = None,
     eval_batch_size: int = 2048,
+    lr_schedule: str = "constant",
+    warmup_epochs: float = 0.0,
+    grad_clip: float | None = None,
 ) -> StackedHistory:
     """Train all members of ``model`` together with one Adam, each on its own folds.
 
@@ -198,6 +247,10 @@ def train_stacked(
         on_epoch: called as ``on_epoch(epoch, train_loss, val_acc)`` after each epoch, with the
             0-based epoch and [S] tensors on the model's device (reading them synchronises).
         eval_batch_size: validation samples per member per forward pass.
+        lr_schedule: ``constant`` or ``cosine`` (see :func:`lr_factor`), stepped per batch.
+        warmup_epochs: length of the linear learning-rate warm-up, in epochs (may be fractional).
+        grad_clip: if set, each member's gradient is clipped to this L2 norm before each step
+            (:func:`clip_member_grad_norms_`).
 
     Returns:
         The per-epoch history, on the CPU.
@@ -236,7 +289,6 @@ def train_stacked(
 
     # Shuffling happens on the generator's device; move the ids there once, not every epoch.
     train_idx = [t.to(device=generator.device, dtype=torch.long) for t in train_idx]
-    n_train = torch.tensor([t.numel() for t in train_idx], device=device, dtype=dtype)
 
     val_index, val_mask = _pad_indices(val_idx, device)
     x_val, y_val = source[rows(val_index)], y[val_index]
@@ -245,8 +297,15 @@ def train_stacked(
     # with tens of members the optimiser step otherwise dominates (about 2x overall on CPU).
     fused = True if device.type in ("cpu", "cuda") else None
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
+    params = list(model.parameters())
+    steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
+    total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
+    lr_factor(0, total_steps, lr_schedule, warmup_steps)  # validates the schedule's name
+    varying_lr = lr_schedule != "constant" or warmup_steps > 0
+    global_step = 0
     train_loss = torch.zeros(epochs, s, device=device, dtype=dtype)
     val_acc = torch.zeros(epochs, s, device=device, dtype=dtype)
+    val_pos = torch.zeros(epochs, s, device=device, dtype=dtype)
     was_training = model.training
 
     for epoch in range(epochs):
@@ -264,14 +323,25 @@ def train_stacked(
             member_loss = (nll * weights[step]).sum(dim=1)
             optimizer.zero_grad(set_to_none=True)
             member_loss.sum().backward()
+            if grad_clip is not None:
+                clip_member_grad_norms_(params, grad_clip)
+            if varying_lr:
+                factor = lr_factor(global_step, total_steps, lr_schedule, warmup_steps)
+                for group in optimizer.param_groups:
+                    group["lr"] = lr * factor
             optimizer.step()
+            global_step += 1
             loss_sum.addcmul_(member_loss.detach(), counts[step])
-        loss_sum.div_(n_train)
+        loss_sum.div_(counts.sum(dim=0))  # samples seen by each member this epoch
 
         model.eval()
-        val_acc[epoch] = _member_accuracy(model, x_val, y_val, val_mask, adj, eval_batch_size)
+        val_acc[epoch], val_pos[epoch] = _member_accuracy(
+            model, x_val, y_val, val_mask, adj, eval_batch_size
+        )
         if on_epoch is not None:
             on_epoch(epoch, train_loss[epoch], val_acc[epoch])
 
     model.train(was_training)
-    return StackedHistory(train_loss=train_loss.cpu(), val_acc=val_acc.cpu())
+    return StackedHistory(
+        train_loss=train_loss.cpu(), val_acc=val_acc.cpu(), val_pos_rate=val_pos.cpu()
+    )

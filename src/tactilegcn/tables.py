@@ -55,11 +55,14 @@ def taxel_table() -> pd.DataFrame:
 
 
 def _ours(point: Mapping[str, Any]) -> dict[str, Any]:
-    """Our two protocols' columns of a sweep point."""
-    return {
+    """Our two protocols' columns of a sweep point, and its collapsed / trained fold-models."""
+    out: dict[str, Any] = {
         f"ours_{name}": point[f"acc_{name}"]
         for name in ("best_epoch", "best_epoch_std", "final", "final_std")
     }
+    out["collapsed"] = point.get("collapsed")
+    out["members"] = point.get("members")
+    return out
 
 
 def depth_table(points: Sequence[Mapping[str, Any]]) -> pd.DataFrame:

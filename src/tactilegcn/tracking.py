@@ -150,13 +150,18 @@ class MlflowSweepCallback(Callback):
         import mlflow
 
         from .results import write_sweep_summary
+        from .trials import write_trials_summary
 
         if self._run_id is None:
             return
         client = mlflow.MlflowClient(tracking_uri(config.tracking))
+        fmt = str(config.sweep.get("summary_format") or "points")
+        writers = {"points": write_sweep_summary, "trials": write_trials_summary}
         try:
             if config.sweep.summary:
-                write_sweep_summary(
+                if fmt not in writers:
+                    raise ValueError(f"sweep.summary_format: expected one of {sorted(writers)}")
+                writers[fmt](
                     client,
                     self._run_id,
                     str(config.sweep.name or "sweep"),

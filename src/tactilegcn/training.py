@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from .collapse import collapsed, majority_rate
 from .folds import Fold, cv_folds
 from .graphs import TactileGraphs, load_graphs
 from .models import StackedDenseGCN, normalized_adjacency, widths_for_depth
-from .scaling import fit_stacked_scalers
+from .scaling import fit_stacked_scalers, grasp_features
 from .stacked import StackedHistory, train_stacked
 
 log = logging.getLogger(__name__)
@@ -46,6 +47,14 @@ class CVResult:
     folds: list[Fold]
     history: StackedHistory
     seconds: float
+    majority: np.ndarray  # [members] majority-class rate of each fold's validation labels
+
+    @property
+    def collapsed(self) -> np.ndarray:
+        """[members] bool: fold-models that collapsed (:mod:`tactilegcn.collapse`)."""
+        return collapsed(
+            self.history.val_acc[-1].numpy(), self.history.val_pos_rate[-1].numpy(), self.majority
+        )
 
     def summary(self, rounds: int) -> dict[str, float]:
         """The configuration's summary metrics.
@@ -53,7 +62,8 @@ class CVResult:
         ``val/acc_best_epoch``: per fold the maximum validation accuracy over epochs (the
         paper's protocol, which selects on validation data), averaged. ``val/acc_final``: the
         last epoch's validation accuracy, averaged (selection-free). ``_std``: standard
-        deviation over rounds of the per-round mean (0 with one round).
+        deviation over rounds of the per-round mean (0 with one round). ``val/collapsed``: how
+        many of the ``val/members`` fold-models collapsed.
         """
         acc = self.history.val_acc.double().numpy()  # [epochs, members]
         out = {}
@@ -61,12 +71,15 @@ class CVResult:
             per_round = per_member.reshape(rounds, -1).mean(1)
             out[f"val/acc_{name}"] = float(per_member.mean())
             out[f"val/acc_{name}_std"] = float(per_round.std(ddof=1)) if rounds > 1 else 0.0
+        out["val/collapsed"] = float(self.collapsed.sum())
+        out["val/members"] = float(acc.shape[1])
         out["train/loss_final"] = float(self.history.train_loss[-1].mean())
         out["time/train_s"] = self.seconds
         return out
 
     def fold_table(self) -> list[dict[str, Any]]:
         acc, loss = self.history.val_acc.numpy(), self.history.train_loss.numpy()
+        pos, dead = self.history.val_pos_rate.numpy(), self.collapsed
         return [
             {
                 "round": f.round,
@@ -76,6 +89,9 @@ class CVResult:
                 "best_epoch": int(acc[:, m].argmax()) + 1,
                 "val_acc_best": float(acc[:, m].max()),
                 "val_acc_final": float(acc[-1, m]),
+                "val_majority_rate": float(self.majority[m]),
+                "val_slip_predicted_final": float(pos[-1, m]),
+                "collapsed": bool(dead[m]),
                 "train_loss_final": float(loss[-1, m]),
             }
             for m, f in enumerate(self.folds)
@@ -91,15 +107,21 @@ class FittedMembers:
     adj: torch.Tensor
     scale: tuple[torch.Tensor, torch.Tensor]
     seconds: float
+    scaling: str = "zscore"
 
     @torch.no_grad()
-    def predict(self, readings: torch.Tensor) -> torch.Tensor:
-        """Class predictions [S, N] of every member for raw ``readings`` [N, 24, 3]."""
+    def log_proba(self, readings: torch.Tensor) -> torch.Tensor:
+        """Log-probabilities [S, N, 2] of every member for raw ``readings`` [N, 24, 3]."""
         param = next(self.model.parameters())
         shift, factor = (t.to(param.device) for t in self.scale)
-        x = (readings.to(param.device).unsqueeze(0) - shift) * factor  # each member's scaling
+        feats = grasp_features(readings, self.scaling).to(param.device)
+        x = (feats.unsqueeze(0) - shift) * factor  # each member's scaling
         self.model.eval()
-        return self.model(x, self.adj.to(param.device)).argmax(-1).cpu()
+        return self.model(x, self.adj.to(param.device)).cpu()
+
+    def predict(self, readings: torch.Tensor) -> torch.Tensor:
+        """Class predictions [S, N] of every member for raw ``readings`` [N, 24, 3]."""
+        return self.log_proba(readings).argmax(-1)
 
 
 def fit_members(
@@ -122,11 +144,16 @@ def fit_members(
         hidden_channels=int(model_cfg["hidden_channels"]),
         head_activation=model_cfg.get("head_activation"),
     )
-    model.reset_parameters(torch.Generator().manual_seed(int(train_cfg["seed"])))
+    model.reset_parameters(
+        torch.Generator().manual_seed(int(train_cfg["seed"])),
+        init=str(train_cfg.get("init", "glorot")),
+    )
     model.to(device)
     adj = normalized_adjacency(graphs.edge_index, graphs.readings.shape[1])
     # scaling statistics come from each member's training part only
-    scale = fit_stacked_scalers(graphs.readings, train_idx, str(train_cfg["scaling"]))
+    scaling = str(train_cfg["scaling"])
+    features = grasp_features(graphs.readings, scaling)
+    scale = fit_stacked_scalers(features, train_idx, scaling)
     epochs = int(train_cfg["epochs"])
     bar = tqdm(total=epochs, desc="epochs", unit="ep", disable=not progress, leave=False)
 
@@ -143,7 +170,7 @@ def fit_members(
     with bar:
         history = train_stacked(
             model,
-            graphs.readings,
+            features,
             graphs.labels,
             train_idx,
             val_idx,
@@ -155,8 +182,11 @@ def fit_members(
             generator=torch.Generator().manual_seed(int(train_cfg["seed"]) + 1),
             scale=scale,
             on_epoch=on_epoch,
+            lr_schedule=str(train_cfg.get("lr_schedule", "constant")),
+            warmup_epochs=float(train_cfg.get("warmup_epochs", 0) or 0),
+            grad_clip=None if train_cfg.get("grad_clip") is None else float(train_cfg["grad_clip"]),
         )
-    return FittedMembers(model, history, adj, scale, time.perf_counter() - start)
+    return FittedMembers(model, history, adj, scale, time.perf_counter() - start, scaling)
 
 
 def cross_validate(
@@ -167,11 +197,14 @@ def cross_validate(
     progress: bool = False,
 ) -> CVResult:
     """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
+    labels = graphs.labels.numpy()
     folds = cv_folds(
-        graphs.labels.numpy(),
+        labels,
         int(train_cfg["rounds"]),
         int(train_cfg["folds"]),
         int(train_cfg["seed"]),
+        method=str(train_cfg.get("cv", "random")),
+        groups=graphs.objects,
     )
     fitted = fit_members(
         graphs,
@@ -182,7 +215,8 @@ def cross_validate(
         device,
         progress,
     )
-    return CVResult(folds, fitted.history, fitted.seconds)
+    majority = np.array([majority_rate(labels[f.val_idx]) for f in folds])
+    return CVResult(folds, fitted.history, fitted.seconds, majority)
 
 
 def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
