@@ -520,6 +520,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--batch-size", type=int, default=32, help="stacked batch size (32)")
     p.add_argument("--skip-pyg", action="store_true", help="skip both PyG baselines")
     p.add_argument("--skip-b1", action="store_true", help="skip the PyG batch-size-1 baseline")
+    p.add_argument(
+        "--skip-stacked-b1",
+        action="store_true",
+        help="skip the stacked batch-size-1 row (one epoch of the authors' protocol, ~30 s on 2 "
+        "CPU cores at 50 members)",
+    )
+    p.add_argument(
+        "--stacked-b1-epochs", type=int, default=1, help="timed stacked batch-1 epochs (1)"
+    )
     p.add_argument("--pyg-b32-steps", type=int, default=0, help="0: one full epoch (default)")
     p.add_argument("--pyg-b1-steps", type=int, default=500)
     p.add_argument("--matmul-size", type=int, default=2048)
@@ -584,6 +593,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("# stacked (train_stacked) ...", flush=True)
     st = bench_stacked(setup, args.epochs, args.warmup_epochs, args.batch_size)
     results["stacked"] = st
+
+    st1 = None
+    if not args.skip_stacked_b1:
+        # The authors' protocol: batch size 1, every member advances by one grasp per step.
+        print("# stacked batch 1 (train_stacked) ...", flush=True)
+        st1 = bench_stacked(setup, args.stacked_b1_epochs, 0, 1)
+        results["stacked_b1"] = st1
 
     step_loops: dict = {}
     if args.profile:
@@ -677,6 +693,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             flop_dense,
         ),
     ]
+    if st1 is not None:
+        rows.append(
+            (
+                f"stacked S={st1['members']} b1, training only",
+                st1["rate_train_only"],
+                st1["ms_per_step"],
+                flop_dense,
+            )
+        )
     if b32 is not None:
         rows.append(("pyg TactileGCN b32, one model", b32, results["pyg_b32"]["ms_per_step"], None))
     if b1 is not None:
@@ -704,6 +729,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(batch shuffle+gather, kept in: {st['epoch_prep_seconds']:.3f} s/epoch); "
         f"final mean train loss {st['final_train_loss']:.4f}, val acc {st['final_val_acc']:.4f}"
     )
+    if st1 is not None:
+        epoch_s = sum(st1["epoch_seconds"]) / len(st1["epoch_seconds"])
+        print(
+            f"# stacked b1: {st1['steps'] // st1['epochs']} steps per epoch, {epoch_s:.1f} s per "
+            f"epoch incl. validation for {st1['members']} fold-models; the authors' 512 epochs "
+            f"would take {512 * epoch_s / 3600:.1f} h per configuration here"
+        )
     if b32 is not None:
         print(
             f"# stacked / pyg_b32 = {st['rate_train_only'] / b32:.1f}x"
@@ -735,6 +767,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "stacked_steps_per_epoch": st["steps"] // st["epochs"],
         "stacked_epoch_seconds_incl_val": st["epoch_seconds"],
         "stacked_final_val_acc": st["final_val_acc"],
+        "stacked_b1_sample_steps_per_s": None if st1 is None else st1["rate_train_only"],
+        "stacked_b1_ms_per_step": None if st1 is None else st1["ms_per_step"],
+        "stacked_b1_members": None if st1 is None else st1["members"],
+        "stacked_b1_epoch_seconds": None
+        if st1 is None
+        else sum(st1["epoch_seconds"]) / len(st1["epoch_seconds"]),
+        "ratio_stacked_b1_vs_pyg_b1": None
+        if st1 is None or b1 is None
+        else st1["rate_train_only"] / b1,
         "pyg_b32_sample_steps_per_s": b32,
         "pyg_b1_sample_steps_per_s": b1,
         "ratio_vs_pyg_b32": None if b32 is None else st["rate_train_only"] / b32,

@@ -44,3 +44,66 @@ def test_config_errors_name_the_key(project_params):
     bad["graph"]["cache_ks"] = [0, 24]
     with pytest.raises(ConfigError, match="0..23, got 24"):
         graph_config(bad)
+
+
+@pytest.mark.parametrize("profile", ["laptop", "paper", "ci", "authors", "base"])
+def test_every_profile_composes_with_a_valid_recipe(repo_root, profile):
+    from tactilegcn.folds import CV_METHODS
+    from tactilegcn.models import INITS
+    from tactilegcn.scaling import METHODS
+    from tactilegcn.stacked import SCHEDULES
+
+    train = compose_config(repo_root / "conf", [f"train={profile}"])["train"]
+    assert train["scaling"] in METHODS and train["init"] in INITS
+    assert train["lr_schedule"] in SCHEDULES and train["cv"] in CV_METHODS
+    assert train["batch_size"] >= 1 and train["epochs"] >= 1 and train["lr"] > 0
+
+
+def test_profiles_share_the_base_recipe_and_differ_in_budget(repo_root):
+    from tactilegcn.trials import RECIPE_KEYS
+
+    base = compose_config(repo_root / "conf", ["train=base"])["train"]
+    budgets = {}
+    for profile in ("laptop", "paper", "ci"):
+        train = compose_config(repo_root / "conf", [f"train={profile}"])["train"]
+        assert {k: train[k] for k in RECIPE_KEYS} == {k: base[k] for k in RECIPE_KEYS}
+        budgets[profile] = (train["rounds"], train["folds"], train["epochs"])
+    assert budgets["paper"] == (10, 5, 512)  # the paper's protocol
+    assert budgets["ci"][2] < budgets["laptop"][2] < budgets["paper"][2]
+
+
+def test_authors_profile_is_their_code(repo_root):
+    # ../shared/reference/README.md: batch 1, raw readings, Adam wd 5e-4, 512 epochs,
+    # 10 x 5-fold random CV; the paper's lr 0.01 (their code's 1e-4 one override away)
+    train = compose_config(repo_root / "conf", ["train=authors"])["train"]
+    assert (train["batch_size"], train["scaling"], train["weight_decay"]) == (1, "none", 5e-4)
+    assert (train["rounds"], train["folds"], train["epochs"], train["cv"]) == (10, 5, 512, "random")
+    assert (train["lr"], train["lr_schedule"], train["warmup_epochs"]) == (0.01, "constant", 0)
+    assert train["init"] == "glorot" and train["grad_clip"] is None
+    assert (
+        compose_config(repo_root / "conf", ["train=authors", "train.lr=1e-4"])["train"]["lr"]
+        == 1e-4
+    )
+
+
+@pytest.mark.parametrize(
+    "experiment", ["recipe_search_a", "recipe_search_b", "recipe_search_b1", "authors_partial"]
+)
+def test_experiment_configs_compose_with_their_sweeps(repo_root, experiment):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(repo_root / "conf"), version_base="1.3"):
+        cfg = compose(
+            config_name="config", overrides=[f"+experiment={experiment}"], return_hydra_config=True
+        )
+    params = dict(cfg.hydra.sweeper.params)
+    assert params and cfg.sweep.summary_format == "trials"
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+    if experiment.startswith("recipe_search"):
+        # the search's objective: grouped folds with a seed the reported sweeps do not use
+        assert cfg.train.cv == "grouped" and cfg.train.seed != 0
+        assert "model.depth" in params and cfg.sweep.summary.startswith("results/recipe_search/")
+        assert "train.lr" in params or "train.batch_size" in params
+    else:
+        assert cfg.train.batch_size == 1 and cfg.train.scaling == "none"
+        assert params == {"train.lr": "0.01,0.0001"}

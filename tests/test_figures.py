@@ -10,11 +10,13 @@ import pandas as pd
 import pytest
 
 from tactilegcn.figures import (
+    COLLAPSED_LABEL,
     _undirected_pairs,
     plot_accuracy_vs_depth,
     plot_accuracy_vs_k,
     plot_sample_graphs,
     plot_tactile_graph_3d,
+    plot_training_curves,
 )
 from tactilegcn.graphs import edge_index_for
 from tactilegcn.paper import CONNECTIVITY, DEPTH_WIDTH
@@ -178,3 +180,29 @@ def test_accuracy_plots_refuse_duplicates_and_all_missing(tmp_path):
     with pytest.raises(ValueError, match="sequence of mappings"):
         plot_accuracy_vs_depth(depth_rows()[0], tmp_path / "one.png")
     assert list(tmp_path.iterdir()) == []
+
+
+# -- collapsed configurations and training curves -----------------------------------------------
+def test_collapsed_configurations_are_flagged_only_when_present(tmp_path):
+    rows = [dict(r, collapsed=0) for r in depth_rows()]
+    assert COLLAPSED_LABEL not in plot_accuracy_vs_depth(rows, tmp_path / "a.png")
+    rows[-1]["collapsed"] = 3
+    assert plot_accuracy_vs_depth(rows, tmp_path / "b.png")[-1] == COLLAPSED_LABEL
+    k = [dict(r, collapsed=(2 if r["k"] == 4 else 0)) for r in k_rows()]
+    assert plot_accuracy_vs_k(k, tmp_path / "k.png") == [BEST, FINAL, PAPER, COLLAPSED_LABEL]
+    assert_png(tmp_path / "b.png")
+    with pytest.raises(ValueError, match="collapsed must be >= 0"):
+        plot_accuracy_vs_k([dict(r, collapsed=-1) for r in k_rows()], tmp_path / "c.png")
+
+
+def test_training_curves(tmp_path):
+    curves = [{"run_id": r, "epoch": e, "val_acc": 0.5 + 0.1 * e} for r in "ab" for e in (1, 2)]
+    out = tmp_path / "curves.png"
+    assert plot_training_curves(curves, {"a": "lr 0.01", "b": "lr 1e-4"}, out, "t", 0.927) == [
+        "lr 0.01",
+        "lr 1e-4",
+        PAPER,
+    ]
+    assert_png(out)
+    with pytest.raises(ValueError, match="no curve for run c"):
+        plot_training_curves(curves, {"c": "x"}, tmp_path / "x.png", "t")

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from tactilegcn.folds import cv_folds
-from tactilegcn.scaling import fit_scaler, fit_stacked_scalers
+from tactilegcn.scaling import fit_scaler, fit_stacked_scalers, grasp_features
 
 
 @pytest.fixture
@@ -65,3 +65,59 @@ def test_scalers_use_training_samples_only():
     np.testing.assert_allclose(inv_sd.numpy(), 1 / part0.std(0, ddof=1), rtol=1e-5)
     with pytest.raises(ValueError, match="train.scaling"):
         fit_scaler(x, "robust")
+
+
+def test_grouped_folds_keep_each_object_in_one_validation_fold(labels):
+    rng = np.random.default_rng(5)
+    objects = np.array([f"obj{i}" for i in rng.integers(0, 25, len(labels))])
+    folds = cv_folds(labels, rounds=2, folds=5, seed=3, method="grouped", groups=objects)
+    assert len(folds) == 10
+    for r in range(2):
+        round_folds = [f for f in folds if f.round == r]
+        vals = np.concatenate([f.val_idx for f in round_folds])
+        assert sorted(vals.tolist()) == list(range(len(labels)))  # covering
+        for f in round_folds:
+            assert not set(objects[f.train_idx]) & set(objects[f.val_idx])  # grouped
+            assert abs(labels[f.val_idx].mean() - labels.mean()) < 0.1  # roughly stratified
+    again = cv_folds(labels, rounds=2, folds=5, seed=3, method="grouped", groups=objects)
+    assert all(np.array_equal(a.val_idx, b.val_idx) for a, b in zip(folds, again, strict=True))
+    # random folds do put objects on both sides (which is what grouping prevents)
+    rand = cv_folds(labels, 1, 5, seed=3)
+    assert set(objects[rand[0].train_idx]) & set(objects[rand[0].val_idx])
+
+
+def test_grouped_folds_need_groups(labels):
+    with pytest.raises(ValueError, match="one group"):
+        cv_folds(labels, 1, 5, seed=0, method="grouped")
+    with pytest.raises(ValueError, match="2 object"):
+        cv_folds(labels, 1, 5, 0, method="grouped", groups=np.array(["a", "b"] * 250))
+    with pytest.raises(ValueError, match="train.cv"):
+        cv_folds(labels, 1, 5, seed=0, method="loo")
+
+
+def test_per_grasp_features_by_hand():
+    # one grasp, finger columns 0..2: each column standardised over its 24 electrodes
+    col = torch.arange(24, dtype=torch.float64) * 10 + 2000
+    grasp = torch.stack([col, 2 * col, torch.full((24,), 3000.0)], dim=1)[None]
+    feats = grasp_features(grasp, "per_grasp").double()
+    expected = (col - col.mean()) / col.std(correction=0)
+    torch.testing.assert_close(feats[0, :, 0], expected, atol=1e-6, rtol=0)
+    torch.testing.assert_close(feats[0, :, 1], expected, atol=1e-6, rtol=0)  # scale-free
+    assert feats[0, :, 2].abs().max() == 0  # a flat finger (std floored at 1 count) is all 0
+    # a baseline offset of one finger (the sensor's session drift) changes nothing
+    shifted = grasp.clone()
+    shifted[..., 1] += 350
+    torch.testing.assert_close(grasp_features(shifted, "per_grasp"), feats.float())
+    # other methods pass readings through unchanged
+    assert torch.equal(grasp_features(grasp, "zscore"), grasp.float())
+
+
+def test_per_grasp_scaler_is_zscore_of_the_features():
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(50, 24, 3, generator=gen) * 1000 + 1500
+    feats = grasp_features(x, "per_grasp")
+    shift, factor = fit_scaler(feats[:30], "per_grasp")
+    z = (feats[:30] - shift) * factor
+    flat = z.reshape(-1, 3).double()
+    torch.testing.assert_close(flat.mean(0), torch.zeros(3, dtype=torch.float64), atol=1e-5, rtol=0)
+    torch.testing.assert_close(flat.std(0), torch.ones(3, dtype=torch.float64), atol=1e-4, rtol=0)

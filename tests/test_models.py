@@ -255,3 +255,35 @@ def test_widths_for_depth() -> None:
     for depth in (0, 11):
         with pytest.raises(ValueError, match="between 1 and 10"):
             widths_for_depth(depth)
+
+
+def test_kaiming_init_is_he_uniform_and_keeps_a_deep_relu_stack_alive() -> None:
+    gen = torch.Generator().manual_seed(0)
+    stacked = StackedDenseGCN(64, widths=PAPER_WIDTHS)
+    stacked.reset_parameters(generator=gen, init="kaiming")
+    for w in stacked.conv_weights:
+        fan_in = w.shape[1]
+        bound = math.sqrt(6 / fan_in)  # He uniform: variance 2 / fan_in
+        assert w.abs().max() <= bound and w.abs().max() > 0.9 * bound
+        assert w.var().item() == pytest.approx(2 / fan_in, rel=0.1)
+    # the heads keep nn.Linear's default whatever the conv init
+    assert stacked.lin1_weight.abs().max() <= 1 / math.sqrt(NUM_NODES * 64)
+    # the point of it: z-scored inputs through 10 ReLU layers on the tactile k = 0 graph keep
+    # their scale with kaiming and fade by orders of magnitude with glorot
+    from tactilegcn.graphs import manual_edge_index
+
+    adj = normalized_adjacency(manual_edge_index(), NUM_NODES)
+    x = torch.randn(64, 32, NUM_NODES, 3, generator=torch.Generator().manual_seed(1))
+
+    def last_layer_rms(init: str) -> float:
+        stacked.reset_parameters(generator=torch.Generator().manual_seed(2), init=init)
+        h = x.transpose(1, 2).contiguous()
+        s, n, b = 64, NUM_NODES, 32
+        for w, bias in zip(stacked.conv_weights, stacked.conv_biases, strict=True):
+            h = torch.bmm(adj.expand(s, n, n), h.view(s, n, -1)).view(s, n * b, -1)
+            h = torch.baddbmm(bias.unsqueeze(1), h, w).relu().view(s, n, b, -1)
+        return h.pow(2).mean().sqrt().item()
+
+    assert last_layer_rms("kaiming") > 10 * last_layer_rms("glorot")
+    with pytest.raises(ValueError, match="train.init"):
+        stacked.reset_parameters(init="xavier")

@@ -82,3 +82,27 @@ def test_single_run_has_no_parent(repo_root, graph_root, tmp_path):
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
     runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
     assert len(runs) == 1 and "mlflow.parentRunId" not in runs[0].data.tags
+
+
+def test_authors_profile_one_epoch_records_batch_size_one(repo_root, graph_root, tmp_path):
+    # The check: `python train.py train=authors train.rounds=1 train.epochs=1` runs (all
+    # five fold-models stacked at batch size 1: 3746 steps) and its run records batch size 1.
+    cmd = [
+        sys.executable, str(repo_root / "train.py"), "train=authors", "train.rounds=1",
+        "train.epochs=1", f"graph.root={graph_root}",
+        f"tracking.uri=sqlite:///{tmp_path}/mlflow.db", f"tracking.artifact_root={tmp_path}/mlruns",
+        f"hydra.run.dir={tmp_path}/outputs",
+    ]  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | {"CI": "true"}
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    (run,) = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    p = run.data.params
+    assert (p["train.profile"], p["train.batch_size"], p["train.scaling"]) == (
+        "authors",
+        "1",
+        "none",
+    )
+    assert (p["train.lr"], p["train.epochs"], p["train.rounds"]) == ("0.01", "1", "1")
+    assert run.data.metrics["val/members"] == 5

@@ -41,6 +41,56 @@ def log_configuration(client, exp, parent, depth, k, acc):
     return run.info.run_id
 
 
+# the made-up search's winner, which the params of the made-up pipeline run use
+RECIPE = {
+    "scaling": "per_grasp",
+    "lr": 0.003,
+    "batch_size": 64,
+    "lr_schedule": "cosine",
+    "warmup_epochs": 2,
+    "weight_decay": 0.0005,
+    "init": "kaiming",
+    "grad_clip": None,
+}
+
+
+def write_frozen_results(results):
+    """Hand-made summaries of the two frozen stages, as their sweeps write them."""
+    import pandas as pd
+
+    recipe = dict(RECIPE)
+    protocol = {"cv": "grouped", "rounds": 1, "folds": 5, "epochs": 64, "seed": 1000}
+    rows = []
+    for i, (changes, accs, dead) in enumerate(
+        (({}, (0.84, 0.83), 0), ({"lr": 0.01, "init": "glorot"}, (0.86, 0.50), 5))
+    ):
+        for depth, acc in zip((5, 10), accs, strict=True):
+            rows.append({"run_id": f"run{i}{depth}", "depth": depth, "k": 0, **protocol,
+                         **recipe, **changes, "acc_final": acc, "acc_best_epoch": acc + 0.01,
+                         "collapsed": dead if depth == 10 else 0, "members": 5,
+                         "train_s": 20.0})  # fmt: skip
+    a = results / "recipe_search" / "a"
+    a.mkdir(parents=True)
+    pd.DataFrame(rows).to_csv(a / "trials.csv", index=False)
+    write_json(a / "metrics.json", {"sweep": "recipe_search_a", "parent_run_id": "p" * 32,
+                                    "runs": 4})  # fmt: skip
+    auth = results / "authors_protocol"
+    auth.mkdir(parents=True)
+    authors = {"scaling": "none", "batch_size": 1, "lr_schedule": "constant", "init": "glorot",
+               "warmup_epochs": 0, "weight_decay": 0.0005, "grad_clip": None}  # fmt: skip
+    trials = [
+        {"run_id": f"lr{lr}", "depth": 5, "k": 0, "cv": "random", "rounds": 1, "folds": 5,
+         "epochs": 3, "seed": 0, **authors, "lr": lr, "acc_final": acc, "acc_best_epoch": acc,
+         "collapsed": dead, "members": 5, "train_s": 600.0}
+        for lr, acc, dead in ((0.01, 0.503, 5), (0.0001, 0.871, 0))
+    ]  # fmt: skip
+    pd.DataFrame(trials).to_csv(auth / "trials.csv", index=False)
+    curves = [{"run_id": t["run_id"], "epoch": e, "val_acc": t["acc_final"] - 0.1 / e,
+               "train_loss": 1.0 / e} for t in trials for e in (1, 2, 3)]  # fmt: skip
+    pd.DataFrame(curves).to_csv(auth / "curves.csv", index=False)
+    write_json(auth / "metrics.json", {"sweep": "authors_partial", "parent_run_id": "q" * 32})
+
+
 @pytest.fixture
 def store(tmp_path, raw_dir, project_params, monkeypatch):
     """A tmp MLflow store holding two sweeps and a generalization run, plus results files."""
@@ -80,7 +130,9 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     write_json(art / "test_metrics.json", payload)
     client.log_artifacts(gen, str(art))
     write_json(results / "generalization" / "metrics.json", payload)
+    write_frozen_results(results)
     params = copy.deepcopy(project_params)
+    params["train"].update(RECIPE)
     params["data"]["raw_dir"] = str(raw_dir)
     params["tracking"]["uri"] = uri
     params["pipeline"].update(results_dir=str(results), report_dir=str(tmp_path / "reports"))
@@ -118,6 +170,37 @@ def test_report_renders_from_mlflow(store):
     assert "| 2 | 8 | 0.862 | 0.850 | 0.010 | 0.830 | 0.015 | 1 | 5 |" in readme
     assert "Identical to the paper's table." in readme
     assert json.loads((out / "metrics.json").read_text()) == headline
+    assert headline["collapsed"] == {"sweep_depth": 1, "sweep_connectivity": 0}
+    # the frozen stages' sections, from their committed summaries
+    assert "## How the training recipe was chosen" in readme
+    assert headline["recipe"]["profile_matches_winner"] is True
+    assert "The profile of this report uses exactly that recipe." in readme
+    assert (
+        "| 2 | per_grasp lr=0.01 b64 cosine wu=2 wd=0.0005 glorot | 0.860 | 0.500 | 0.680 | 5/10 |"
+        in readme
+    )
+    assert "| train.lr | 0.01 | 2 | 1 | 5/10 |" in readme  # the factor table counts it
+    assert "lr 0.01: 1 of 2 runs with collapsed fold-models (5 of 10 fold-models)" in readme
+    assert "## The authors' protocol (partial)" in readme
+    assert "| 0.01 | 1 | none | 3 | 1 x 5 | 0.927 | 0.503 | 0.503 | 5/5 | 10.000 |" in readme
+    assert (out / "figures" / "authors_protocol.png").stat().st_size > 0
+    assert (out / "tables" / "recipe_search.md").stat().st_size > 0
+    assert "## Where we differ from the paper, and why" in readme
+
+
+def test_report_says_when_frozen_stages_never_ran_or_the_recipe_differs(store):
+    import shutil
+
+    params, _, _, out = store
+    results = params["pipeline"]["results_dir"]
+    shutil.rmtree(f"{results}/authors_protocol")
+    params = copy.deepcopy(params)
+    params["train"]["lr"] = 0.001
+    headline = build_report(params)
+    readme = (out / "README.md").read_text()
+    assert "`dvc unfreeze authors_protocol && dvc repro authors_protocol`" in readme
+    assert headline["recipe"]["profile_matches_winner"] is False
+    assert "train.lr: profile 0.001, search winner 0.003" in readme
 
 
 def test_report_fails_clearly_when_a_run_is_missing(store):

@@ -9,6 +9,8 @@ from tactilegcn.models import StackedDenseGCN, TactileGCN, normalized_adjacency
 from tactilegcn.stacked import (
     StackedHistory,
     batch_schedule,
+    clip_member_grad_norms_,
+    lr_factor,
     steps_per_epoch,
     train_stacked,
 )
@@ -257,3 +259,106 @@ def test_train_stacked_checks_member_count() -> None:
             torch.eye(NUM_NODES), epochs=1, batch_size=4, lr=1e-3, weight_decay=0.0,
             generator=torch.Generator(), scale=(torch.zeros(3, 1, 1, 3), torch.ones(3, 1, 1, 3)),
         )  # fmt: skip
+
+
+def test_lr_factor_warmup_then_cosine_by_hand() -> None:
+    # 4 warm-up steps: 1/4, 2/4, 3/4, 1; then half a cosine over the remaining 8 steps.
+    got = [lr_factor(t, 12, "cosine", 4) for t in range(12)]
+    assert got[:4] == [0.25, 0.5, 0.75, 1.0]
+    assert (
+        got[4] == 1.0
+        and got[8] == pytest.approx(0.5)
+        and got[11] == pytest.approx(0.5 * (1 + math.cos(math.pi * 7 / 8)))
+    )
+    assert [lr_factor(t, 12, "constant", 2) for t in range(4)] == [0.5, 1.0, 1.0, 1.0]
+    assert lr_factor(5, 12, "constant") == 1.0
+    with pytest.raises(ValueError, match="train.lr_schedule"):
+        lr_factor(0, 12, "linear")
+
+
+def test_member_clipping_equals_clip_grad_norm_of_each_member_alone() -> None:
+    torch.manual_seed(0)
+    lone = [TactileGCN(widths=(8, 16)) for _ in range(3)]
+    stacked = StackedDenseGCN.from_modules(lone)
+    x, y = toy_problem(20)
+    adj = normalized_adjacency(ring_graph(), NUM_NODES)
+    logp = stacked(x.expand(3, *x.shape), adj)
+    (-logp.gather(-1, y.expand(3, -1).unsqueeze(-1)).sum() * 10).backward()
+    for model in lone:
+        data = pyg_batch(x, y, ring_graph())
+        (F.nll_loss(model(data.x, data.edge_index), data.y, reduction="sum") * 10).backward()
+    norms = clip_member_grad_norms_(list(stacked.parameters()), 1.0)
+    for i, model in enumerate(lone):
+        before = torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        assert norms[i].item() == pytest.approx(before.item(), rel=1e-4)
+        assert before > 1.0  # the case that clips
+        # the stacked member's clipped gradient is the lone model's clipped gradient
+        w = stacked.conv_weights[0].grad[i]
+        torch.testing.assert_close(w, model.convs[0].lin.weight.grad.t(), atol=1e-5, rtol=1e-4)
+        torch.testing.assert_close(
+            stacked.lin1_weight.grad[i], model.lin1.weight.grad.t(), atol=1e-5, rtol=1e-4
+        )
+
+
+def train_lone_scheduled(model, x, y, edge_index, epochs_of_batches, lr, wd, warmup, max_norm):
+    """Plain PyG loop with torch's own schedulers (linear warm-up, then cosine) and clipping."""
+    optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=wd)
+    total = sum(len(b) for b in epochs_of_batches)
+    scheduler = torch.optim.lr_scheduler.SequentialLR(
+        optimizer,
+        [
+            torch.optim.lr_scheduler.LinearLR(optimizer, 1 / warmup, 1.0, total_iters=warmup - 1),
+            torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=total - warmup),
+        ],
+        milestones=[warmup],
+    )
+    model.train()
+    for batches in epochs_of_batches:
+        for idx in batches:
+            data = pyg_batch(x[idx], y[idx], edge_index)
+            loss = F.nll_loss(model(data.x, data.edge_index, data.batch), data.y)
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), max_norm)
+            optimizer.step()
+            scheduler.step()
+
+
+@pytest.mark.parametrize("batch_size", [16, 1])
+def test_stacked_schedule_and_clipping_match_torch_schedulers(batch_size: int) -> None:
+    # float64 as in the test above. Batch size 1 with unequal members also covers the wrap-around
+    # of the smaller members (their schedules replay through member_batches as well).
+    dtype = torch.float64
+    train_sizes = [30, 29, 28] if batch_size == 1 else [80, 81, 79]
+    num_samples, epochs, lr, wd, max_norm = 120, 2, 5e-3, 1e-3, 0.5
+    x, y = toy_problem(num_samples)
+    x = x.to(dtype)
+    train_idx, val_idx = split(num_samples, train_sizes)
+    edge_index = ring_graph()
+    adj = normalized_adjacency(edge_index, NUM_NODES, dtype=dtype)
+    torch.manual_seed(1)
+    lone = [TactileGCN(widths=(8, 16)).to(dtype) for _ in train_sizes]
+    stacked = StackedDenseGCN.from_modules(lone)
+    steps = steps_per_epoch(train_sizes, batch_size)
+    warmup = 3
+    gen = torch.Generator().manual_seed(7)
+    replay = torch.Generator().set_state(gen.get_state())
+    history = train_stacked(
+        stacked, x, y, train_idx, val_idx, adj,
+        epochs=epochs, batch_size=batch_size, lr=lr, weight_decay=wd, generator=gen,
+        lr_schedule="cosine", warmup_epochs=warmup / steps, grad_clip=max_norm,
+    )  # fmt: skip
+    schedules = [batch_schedule(train_idx, batch_size, replay) for _ in range(epochs)]
+    for i, model in enumerate(lone):
+        train_lone_scheduled(
+            model, x, y, edge_index, [s.member_batches(i) for s in schedules],
+            lr, wd, warmup, max_norm,
+        )  # fmt: skip
+        trained = stacked.member(i).state_dict()
+        for key, value in model.state_dict().items():
+            torch.testing.assert_close(trained[key], value, atol=1e-9, rtol=0, msg=key)
+        model.eval()
+        with torch.no_grad():
+            data = pyg_batch(x[val_idx[i]], y[val_idx[i]], edge_index)
+            pred = model(data.x, data.edge_index).argmax(1)
+        assert history.val_pos_rate[-1, i].item() == pytest.approx(pred.double().mean().item())

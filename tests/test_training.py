@@ -50,6 +50,8 @@ def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
     client = mlflow.MlflowClient()
     assert len(client.get_metric_history(run.info.run_id, "val/acc")) == 12
     assert len(client.get_metric_history(run.info.run_id, "fold/r0_f4/val_acc")) == 12
+    assert m["val/collapsed"] == 0 and m["val/members"] == 5
+    assert p["train.cv"] == "random" and p["train.init"] == "kaiming"
     arts = {a.path for a in client.list_artifacts(run.info.run_id)}
     assert arts == {"config.yaml", "folds.csv", "learning_curve.png"}
     import pandas as pd
@@ -57,6 +59,9 @@ def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
     folds = pd.read_csv(client.download_artifacts(run.info.run_id, "folds.csv", str(tmp_path)))
     assert len(folds) == 5 and folds["n_val"].sum() == 4682
     assert folds["val_acc_final"].mean() == pytest.approx(summary["val/acc_final"], abs=1e-6)
+    assert not folds["collapsed"].any()
+    assert (folds["val_acc_final"] > folds["val_majority_rate"] + 0.02).all()
+    assert folds["val_slip_predicted_final"].between(0.05, 0.95).all()
 
 
 def test_same_params_same_numbers(ci_config, monkeypatch):
@@ -65,3 +70,33 @@ def test_same_params_same_numbers(ci_config, monkeypatch):
     first, second = train(cfg), train(cfg)
     first.pop("time/train_s"), second.pop("time/train_s")
     assert first == second
+
+
+def test_grouped_cv_runs_and_is_logged(ci_config, tmp_path, monkeypatch, graph_root):
+    monkeypatch.setenv("CI", "true")
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    summary = train(ci_config("train.cv=grouped", "train.epochs=2"))
+    assert 0.5 < summary["val/acc_final"] <= 1.0
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    run = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")[0]
+    assert run.data.params["train.cv"] == "grouped"
+    import pandas as pd
+
+    from tactilegcn.graphs import load_graphs
+
+    objects = pd.Series(load_graphs(0, "train", graph_root).objects)
+    client = mlflow.MlflowClient()
+    folds = pd.read_csv(client.download_artifacts(run.info.run_id, "folds.csv", str(tmp_path)))
+    assert folds["n_val"].sum() == len(objects) == 4682
+    assert objects.nunique() == 41  # the paper's 41 training objects, in all three files
+
+
+def test_dead_network_is_counted_as_collapsed(ci_config, monkeypatch):
+    # The failure this project had, made certain: a huge learning rate on raw readings
+    # (thousands of counts) kills every ReLU network at once, and every one must be counted.
+    monkeypatch.setenv("CI", "true")
+    cfg = ci_config("train.scaling=none", "train.lr=1.0", "train.lr_schedule=constant",
+                    "train.warmup_epochs=0", "train.epochs=2", "train.init=glorot")  # fmt: skip
+    summary = train(cfg)
+    assert summary["val/collapsed"] == 5
+    assert summary["val/acc_final"] < 0.56

@@ -573,6 +573,55 @@ def plot_accuracy_vs_k(
     return labels
 
 
+def plot_training_curves(
+    curves: Any,
+    labels: Mapping[str, str],
+    path: str | os.PathLike,
+    title: str,
+    reference: float | None = None,
+    reference_label: str = PAPER_LABEL,
+) -> list[str]:
+    """Mean validation accuracy per epoch of several runs, one line each.
+
+    Args:
+        curves: mappings (or a DataFrame) with keys ``run_id``, ``epoch`` and ``val_acc``.
+        labels: run id -> legend label; runs not named here are left out.
+        path: the PNG to write.
+        title: the figure's title.
+        reference: a horizontal line (e.g. the paper's number) to draw, or None.
+
+    Returns:
+        The legend labels, in drawing order.
+
+    Raises:
+        ValueError: no curve of a named run.
+    """
+    what = "plot_training_curves"
+    records = _records(curves, ("run_id", "epoch", "val_acc"), what)
+    plt = _pyplot()
+    drawn = []
+    with plt.rc_context(_FONT):
+        fig, ax = plt.subplots(figsize=(8.0, 4.2))
+        for run_id, label in labels.items():
+            pts = sorted(
+                (int(r["epoch"]), float(r["val_acc"])) for r in records if r["run_id"] == run_id
+            )
+            if not pts:
+                raise ValueError(f"{what}: no curve for run {run_id}")
+            ax.plot(*zip(*pts, strict=True), lw=1.4, label=label)
+            drawn.append(label)
+        if reference is not None:
+            ax.axhline(reference, color="0.25", linestyle="--", lw=1.0, label=reference_label)
+            drawn.append(reference_label)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("validation accuracy (mean over folds)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", frameon=False)
+        _save(fig, path)
+    return drawn
+
+
 __all__ = [
     "COLLAPSED_LABEL",
     "FINGER_NAMES",
@@ -580,4 +629,5 @@ __all__ = [
     "plot_accuracy_vs_k",
     "plot_sample_graphs",
     "plot_tactile_graph_3d",
+    "plot_training_curves",
 ]

@@ -19,13 +19,17 @@ from typing import Any
 from . import paper
 from .config import data_config, graph_config
 from .files import atomic_path
+from .frozen import AuthorsResults, SearchResults, load_authors, load_search, recipe_mismatches
 from .results import MissingRunError, child_runs, read_json, sweep_points, write_json
 from .tables import (
+    authors_table,
     connectivity_table,
     dataset_mismatches,
     dataset_table,
     depth_table,
+    factor_table,
     generalization_table,
+    recipe_table,
     taxel_table,
     to_markdown,
     write_table,
@@ -111,6 +115,7 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         plot_accuracy_vs_k,
         plot_sample_graphs,
         plot_tactile_graph_3d,
+        plot_training_curves,
     )
     from .graphs import edge_index_for
     from .schema import read_grasps
@@ -118,6 +123,8 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     from .tracking import git_commit
 
     found = collect(params)  # first: fail before writing anything
+    results_dir = params["pipeline"]["results_dir"]
+    search, authors = load_search(results_dir), load_authors(results_dir)
     data, graph = data_config(params), graph_config(params)
     out = Path(params["pipeline"]["report_dir"])
     tables, figures = out / "tables", out / "figures"
@@ -154,10 +161,37 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         found["sweeps"]["sweep_connectivity"]["points"], figures / "accuracy_vs_k.png"
     )
 
+    if search is not None:
+        write_table(recipe_table(search.ranked), tables / "recipe_search")
+        write_table(factor_table(search.trials), tables / "recipe_factors")
+    if authors is not None:
+        write_table(authors_table(authors.trials), tables / "authors_protocol")
+        plot_training_curves(
+            authors.curves,
+            {t["run_id"]: f"lr {t['lr']:g}" for t in authors.trials},
+            figures / "authors_protocol.png",
+            title="Authors' protocol (partial): depth 5, k = 0, batch 1, raw readings",
+            reference=paper.BEST_VALIDATION_ACC,
+        )
+
     headline = headline_metrics(found, mismatches)
     headline.update(commit=git_commit(), date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
+    headline["collapsed"] = {
+        stage: sum(p["collapsed"] for p in found["sweeps"][stage]["points"])
+        for stage in ("sweep_depth", "sweep_connectivity")
+    }
+    if search is not None:
+        headline["recipe"] = {
+            "search_winner": search.winner["recipe"],
+            "profile_matches_winner": not recipe_mismatches(params["train"], search.winner),
+        }
     write_json(out / "metrics.json", headline)
-    text = render_readme(found, headline, dataset, mismatches, depth, conn, gen)
+    sections = {
+        "recipe": recipe_section(search, params["train"]),
+        "authors": authors_section(authors),
+        "differences": differences_section(found, search, authors, params["train"]),
+    }
+    text = render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections)
     with atomic_path(out / "README.md") as tmp:
         tmp.write_text(text)
     log.info("report written to %s (profile %s)", out, found["profile"])
@@ -195,7 +229,181 @@ def _pm(mean: float, std: float | None) -> str:
     return f"{mean:.3f}" if not std else f"{mean:.3f} ± {std:.3f}"
 
 
-def render_readme(found, headline, dataset, mismatches, depth, conn, gen) -> str:
+def _trials_where(trials: list[dict[str, Any]], **cond: Any) -> list[dict[str, Any]]:
+    return [t for t in trials if all(t[k] == v for k, v in cond.items())]
+
+
+def _collapse_share(trials: list[dict[str, Any]]) -> str:
+    dead = sum(t["collapsed"] > 0 for t in trials)
+    members = sum(t["members"] for t in trials)
+    return (
+        f"{dead} of {len(trials)} runs with collapsed fold-models "
+        f"({sum(t['collapsed'] for t in trials)} of {members} fold-models)"
+    )
+
+
+def recipe_section(search: SearchResults | None, train: Mapping[str, Any]) -> list[str]:
+    """ "How the training recipe was chosen": the search's protocol, ranking and factors."""
+    lines = ["## How the training recipe was chosen", ""]
+    if search is None:
+        return lines + [
+            "The recipe search has not run in this checkout (`results/recipe_search/` is "
+            "missing): `dvc unfreeze recipe_search && dvc repro recipe_search`.",
+            "",
+        ]
+    first = search.trials[0]
+    best = search.winner
+    mismatch = recipe_mismatches(train, best)
+    per_depth = ", ".join(
+        f"depth {k[len('acc_final_depth') :]} {v:.3f}"
+        for k, v in best.items()
+        if k.startswith("acc_final_depth")
+    )
+    stages = ", ".join(
+        f"{name.upper()} ({meta['runs']} runs, parent run `{meta['parent_run_id']}`)"
+        for name, meta in search.stages.items()
+    )
+    lines += [
+        "The recipe (input scaling, learning rate and its schedule, batch size, weight decay, "
+        "initialisation) was chosen by a Hydra multirun search (`recipe_search` stage, "
+        "`conf/experiment/recipe_search_*.yaml`), never on the test sets and not on the folds "
+        f"the sweeps above report: {first['rounds']} x {first['folds']}-fold "
+        f"**{first['cv']}** cross-validation (objects never shared between training and "
+        f"validation folds), seed {first['seed']}, {first['epochs']} epochs, k = 0, each "
+        "recipe at depth 5 and depth 10 (the deep networks are the ones that died). A recipe's "
+        "score is its mean final-epoch validation accuracy over the two depths; a recipe with a "
+        "collapsed fold-model at either depth is never chosen. Stage A is a grid over scaling "
+        "x learning rate x initialisation x schedule; stage B varies batch size and weight "
+        "decay around A's winner, stage B1 tries batch size 1 (the authors') around it.",
+        "",
+        f"Stages: {stages}; {search.runs} runs, {len(search.ranked)} recipes. Measured once "
+        "(the stage is frozen); these tables are rendered from the summaries the search wrote "
+        "from its MLflow runs (`results/recipe_search/*/`).",
+        "",
+        f"**Chosen: `{best['recipe']}`**, score {best['score']:.3f} ({per_depth}).",
+        "",
+        "The profile of this report uses exactly that recipe."
+        if not mismatch
+        else "**Warning:** this report's profile differs from the search's winner: "
+        + "; ".join(mismatch),
+        "",
+        "Best ten recipes (all of them: [tables/recipe_search.md](tables/recipe_search.md)):",
+        "",
+        to_markdown(recipe_table(search.ranked, top=10)),
+        "What each choice did over all runs of the search (a value's mean mixes the other "
+        "factors it was paired with):",
+        "",
+        to_markdown(factor_table(search.trials)),
+    ]
+    return lines
+
+
+def authors_section(authors: AuthorsResults | None) -> list[str]:
+    """ "The authors' protocol (partial)": what of their protocol fits this machine."""
+    lines = ["## The authors' protocol (partial)", ""]
+    if authors is None:
+        return lines + [
+            "Not run in this checkout (`results/authors_protocol/` is missing): "
+            "`dvc unfreeze authors_protocol && dvc repro authors_protocol`.",
+            "",
+        ]
+    t = authors.trials[0]
+    minutes = max(r["train_s"] for r in authors.trials) / 60.0
+    lines += [
+        "The `authors` profile runs the protocol of the authors' code: batch size 1 (all "
+        "fold-models stacked, each advancing one grasp per step), raw readings, Adam with "
+        "weight decay 5e-4 and a constant learning rate, Glorot initialisation, random folds; "
+        "the paper's text gives lr 0.01, the code's default is 1e-4. Budget here: depth 5, "
+        f"k = 0, {t['rounds']} x {t['folds']} folds and {t['epochs']} epochs (the paper: 10 x 5 "
+        f"and 512), both learning rates side by side, {minutes:.0f} min of training each on "
+        "a 2-core CPU (`authors_protocol` stage, parent run "
+        f"`{authors.meta['parent_run_id']}`, measured once). The full protocol is "
+        "`python train.py train=authors` (about 4 h per configuration on that CPU, see "
+        "benchmarks/README.md).",
+        "",
+        "![authors' protocol](figures/authors_protocol.png)",
+        "",
+        to_markdown(authors_table(authors.trials)),
+    ]
+    return lines
+
+
+def differences_section(
+    found: Mapping[str, Any],
+    search: SearchResults | None,
+    authors: AuthorsResults | None,
+    train: Mapping[str, Any],
+) -> list[str]:
+    """Where our numbers differ from the paper's, point by point, with the best explanation."""
+    depth_points = {p["depth"]: p for p in found["sweeps"]["sweep_depth"]["points"]}
+    p5 = depth_points.get(5)
+    gaps = [p["acc_best_epoch"] - p["acc_final"] for p in depth_points.values()]
+    lines = ["## Where we differ from the paper, and why", ""]
+    if p5 is not None:
+        lines += [
+            f"- **Headline (depth 5, k = 0).** Paper {paper.BEST_VALIDATION_ACC:.3f}; ours "
+            f"{p5['acc_best_epoch']:.3f} best epoch, {p5['acc_final']:.3f} final epoch, "
+            f"{p5['collapsed']} of {p5['members']} fold-models collapsed.",
+        ]
+    lines += [
+        f"- **Training budget.** {train['rounds']} x {train['folds']}-fold CV and "
+        f"{train['epochs']} epochs here, the paper 10 x 5 and 512. Best-epoch accuracy takes a "
+        "maximum over epochs of a noisy validation estimate, so it grows with the number of "
+        "epochs even when the model does not; over our depth sweep it exceeds the final-epoch "
+        f"accuracy by {min(gaps):.3f}-{max(gaps):.3f}.",
+        f"- **Batch size.** The authors' code trains with batch size 1 (its flattening works "
+        f"for no other); ours is {train['batch_size']}, chosen by the search. At batch size 1 "
+        "an epoch is 3746 optimiser steps per fold-model.",
+        f"- **Learning rate.** The paper states 0.01, the authors' code defaults to 1e-4. Adam "
+        "at lr 0.01 on mini-batches kills Glorot-initialised ReLU networks (the search's "
+        f"counts below). Ours: {train['lr']:g} with a {train['lr_schedule']} schedule after a "
+        f"{train['warmup_epochs']}-epoch warm-up.",
+        f"- **Initialisation.** GCNConv's Glorot initialisation shrinks the signal through a "
+        f"ReLU stack; ours is {train['init']}.",
+        f"- **Input scaling.** The authors' code feeds raw readings (its min-max flag is off "
+        f"unless given, and then scales each split with its own statistics, the test set "
+        f"included); ours is `{train['scaling']}`, fitted on each fold's training part only.",
+        "- **Test-set use.** The authors' code reports the maximum test accuracy over epochs, "
+        "i.e. it selects the epoch on the test set. Our generalization models train for a "
+        "fixed number of epochs and the test sets influence nothing.",
+    ]
+    if search is not None:
+        trials = search.trials
+        lr01 = _trials_where(trials, lr=0.01)
+        others = [t for t in trials if t["lr"] != 0.01]
+        glorot10 = _trials_where(trials, init="glorot", depth=10)
+        kaiming10 = _trials_where(trials, init="kaiming", depth=10)
+        lines += [
+            "- **What the search measured** (object-grouped folds, "
+            f"{trials[0]['epochs']} epochs): lr 0.01: {_collapse_share(lr01)}; other learning "
+            f"rates: {_collapse_share(others)}. Depth 10 with Glorot initialisation: "
+            f"{_collapse_share(glorot10)}, mean final accuracy "
+            f"{sum(t['acc_final'] for t in glorot10) / max(len(glorot10), 1):.3f}; with "
+            f"Kaiming: {_collapse_share(kaiming10)}, "
+            f"{sum(t['acc_final'] for t in kaiming10) / max(len(kaiming10), 1):.3f}.",
+        ]
+    if authors is not None:
+        parts = [
+            f"lr {t['lr']:g}: best epoch {t['acc_best_epoch']:.3f}, final "
+            f"{t['acc_final']:.3f}, {t['collapsed']}/{t['members']} collapsed"
+            for t in sorted(authors.trials, key=lambda t: -t["lr"])
+        ]
+        lines += [
+            f"- **The authors' protocol here** ({authors.trials[0]['epochs']} epochs, "
+            f"1 round): {'; '.join(parts)}.",
+        ]
+    lines += [
+        "- **Validation protocol.** Like the paper, the sweeps above use random folds, so "
+        "grasps of one object are in training and validation folds; the recipe search used "
+        "object-grouped folds, which score lower (new objects are harder).",
+        "- **Dataset.** Identical counts (table above); the graph k = 0 is the authors' edge "
+        "list made symmetric (two of its edges are one-way).",
+        "",
+    ]
+    return lines
+
+
+def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections) -> str:
     profile = found["profile"]
     g = found["generalization"]
     lines = [
@@ -235,6 +443,10 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen) -> str
         to_markdown(dataset, index=True),
         "## Network depth and width (k = 0)",
         "",
+        "`collapsed`: fold-models (of `members`) that ended no better than guessing: final "
+        "validation accuracy at most the fold's majority-class rate + 0.02, or one class "
+        "predicted for 95 % of its validation grasps. The figures ring such points in red.",
+        "",
         "![accuracy vs depth](figures/accuracy_vs_depth.png)",
         "",
         to_markdown(depth),
@@ -260,8 +472,8 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen) -> str
             f"- {name}: [[{a:.1f}, {b:.1f}], [{c:.1f}, {d:.1f}]] (n = {entry['n']}), "
             f"accuracy {_pm(entry['acc'], entry['acc_std'])}"
         )
+    lines += ["", *sections["differences"], *sections["recipe"], *sections["authors"]]
     lines += [
-        "",
         "## Tactile graphs",
         "",
         "![tactile graph](figures/tactile_graph_3d.png)",

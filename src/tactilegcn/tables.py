@@ -109,6 +109,74 @@ def generalization_table(test: Mapping[str, Mapping[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+SEARCH_FACTORS = ("scaling", "lr", "init", "lr_schedule", "batch_size", "weight_decay")
+
+
+def recipe_table(ranked: Sequence[Mapping[str, Any]], top: int | None = None) -> pd.DataFrame:
+    """Recipes of the search, best first: accuracy per depth, score, collapsed fold-models."""
+    rows = []
+    for r in ranked[:top] if top else ranked:
+        depth_cols = {k: v for k, v in r.items() if k.startswith("acc_final_depth")}
+        rows.append(
+            {
+                "rank": r["rank"],
+                "recipe": r["recipe"],
+                **depth_cols,
+                "score": r["score"],
+                "collapsed": f"{r['collapsed']}/{r['members']}",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def factor_table(trials: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """Per search factor and value: trials, how many had a collapsed fold-model, mean accuracy.
+
+    Counts over every trial of the search, so a value that was tried more often (stage A's
+    factors) weighs in with more trials; a value's mean mixes the other factors it was paired
+    with. It shows which choices kill training, not a controlled effect size.
+    """
+    rows = []
+    for factor in SEARCH_FACTORS:
+        values = sorted({t[factor] for t in trials}, key=lambda v: (str(type(v)), v))
+        if len(values) < 2:
+            continue
+        for value in values:
+            sel = [t for t in trials if t[factor] == value]
+            rows.append(
+                {
+                    "factor": f"train.{factor}",
+                    "value": f"{value:g}" if isinstance(value, float) else str(value),
+                    "trials": len(sel),
+                    "trials_with_collapse": sum(t["collapsed"] > 0 for t in sel),
+                    "collapsed_fold_models": f"{sum(t['collapsed'] for t in sel)}/"
+                    f"{sum(t['members'] for t in sel)}",
+                    "mean_acc_final": sum(t["acc_final"] for t in sel) / len(sel),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def authors_table(trials: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """The authors'-protocol runs: one row per learning rate."""
+    rows = [
+        {
+            "lr": f"{t['lr']:g}",
+            "batch_size": t["batch_size"],
+            "scaling": t["scaling"],
+            "epochs": t["epochs"],
+            "folds": f"{t['rounds']} x {t['folds']}",
+            "paper": paper.BEST_VALIDATION_ACC,
+            "ours_best_epoch": t["acc_best_epoch"],
+            "ours_final": t["acc_final"],
+            "collapsed": f"{t['collapsed']}/{t['members']}",
+            "train_min": t["train_s"] / 60.0,
+        }
+        for t in sorted(trials, key=lambda t: -t["lr"])
+    ]
+    return pd.DataFrame(rows)
+
+
 def _cell(value: Any, digits: int) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
