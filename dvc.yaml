@@ -145,6 +145,7 @@ stages:
           cache: false
 
   # The authors' own protocol (batch size 1, raw readings, ...), cut to ~15 min on a 2-core CPU
+  # (128 epochs, 1 x 5 folds, depth 5, k = 0)
   # (conf/experiment/authors_partial.yaml); the full one is `python train.py train=authors`.
   authors_protocol:
     frozen: true

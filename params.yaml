@@ -73,7 +73,7 @@ train:
   epochs: 64
   cv: random
   batch_size: 64
-  lr: 0.003
+  lr: 0.01
   lr_schedule: cosine
   warmup_epochs: 2
   grad_clip: null

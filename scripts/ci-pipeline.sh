@@ -15,7 +15,9 @@ echo "ci-pipeline: checking reports/"
 for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxel_coordinates.md \
          tables/depth_sweep.md tables/connectivity_sweep.md tables/generalization.md \
          tables/generalization.csv figures/tactile_graph_3d.png figures/sample_graphs_stable.png \
-         figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png; do
+         figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png \
+         tables/recipe_search.md tables/recipe_factors.md tables/authors_protocol.md \
+         figures/authors_protocol.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
 python - <<'PY'
@@ -25,12 +27,37 @@ if not m["dataset_matches_paper"] or m["profile"] != "ci":
     sys.exit(f"ci-pipeline: unexpected report headline {m}")
 PY
 python - <<'PY'
+# collapse is counted for every configuration of both sweeps
+import pandas as pd
+for stage in ("sweep_depth", "sweep_connectivity"):
+    points = pd.read_csv(f"results/{stage}/points.csv")
+    assert {"collapsed", "members"} <= set(points.columns), (stage, list(points.columns))
+    assert (points["members"] == 5).all(), points
+PY
+python - <<'PY'
 # the dataset table must equal the paper's, checked against the paper's own numbers
 import pandas as pd
 from tactilegcn import paper
 t = pd.read_csv("reports/tables/dataset.csv", index_col=0)
 for row, counts in paper.DATASET.items():
     assert tuple(int(v) for v in t.loc[row]) == tuple(counts), (row, tuple(t.loc[row]), counts)
+PY
+
+echo "ci-pipeline: one configuration rerun by hand reproduces the sweep's number"
+# the sweep trained it in a joblib worker with 1 thread; by hand it runs with torch's default
+python train.py --config-path . --config-name params model.depth=5 graph.k=0 train.threads=0 \
+  > /dev/null 2>&1
+python - <<'PY'
+import os, mlflow, pandas as pd
+mlflow.set_tracking_uri(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
+runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list",
+                          filter_string="attributes.run_name = 'depth5-k0'", order_by=["start_time DESC"])
+again = runs[0].data.metrics
+swept = pd.read_csv("results/sweep_depth/points.csv").set_index("depth").loc[5]
+for key in ("acc_final", "acc_best_epoch"):
+    diff = abs(again[f"val/{key}"] - swept[key])
+    assert diff <= 0.005, (key, again[f"val/{key}"], swept[key])
+print("ci-pipeline: depth 5, k = 0 again:", again["val/acc_final"], "vs", swept["acc_final"])
 PY
 
 echo "ci-pipeline: a second dvc repro must do nothing"

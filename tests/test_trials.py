@@ -32,9 +32,9 @@ BASE = {
 }
 
 
-def row(depth, acc, collapsed=0, **recipe):
+def row(depth, acc, collapsed=0, train_s=50.0, **recipe):
     return {"depth": depth, "k": 0, "acc_final": acc, "collapsed": collapsed, "members": 5,
-            **BASE, **recipe}  # fmt: skip
+            "train_s": train_s, **BASE, **recipe}  # fmt: skip
 
 
 def test_rank_recipes_by_hand():
@@ -54,8 +54,10 @@ def test_rank_recipes_by_hand():
         ("zscore", 0.01, "kaiming"),  # collapsed: last despite 0.70 > nothing
     ]
     assert ranked[0]["score"] == pytest.approx(0.85) and ranked[0]["eligible"]
+    assert ranked[0]["train_s"] == 100.0
     assert ranked[0]["acc_final_depth5"] == 0.86 and ranked[0]["acc_final_depth10"] == 0.84
     assert ranked[-1]["collapsed"] == 5 and not ranked[-1]["eligible"]
+    assert not ranked[-1]["trained"] and ranked[-1]["within_budget"]
     assert ranked[0]["recipe"] == "zscore lr=0.003 b64 cosine wu=2 wd=0.0005 kaiming"
 
 
@@ -122,6 +124,20 @@ def test_summary_from_mlflow_and_winner(search_store, tmp_path):
         capture_output=True, text=True,
     )  # fmt: skip
     assert bad.returncode == 1 and "not recipe keys" in bad.stderr
+
+
+def test_a_recipe_over_the_time_budget_ranks_but_does_not_win(tmp_path):
+    import pandas as pd
+
+    rows = [
+        row(5, 0.90, train_s=400.0, batch_size=1), row(10, 0.88, train_s=900.0, batch_size=1),
+        row(5, 0.86), row(10, 0.84),
+    ]  # fmt: skip
+    ranked = rank_recipes(rows)
+    assert ranked[0]["batch_size"] == 1 and ranked[0]["trained"]
+    assert not ranked[0]["within_budget"] and not ranked[0]["eligible"]
+    pd.DataFrame(rows).to_csv(tmp_path / "trials.csv", index=False)
+    assert winner([tmp_path])["batch_size"] == 64
 
 
 def test_winner_refuses_when_every_recipe_collapsed(tmp_path):

@@ -11,7 +11,7 @@ epochs: 64
 # object (every object's grasps in one validation fold only), as the test sets are new objects
 cv: random
 batch_size: 64
-lr: 0.003
+lr: 0.01
 # constant | cosine (half a cosine from lr to 0 over all steps), after a linear warm-up
 lr_schedule: cosine
 warmup_epochs: 2

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .results import MissingRunError, read_json
-from .trials import RECIPE_KEYS, rank_recipes, read_trials
+from .trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 
 SEARCH_STAGES = ("a", "b", "b1")  # results/recipe_search/<stage>
 SEARCH_DIR = "recipe_search"
@@ -31,7 +31,11 @@ class SearchResults:
 
     @property
     def winner(self) -> dict[str, Any]:
-        return self.ranked[0]
+        """The best recipe that trained without collapse within the budget."""
+        best = best_eligible(self.ranked)
+        if best is None:
+            raise MissingRunError("no recipe of the search trained without collapse in budget")
+        return best
 
     @property
     def runs(self) -> int:

@@ -34,6 +34,7 @@ from .tables import (
     to_markdown,
     write_table,
 )
+from .trials import RECIPE_BUDGET_S
 
 log = logging.getLogger(__name__)
 
@@ -271,8 +272,12 @@ def recipe_section(search: SearchResults | None, train: Mapping[str, Any]) -> li
         f"**{first['cv']}** cross-validation (objects never shared between training and "
         f"validation folds), seed {first['seed']}, {first['epochs']} epochs, k = 0, each "
         "recipe at depth 5 and depth 10 (the deep networks are the ones that died). A recipe's "
-        "score is its mean final-epoch validation accuracy over the two depths; a recipe with a "
-        "collapsed fold-model at either depth is never chosen. Stage A is a grid over scaling "
+        "score is its mean final-epoch validation accuracy over the two depths; the best recipe "
+        "wins that has no collapsed fold-model at either depth and trained within "
+        f"{RECIPE_BUDGET_S:.0f} s (its two trials together, one thread), because the default "
+        "must also run the whole pipeline in 20 minutes on a 2-core CPU (the budget rule was "
+        "set before batch size 1 was tried; a recipe over it is ranked, not chosen). Stage A "
+        "is a grid over scaling "
         "x learning rate x initialisation x schedule; stage B varies batch size and weight "
         "decay around A's winner, stage B1 tries batch size 1 (the authors') around it.",
         "",

@@ -124,6 +124,10 @@ def recipe_table(ranked: Sequence[Mapping[str, Any]], top: int | None = None) ->
                 **depth_cols,
                 "score": r["score"],
                 "collapsed": f"{r['collapsed']}/{r['members']}",
+                "train_s": r["train_s"],
+                "eligible": "yes"
+                if r["eligible"]
+                else ("no: collapsed" if not r["trained"] else "no: over budget"),
             }
         )
     return pd.DataFrame(rows)

@@ -34,6 +34,12 @@ RECIPE_KEYS = (
 )
 #: The train.* keys of the protocol a trial ran under, recorded beside the recipe.
 PROTOCOL_KEYS = ("cv", "rounds", "folds", "epochs", "seed")
+#: A recipe can become the default only if its search trials (depth 5 + depth 10, 1 x 5 folds,
+#: 64 epochs, one thread each) train in at most this many seconds in all. The laptop pipeline
+#: trains about 5.6 times that (2 rounds of depths 1..10 and of 13 k at depth 5, on 2 workers) and
+#: must finish in 20 minutes on a 2-core CPU; batch size 1 (about 15 min for the two trials)
+#: cannot. Budget-exceeding recipes are still ranked and reported, and `eligible` marks them.
+RECIPE_BUDGET_S = 200.0
 METRICS = {
     "val/acc_final": "acc_final",
     "val/acc_best_epoch": "acc_best_epoch",
@@ -85,32 +91,49 @@ def recipe_label(row: dict[str, Any]) -> str:
 def rank_recipes(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """The recipes of ``rows`` best first, with their per-depth and mean ``acc_final``.
 
-    A recipe's ``score`` is its mean ``acc_final`` over its trials (one per depth); ``eligible``
-    is false when any of its trials has a collapsed fold-model. Eligible recipes rank first, then
-    by score, then by their worst trial; ties keep a fixed (label) order.
+    A recipe's ``score`` is its mean ``acc_final`` over the depths it was tried at. ``trained``
+    is false when any of its trials has a collapsed fold-model; ``within_budget`` is false when
+    its trials (once per depth) took more than :data:`RECIPE_BUDGET_S` seconds of training in
+    all; ``eligible`` (to become the default) needs both. Recipes that trained rank first, then
+    by score, then by their worst depth; ties keep a fixed (label) order. The winner is the best
+    eligible one (:func:`winner`).
     """
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault(tuple(str(row[k]) for k in RECIPE_KEYS), []).append(row)
     ranked = []
     for trials in groups.values():
-        trials = sorted(trials, key=lambda t: t["depth"])
+        # A recipe tried twice at one depth (stage B repeats stage A's winner) counts once per
+        # depth: its repeats are averaged (they agree: same params, same numbers).
+        by_depth: dict[int, list[dict[str, Any]]] = {}
+        for t in trials:
+            by_depth.setdefault(int(t["depth"]), []).append(t)
+        depths = sorted(by_depth)
+
+        def mean(key: str, depth: int, by_depth=by_depth) -> float:
+            return sum(t[key] for t in by_depth[depth]) / len(by_depth[depth])
+
+        finals = {d: mean("acc_final", d) for d in depths}
         first = trials[0]
-        finals = [t["acc_final"] for t in trials]
         ranked.append(
             {
                 "recipe": recipe_label(first),
                 **{k: first[k] for k in RECIPE_KEYS},
-                "depths": "/".join(str(t["depth"]) for t in trials),
-                **{f"acc_final_depth{t['depth']}": t["acc_final"] for t in trials},
-                "score": sum(finals) / len(finals),
-                "worst": min(finals),
-                "collapsed": sum(t["collapsed"] for t in trials),
-                "members": sum(t["members"] for t in trials),
-                "eligible": all(t["collapsed"] == 0 for t in trials),
+                "depths": "/".join(str(d) for d in depths),
+                "runs": len(trials),
+                **{f"acc_final_depth{d}": finals[d] for d in depths},
+                "score": sum(finals.values()) / len(finals),
+                "worst": min(finals.values()),
+                "collapsed": sum(max(t["collapsed"] for t in by_depth[d]) for d in depths),
+                "members": sum(max(t["members"] for t in by_depth[d]) for d in depths),
+                "train_s": sum(mean("train_s", d) for d in depths),
+                "trained": all(t["collapsed"] == 0 for t in trials),
             }
         )
-    ranked.sort(key=lambda r: (not r["eligible"], -r["score"], -r["worst"], r["recipe"]))
+        r = ranked[-1]
+        r["within_budget"] = r["train_s"] <= RECIPE_BUDGET_S
+        r["eligible"] = r["trained"] and r["within_budget"]
+    ranked.sort(key=lambda r: (not r["trained"], -r["score"], -r["worst"], r["recipe"]))
     for i, r in enumerate(ranked):
         r["rank"] = i + 1
     return ranked
@@ -142,7 +165,7 @@ def write_trials_summary(
         raise MissingRunError(f"sweep {name!r} (parent run {parent_run_id}) logged no runs")
     ranked = rank_recipes(rows)
     out_dir = Path(out_dir)
-    best = ranked[0]
+    best = best_eligible(ranked) or ranked[0]
     payload = {
         "sweep": name,
         "profile": profile,
@@ -182,12 +205,20 @@ def read_trials(dirs: Sequence[str | Path]) -> list[dict[str, Any]]:
     return rows
 
 
+def best_eligible(ranked: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The first recipe of a ranking that trained without collapse within the budget."""
+    return next((r for r in ranked if r["eligible"]), None)
+
+
 def winner(dirs: Sequence[str | Path]) -> dict[str, Any]:
     """The best eligible recipe over the trials of all ``dirs`` (:func:`rank_recipes`)."""
-    ranked = rank_recipes(read_trials(dirs))
-    if not ranked or not ranked[0]["eligible"]:
-        raise MissingRunError(f"no recipe in {list(map(str, dirs))} trained without collapse")
-    return ranked[0]
+    best = best_eligible(rank_recipes(read_trials(dirs)))
+    if best is None:
+        raise MissingRunError(
+            f"no recipe in {list(map(str, dirs))} trained without collapse within "
+            f"{RECIPE_BUDGET_S:.0f} s"
+        )
+    return best
 
 
 def winner_overrides(dirs: Sequence[str | Path], keys: Sequence[str] = RECIPE_KEYS) -> list[str]:
