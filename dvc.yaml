@@ -113,26 +113,42 @@ stages:
   # report renders their committed results (results/recipe_search, results/authors_protocol:
   # written from their MLflow runs when they ran). To rerun one:
   #   dvc unfreeze recipe_search && dvc repro recipe_search && dvc freeze recipe_search
-  # The training-recipe search (~75 min on a 2-core CPU): stage A's grid, then stages B and B1
-  # around A's winner (conf/experiment/recipe_search_*.yaml). It runs on conf/ (not params.yaml)
-  # and states every value it uses, so profile changes never touch it.
+  # The training-recipe search (174 runs, 183 min of training, ~1.6 h on a 2-core CPU with two
+  # parallel jobs): stage A's grid at three probes (A: depth 5 and 10 at k = 0, A23: depth 5 at
+  # k = 23), then stages B (+ B23) and B1 (+ B1_23) around the winner of A and A23
+  # (conf/experiment/recipe_search_*.yaml). It runs on conf/ (not params.yaml) and states every
+  # value it uses, so profile changes never touch it.
   recipe_search:
     frozen: true
     cmd:
       - python train.py -m +experiment=recipe_search_a
+      - python train.py -m +experiment=recipe_search_a23
       - >-
         python train.py -m +experiment=recipe_search_b
-        $(tactilegcn recipe-winner results/recipe_search/a --keys scaling lr init lr_schedule)
+        $(tactilegcn recipe-winner results/recipe_search/a results/recipe_search/a23
+        --keys scaling lr init lr_schedule)
+      - >-
+        python train.py -m +experiment=recipe_search_b23
+        $(tactilegcn recipe-winner results/recipe_search/a results/recipe_search/a23
+        --keys scaling lr init lr_schedule)
       - >-
         python train.py -m +experiment=recipe_search_b1
-        $(tactilegcn recipe-winner results/recipe_search/a --keys scaling init lr_schedule)
+        $(tactilegcn recipe-winner results/recipe_search/a results/recipe_search/a23
+        --keys scaling init lr_schedule)
+      - >-
+        python train.py -m +experiment=recipe_search_b1_23
+        $(tactilegcn recipe-winner results/recipe_search/a results/recipe_search/a23
+        --keys scaling init lr_schedule)
     deps:
       - ${graph.root}
       - train.py
       - conf/experiment/_recipe_protocol.yaml
       - conf/experiment/recipe_search_a.yaml
+      - conf/experiment/recipe_search_a23.yaml
       - conf/experiment/recipe_search_b.yaml
+      - conf/experiment/recipe_search_b23.yaml
       - conf/experiment/recipe_search_b1.yaml
+      - conf/experiment/recipe_search_b1_23.yaml
       - src/tactilegcn/models.py
       - src/tactilegcn/stacked.py
       - src/tactilegcn/training.py

@@ -87,7 +87,16 @@ def test_authors_profile_is_their_code(repo_root):
 
 
 @pytest.mark.parametrize(
-    "experiment", ["recipe_search_a", "recipe_search_b", "recipe_search_b1", "authors_partial"]
+    "experiment",
+    [
+        "recipe_search_a",
+        "recipe_search_a23",
+        "recipe_search_b",
+        "recipe_search_b23",
+        "recipe_search_b1",
+        "recipe_search_b1_23",
+        "authors_partial",
+    ],
 )
 def test_experiment_configs_compose_with_their_sweeps(repo_root, experiment):
     from hydra import compose, initialize_config_dir
@@ -103,6 +112,8 @@ def test_experiment_configs_compose_with_their_sweeps(repo_root, experiment):
         # the search's objective: grouped folds with a seed the reported sweeps do not use
         assert cfg.train.cv == "grouped" and cfg.train.seed != 0
         assert "model.depth" in params and cfg.sweep.summary.startswith("results/recipe_search/")
+        assert cfg.sweep.summary.endswith("/" + experiment[len("recipe_search_") :])
+        assert params.get("graph.k", "0") == ("23" if experiment.endswith("23") else "0")
         assert "train.lr" in params or "train.batch_size" in params
     else:
         assert cfg.train.batch_size == 1 and cfg.train.scaling == "none"

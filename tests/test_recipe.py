@@ -20,7 +20,9 @@ def test_base_recipe_is_the_search_winner(repo_root):
     # the winner trained without collapse at every depth it was tried at
     assert search.winner["eligible"] and search.winner["collapsed"] == 0
     # and every stage the stage definition runs has its summary
-    assert set(search.stages) == {"a", "b", "b1"}
+    assert set(search.stages) == {"a", "a23", "b", "b23", "b1", "b1_23"}
+    # the probes: depth 5 and 10 at k = 0, depth 5 on the complete graph
+    assert search.winner["probes"] == "d5/k0 d10/k0 d5/k23"
     for stage, meta in search.stages.items():
         assert meta["sweep"] == f"recipe_search_{stage}"
         assert meta["runs"] == sum(t["stage"] == stage for t in search.trials)

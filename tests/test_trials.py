@@ -55,7 +55,8 @@ def test_rank_recipes_by_hand():
     ]
     assert ranked[0]["score"] == pytest.approx(0.85) and ranked[0]["eligible"]
     assert ranked[0]["train_s"] == 100.0
-    assert ranked[0]["acc_final_depth5"] == 0.86 and ranked[0]["acc_final_depth10"] == 0.84
+    assert ranked[0]["acc_final_d5_k0"] == 0.86 and ranked[0]["acc_final_d10_k0"] == 0.84
+    assert ranked[0]["probes"] == "d5/k0 d10/k0" and ranked[0]["runs"] == 2
     assert ranked[-1]["collapsed"] == 5 and not ranked[-1]["eligible"]
     assert not ranked[-1]["trained"] and ranked[-1]["within_budget"]
     assert ranked[0]["recipe"] == "zscore lr=0.003 b64 cosine wu=2 wd=0.0005 kaiming"
@@ -124,6 +125,16 @@ def test_summary_from_mlflow_and_winner(search_store, tmp_path):
         capture_output=True, text=True,
     )  # fmt: skip
     assert bad.returncode == 1 and "not recipe keys" in bad.stderr
+
+
+def test_probes_are_depth_and_k_and_repeats_count_once():
+    rows = [row(5, 0.80), row(10, 0.78), dict(row(5, 0.60), k=23), row(5, 0.80)]  # d5/k0 twice
+    (r,) = rank_recipes(rows)
+    assert r["probes"] == "d5/k0 d10/k0 d5/k23" and r["runs"] == 4
+    assert r["score"] == pytest.approx((0.80 + 0.78 + 0.60) / 3)
+    assert r["train_s"] == 150.0 and r["members"] == 15  # once per probe
+    dead = rank_recipes([row(5, 0.80), dict(row(5, 0.50, collapsed=5), k=23)])[0]
+    assert not dead["trained"] and not dead["eligible"]
 
 
 def test_a_recipe_over_the_time_budget_ranks_but_does_not_win(tmp_path):

@@ -16,7 +16,7 @@ from typing import Any
 from .results import MissingRunError, read_json
 from .trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 
-SEARCH_STAGES = ("a", "b", "b1")  # results/recipe_search/<stage>
+SEARCH_STAGES = ("a", "a23", "b", "b23", "b1", "b1_23")  # results/recipe_search/<stage>
 SEARCH_DIR = "recipe_search"
 AUTHORS_DIR = "authors_protocol"
 

@@ -4,9 +4,9 @@ The depth and connectivity sweeps have one run per (depth, k) and are summarised
 (:mod:`tactilegcn.results`). A recipe search has many runs per (depth, k), one per training
 recipe, so its summary keeps every run as a row of ``trials.csv`` with the recipe it used (read
 back from the run's MLflow params), and ranks the recipes: a recipe's score is its mean
-``val/acc_final`` over the depths it was tried at, and a recipe with a collapsed fold-model at any
-depth is never chosen. ``curves.csv`` holds every run's per-epoch mean validation accuracy and
-training loss, for figures.
+``val/acc_final`` over the (depth, k) probes it was tried at, and a recipe with a collapsed
+fold-model at any probe is never chosen. ``curves.csv`` holds every run's per-epoch mean
+validation accuracy and training loss, for figures.
 """
 
 from __future__ import annotations
@@ -34,12 +34,13 @@ RECIPE_KEYS = (
 )
 #: The train.* keys of the protocol a trial ran under, recorded beside the recipe.
 PROTOCOL_KEYS = ("cv", "rounds", "folds", "epochs", "seed")
-#: A recipe can become the default only if its search trials (depth 5 + depth 10, 1 x 5 folds,
-#: 64 epochs, one thread each) train in at most this many seconds in all. The laptop pipeline
-#: trains about 5.6 times that (2 rounds of depths 1..10 and of 13 k at depth 5, on 2 workers) and
-#: must finish in 20 minutes on a 2-core CPU; batch size 1 (about 15 min for the two trials)
-#: cannot. Budget-exceeding recipes are still ranked and reported, and `eligible` marks them.
-RECIPE_BUDGET_S = 200.0
+#: A recipe can become the default only if its search trials (the probes depth 5 and depth 10 at
+#: k = 0 and depth 5 at k = 23, 1 x 5 folds, 64 epochs, one thread each) train in at most this many
+#: seconds in all, because the default must run the whole laptop pipeline within 20 minutes on a
+#: 2-core CPU. A batch-64 recipe takes about 130 s here and the pipeline about 12 min; the limit
+#: leaves room for these machines' timing noise (up to 2x). Batch size 1 takes about 1,100 s for
+#: its two k = 0 probes alone. Recipes over the budget are still ranked and reported.
+RECIPE_BUDGET_S = 400.0
 METRICS = {
     "val/acc_final": "acc_final",
     "val/acc_best_epoch": "acc_best_epoch",
@@ -88,45 +89,51 @@ def recipe_label(row: dict[str, Any]) -> str:
     )
 
 
-def rank_recipes(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The recipes of ``rows`` best first, with their per-depth and mean ``acc_final``.
+def probe_name(depth: int, k: int) -> str:
+    """The column name of one probe configuration, e.g. ``acc_final_d5_k0``."""
+    return f"acc_final_d{depth}_k{k}"
 
-    A recipe's ``score`` is its mean ``acc_final`` over the depths it was tried at. ``trained``
-    is false when any of its trials has a collapsed fold-model; ``within_budget`` is false when
-    its trials (once per depth) took more than :data:`RECIPE_BUDGET_S` seconds of training in
-    all; ``eligible`` (to become the default) needs both. Recipes that trained rank first, then
-    by score, then by their worst depth; ties keep a fixed (label) order. The winner is the best
-    eligible one (:func:`winner`).
+
+def rank_recipes(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The recipes of ``rows`` best first, with their accuracy per probe and their score.
+
+    A probe is one (depth, k) configuration a recipe was trained at; a recipe's ``score`` is its
+    mean ``acc_final`` over its probes. ``trained`` is false when any of its trials has a
+    collapsed fold-model; ``within_budget`` is false when its trials (once per probe) took more
+    than :data:`RECIPE_BUDGET_S` seconds of training in all; ``eligible`` (to become the
+    default) needs both. Recipes that trained rank first, then by score, then by their worst
+    probe; ties keep a fixed (label) order. The winner is the best eligible one
+    (:func:`winner`).
     """
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault(tuple(str(row[k]) for k in RECIPE_KEYS), []).append(row)
     ranked = []
     for trials in groups.values():
-        # A recipe tried twice at one depth (stage B repeats stage A's winner) counts once per
-        # depth: its repeats are averaged (they agree: same params, same numbers).
-        by_depth: dict[int, list[dict[str, Any]]] = {}
+        # A recipe tried twice at one probe (stage B repeats stage A's winner) counts once per
+        # probe: its repeats are averaged (they agree: same params, same numbers).
+        by_probe: dict[tuple[int, int], list[dict[str, Any]]] = {}
         for t in trials:
-            by_depth.setdefault(int(t["depth"]), []).append(t)
-        depths = sorted(by_depth)
+            by_probe.setdefault((int(t["depth"]), int(t["k"])), []).append(t)
+        probes = sorted(by_probe, key=lambda p: (p[1], p[0]))
 
-        def mean(key: str, depth: int, by_depth=by_depth) -> float:
-            return sum(t[key] for t in by_depth[depth]) / len(by_depth[depth])
+        def mean(key: str, probe: tuple[int, int], by_probe=by_probe) -> float:
+            return sum(t[key] for t in by_probe[probe]) / len(by_probe[probe])
 
-        finals = {d: mean("acc_final", d) for d in depths}
+        finals = {p: mean("acc_final", p) for p in probes}
         first = trials[0]
         ranked.append(
             {
                 "recipe": recipe_label(first),
                 **{k: first[k] for k in RECIPE_KEYS},
-                "depths": "/".join(str(d) for d in depths),
+                "probes": " ".join(f"d{d}/k{k}" for d, k in probes),
                 "runs": len(trials),
-                **{f"acc_final_depth{d}": finals[d] for d in depths},
+                **{probe_name(*p): finals[p] for p in probes},
                 "score": sum(finals.values()) / len(finals),
                 "worst": min(finals.values()),
-                "collapsed": sum(max(t["collapsed"] for t in by_depth[d]) for d in depths),
-                "members": sum(max(t["members"] for t in by_depth[d]) for d in depths),
-                "train_s": sum(mean("train_s", d) for d in depths),
+                "collapsed": sum(max(t["collapsed"] for t in by_probe[p]) for p in probes),
+                "members": sum(max(t["members"] for t in by_probe[p]) for p in probes),
+                "train_s": sum(mean("train_s", p) for p in probes),
                 "trained": all(t["collapsed"] == 0 for t in trials),
             }
         )
