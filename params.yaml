@@ -73,13 +73,13 @@ train:
   epochs: 64
   cv: random
   batch_size: 64
-  lr: 0.01
+  lr: 0.003
   lr_schedule: cosine
   warmup_epochs: 2
   grad_clip: null
   weight_decay: 0.0005
   init: kaiming
-  scaling: per_grasp
+  scaling: zscore
   seed: 0
   device: auto
   threads: 0

@@ -176,8 +176,8 @@ def test_report_renders_from_mlflow(store):
     assert headline["recipe"]["profile_matches_winner"] is True
     assert "The profile of this report uses exactly that recipe." in readme
     assert (
-        "| 2 | per_grasp lr=0.01 b64 cosine wu=2 wd=0.0005 glorot | 0.860 | 0.500 | 0.680 | 5/10 |"
-        in readme
+        "| 2 | per_grasp lr=0.01 b64 cosine wu=2 wd=0.0005 glorot | 0.860 | 0.500 | 0.680 | 5/10 "
+        "| 40.000 | no: collapsed |" in readme
     )
     assert "| train.lr | 0.01 | 2 | 1 | 5/10 |" in readme  # the factor table counts it
     assert "lr 0.01: 1 of 2 runs with collapsed fold-models (5 of 10 fold-models)" in readme

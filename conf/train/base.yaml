@@ -11,7 +11,7 @@ epochs: 64
 # object (every object's grasps in one validation fold only), as the test sets are new objects
 cv: random
 batch_size: 64
-lr: 0.01
+lr: 0.003
 # constant | cosine (half a cosine from lr to 0 over all steps), after a linear warm-up
 lr_schedule: cosine
 warmup_epochs: 2
@@ -22,8 +22,10 @@ weight_decay: 5.0e-4
 init: kaiming
 # zscore (per finger, fitted on each fold's training part) | minmax (the authors' per-finger
 # min-max) | none (raw readings) | per_grasp (each grasp's fingers standardised over their 24
-# electrodes, which removes the sensor's baseline drift between recording sessions, then z-scored)
-scaling: per_grasp
+# electrodes, which removes the sensor's baseline drift between recording sessions, then z-scored;
+# it scored best at k = 0 but leaves the complete graph k = 23 no input: there every node averages
+# all 24 electrodes, and per_grasp makes that average 0 for every grasp)
+scaling: zscore
 seed: 0
 device: auto        # auto: CUDA when present, else CPU
 threads: 0          # torch threads; 0 keeps torch's default (set 1 per joblib worker)

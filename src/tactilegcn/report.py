@@ -256,9 +256,9 @@ def recipe_section(search: SearchResults | None, train: Mapping[str, Any]) -> li
     best = search.winner
     mismatch = recipe_mismatches(train, best)
     per_depth = ", ".join(
-        f"depth {k[len('acc_final_depth') :]} {v:.3f}"
+        f"{k[len('acc_final_') :].replace('_', ' ')} {v:.3f}"
         for k, v in best.items()
-        if k.startswith("acc_final_depth")
+        if k.startswith("acc_final_d")
     )
     stages = ", ".join(
         f"{name.upper()} ({meta['runs']} runs, parent run `{meta['parent_run_id']}`)"
@@ -270,16 +270,18 @@ def recipe_section(search: SearchResults | None, train: Mapping[str, Any]) -> li
         "`conf/experiment/recipe_search_*.yaml`), never on the test sets and not on the folds "
         f"the sweeps above report: {first['rounds']} x {first['folds']}-fold "
         f"**{first['cv']}** cross-validation (objects never shared between training and "
-        f"validation folds), seed {first['seed']}, {first['epochs']} epochs, k = 0, each "
-        "recipe at depth 5 and depth 10 (the deep networks are the ones that died). A recipe's "
-        "score is its mean final-epoch validation accuracy over the two depths; the best recipe "
-        "wins that has no collapsed fold-model at either depth and trained within "
-        f"{RECIPE_BUDGET_S:.0f} s (its two trials together, one thread), because the default "
-        "must also run the whole pipeline in 20 minutes on a 2-core CPU (the budget rule was "
-        "set before batch size 1 was tried; a recipe over it is ranked, not chosen). Stage A "
-        "is a grid over scaling "
-        "x learning rate x initialisation x schedule; stage B varies batch size and weight "
-        "decay around A's winner, stage B1 tries batch size 1 (the authors') around it.",
+        f"validation folds), seed {first['seed']}, {first['epochs']} epochs. Each recipe is "
+        "trained at three probe configurations, the extremes of what the sweeps train: depth "
+        "5 and depth 10 at k = 0 (the deep networks are the ones that died) and depth 5 at "
+        "k = 23 (the complete graph, where every node averages all electrodes). A recipe's "
+        "score is its mean final-epoch validation accuracy over its probes; the best recipe "
+        "wins that has no collapsed fold-model at any probe and trained within "
+        f"{RECIPE_BUDGET_S:.0f} s (its probes together, one thread each), because the default "
+        "must also run the whole pipeline in 20 minutes on a 2-core CPU (a recipe over it is "
+        "ranked, not chosen). Stage A is a grid over scaling x learning rate x initialisation "
+        "x schedule (A23: its k = 23 probe); stage B varies batch size and weight decay around "
+        "the winner of A and A23 (B23: their k = 23 probe), stage B1 (B1_23) tries batch size "
+        "1 (the authors') around it.",
         "",
         f"Stages: {stages}; {search.runs} runs, {len(search.ranked)} recipes. Measured once "
         "(the stage is frozen); these tables are rendered from the summaries the search wrote "
@@ -378,6 +380,7 @@ def differences_section(
         others = [t for t in trials if t["lr"] != 0.01]
         glorot10 = _trials_where(trials, init="glorot", depth=10)
         kaiming10 = _trials_where(trials, init="kaiming", depth=10)
+        per_grasp = {k: _trials_where(trials, scaling="per_grasp", k=k) for k in (0, 23)}
         lines += [
             "- **What the search measured** (object-grouped folds, "
             f"{trials[0]['epochs']} epochs): lr 0.01: {_collapse_share(lr01)}; other learning "
@@ -387,6 +390,15 @@ def differences_section(
             f"Kaiming: {_collapse_share(kaiming10)}, "
             f"{sum(t['acc_final'] for t in kaiming10) / max(len(kaiming10), 1):.3f}.",
         ]
+        if per_grasp[0] and per_grasp[23]:
+            lines += [
+                "- **Per-grasp standardisation and the complete graph.** Standardising each "
+                "grasp's fingers over their 24 electrodes removes the sensor's baseline drift "
+                "between recording sessions, but on the complete graph (k = 23) every node "
+                "averages all electrodes, which that scaling makes 0: the network gets no input. "
+                f"At k = 0: {_collapse_share(per_grasp[0])}; at k = 23: "
+                f"{_collapse_share(per_grasp[23])}. So it is an option, not the default.",
+            ]
     if authors is not None:
         parts = [
             f"lr {t['lr']:g}: best epoch {t['acc_best_epoch']:.3f}, final "

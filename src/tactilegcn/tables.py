@@ -116,7 +116,7 @@ def recipe_table(ranked: Sequence[Mapping[str, Any]], top: int | None = None) ->
     """Recipes of the search, best first: accuracy per depth, score, collapsed fold-models."""
     rows = []
     for r in ranked[:top] if top else ranked:
-        depth_cols = {k: v for k, v in r.items() if k.startswith("acc_final_depth")}
+        depth_cols = {k: v for k, v in r.items() if k.startswith("acc_final_d")}
         rows.append(
             {
                 "rank": r["rank"],
