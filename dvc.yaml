@@ -1,11 +1,14 @@
-# Pipeline stages. Each stage runs a `tactilegcn` subcommand or train.py, and reads params.yaml
+# Pipeline stages. Each stage runs its module in pipeline/ (a thin entry point over the library in
+# src/tactilegcn/) or train.py, and reads params.yaml
 # (conf/ composed; `tactilegcn export-params` regenerates it). Paths and sweep lists come from
 # params.yaml through DVC's ${...} templating.
 stages:
   download:
     # Only the checksums (data.files) define the data; the source URL is transport and is not a
     # dependency, so TACTILEGCN_DATA_URL or a changed mirror never reruns anything.
-    cmd: tactilegcn download
+    cmd: python -m pipeline.download
+    deps:
+      - pipeline/download.py
     params:
       - data.files
       - data.raw_dir
@@ -13,8 +16,9 @@ stages:
       - ${data.raw_dir}
 
   graphs:
-    cmd: tactilegcn graphs
+    cmd: python -m pipeline.graphs
     deps:
+      - pipeline/graphs.py
       - ${data.raw_dir}
       - src/tactilegcn/graphs.py
       - src/tactilegcn/schema.py
@@ -92,8 +96,9 @@ stages:
           cache: false
 
   generalization:
-    cmd: tactilegcn generalize
+    cmd: python -m pipeline.generalization
     deps:
+      - pipeline/generalization.py
       - ${graph.root}
       - src/tactilegcn/models.py
       - src/tactilegcn/stacked.py
@@ -107,6 +112,33 @@ stages:
       - tracking.experiment
     metrics:
       - ${pipeline.results_dir}/generalization/metrics.json:
+          cache: false
+
+  # Classical models, the GCN and two graph ablations on the same folds and scalings;
+  # hyper-parameters chosen by object-grouped CV on the training objects (tactilegcn.baselines).
+  baselines:
+    cmd: python -m pipeline.baselines
+    deps:
+      - pipeline/baselines.py
+      - ${graph.root}
+      - src/tactilegcn/baselines.py
+      - src/tactilegcn/models.py
+      - src/tactilegcn/stacked.py
+      - src/tactilegcn/training.py
+      - src/tactilegcn/folds.py
+      - src/tactilegcn/scaling.py
+      - src/tactilegcn/generalization.py
+    params:
+      - pipeline.baselines
+      - pipeline.jobs
+      - model
+      - train
+      - tracking.experiment
+    metrics:
+      - ${pipeline.results_dir}/baselines/metrics.json:
+          cache: false
+    outs:
+      - ${pipeline.results_dir}/baselines/runs.json:
           cache: false
 
   # The two long measurements below are frozen: `dvc repro` (also -f) never reruns them, the
@@ -180,12 +212,14 @@ stages:
           cache: false
 
   report:
-    cmd: tactilegcn report
+    cmd: python -m pipeline.report
     deps:
+      - pipeline/report.py
       - ${data.raw_dir}
       - ${pipeline.results_dir}/sweep_depth/metrics.json
       - ${pipeline.results_dir}/sweep_connectivity/metrics.json
       - ${pipeline.results_dir}/generalization/metrics.json
+      - ${pipeline.results_dir}/baselines/runs.json
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
       - src/tactilegcn/report.py

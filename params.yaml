@@ -102,6 +102,14 @@ pipeline:
   report_dir: reports
   jobs: 2
   threads_per_job: 1
+  baselines:
+    methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
+    scalings: [zscore, per_grasp]
+    selection_seed: 1000
+    rounds: 1
+    gcn_depth: 5
+    bootstrap: 2000
+    cross_orientation: [logreg, random_forest, gcn]
 sweep:
   name: null
   summary: null

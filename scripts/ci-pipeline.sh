@@ -17,7 +17,8 @@ for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxe
          tables/generalization.csv figures/tactile_graph_3d.png figures/sample_graphs_stable.png \
          figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png \
          tables/recipe_search.md tables/recipe_factors.md tables/authors_protocol.md \
-         figures/authors_protocol.png; do
+         figures/authors_protocol.png tables/baselines.md tables/baselines.csv \
+         tables/baselines_test.md tables/cross_orientation.md figures/baselines.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
 python - <<'PY'
@@ -33,6 +34,24 @@ for stage in ("sweep_depth", "sweep_connectivity"):
     points = pd.read_csv(f"results/{stage}/points.csv")
     assert {"collapsed", "members"} <= set(points.columns), (stage, list(points.columns))
     assert (points["members"] == 5).all(), points
+PY
+python - <<'PY'
+# the baselines stage: at least 5 classical methods, 2 graph ablations and the GCN, six keys each,
+# every run in the store, and the report's section
+import json, os, mlflow
+m = json.load(open("results/baselines/metrics.json"))
+keys = {"cv_random", "cv_grouped", "test_palm_down", "test_palm_45", "test_palm_side", "test_all"}
+expected = {"logreg", "svm_rbf", "random_forest", "hist_gb", "mlp", "gcn_no_edges", "gcn_complete",
+            "gcn"}
+assert expected <= set(m), sorted(m)
+assert all(set(v) == keys and all(0 <= x <= 1 for x in v.values()) for v in m.values()), m
+runs = json.load(open("results/baselines/runs.json"))
+client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
+for method, run_id in runs["run_ids"].items():
+    run = client.get_run(run_id)
+    assert run.data.tags["tactilegcn.kind"] == "baseline", run.data.tags
+    assert abs(run.data.metrics["test/all/acc"] - m[method]["test_all"]) < 1e-9
+assert "## Beyond the paper" in open("reports/README.md").read()
 PY
 python - <<'PY'
 # the dataset table must equal the paper's, checked against the paper's own numbers

@@ -106,3 +106,13 @@ def test_authors_profile_one_epoch_records_batch_size_one(repo_root, graph_root,
     )
     assert (p["train.lr"], p["train.epochs"], p["train.rounds"]) == ("0.01", "1", "1")
     assert run.data.metrics["val/members"] == 5
+
+
+def test_grouped_cv_runs_and_is_logged(repo_root, graph_root, tmp_path):
+    # the check: `python train.py train.cv=grouped train=ci` runs and logs the protocol
+    run_train(repo_root, tmp_path, graph_root, "train.cv=grouped", "model.depth=1")
+    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
+    (run,) = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    assert run.data.params["train.cv"] == "grouped"
+    assert run.data.tags["tactilegcn.cv"] == "grouped"
+    assert run.data.metrics["val/members"] == 5

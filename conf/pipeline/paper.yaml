@@ -17,3 +17,13 @@ report_dir: reports
 # numbers. On a GPU use jobs: 1, threads_per_job: 0 (torch's default).
 jobs: 2
 threads_per_job: 1
+# Baselines stage (tactilegcn.baselines): classical models on the 72 readings, the GCN and two
+# graph ablations; hyper-parameters and scaling chosen by grouped CV on training objects only.
+baselines:
+  methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
+  scalings: [zscore, per_grasp]   # crossed with each method's grid (tactilegcn.baselines.GRIDS)
+  selection_seed: 1000            # grouped folds for the choice; never the reported folds
+  rounds: 1                       # reported CV: rounds x train.folds, random and grouped
+  gcn_depth: 5
+  bootstrap: 2000                 # resamples for the test sets' 95 % intervals
+  cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third

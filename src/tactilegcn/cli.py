@@ -38,6 +38,12 @@ def _generalize(args: argparse.Namespace) -> None:
     generalize(load_params(args.params))
 
 
+def _baselines(args: argparse.Namespace) -> None:
+    from .baselines import run_baselines
+
+    run_baselines(load_params(args.params))
+
+
 def _report(args: argparse.Namespace) -> None:
     from .report import build_report
 
@@ -65,6 +71,10 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
     "download": (_download, "fetch and verify the dataset CSVs into data.raw_dir"),
     "graphs": (_graphs, "build the graph caches for every k in graph.cache_ks"),
     "generalize": (_generalize, "train on all training grasps, score the three test sets"),
+    "baselines": (
+        _baselines,
+        "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
+    ),
     "report": (_report, "render reports/ from the runs in MLflow"),
     "export-params": (_export_params, "compose conf/ (with overrides) and write params.yaml"),
     "recipe-winner": (
@@ -95,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command == "generalize":
+    if args.command in ("generalize", "baselines"):
         import torch
 
         # Before torch starts its thread pool (the flag is per thread; see train.py): denormal

@@ -622,9 +622,71 @@ def plot_training_curves(
     return drawn
 
 
+def plot_baselines(
+    rows: Sequence[Mapping[str, Any]],
+    path: str | os.PathLike,
+    paper_cv: float | None = None,
+    paper_test: float | None = None,
+) -> list[str]:
+    """Every method's random-CV, grouped-CV and test accuracy side by side, test with its CI.
+
+    Args:
+        rows: mappings with ``method``, ``cv_random``, ``cv_grouped``, ``test_all`` and
+            ``test_all_ci`` (low, high).
+        path: the PNG to write.
+        paper_cv, paper_test: the paper's validation and test accuracy, drawn as lines.
+
+    Returns:
+        The methods, in drawing order.
+    """
+    if not rows:
+        raise ValueError("plot_baselines: no methods")
+    plt = _pyplot()
+    names = [str(r["method"]) for r in rows]
+    x = np.arange(len(rows))
+    width = 0.27
+    with plt.rc_context(_FONT):
+        fig, ax = plt.subplots(figsize=(9.5, 4.2))
+        bars = (
+            ("cv_random", "CV, random folds", "#9ecae1"),
+            ("cv_grouped", "CV, object-grouped folds", "#3182bd"),
+            ("test_all", "test (1149 grasps, 10 new objects)", "#e6550d"),
+        )
+        for i, (key, label, color) in enumerate(bars):
+            values = np.array([float(r[key]) for r in rows])
+            err = None
+            if key == "test_all":
+                lo = np.array([float(r["test_all_ci"][0]) for r in rows])
+                hi = np.array([float(r["test_all_ci"][1]) for r in rows])
+                err = np.vstack([values - lo, hi - values])
+            ax.bar(
+                x + (i - 1) * width,
+                values,
+                width,
+                label=label,
+                color=color,
+                yerr=err,
+                capsize=2,
+                error_kw={"lw": 0.8},
+            )
+        if paper_cv is not None:
+            ax.axhline(paper_cv, color="#3182bd", ls="--", lw=1.0, label="paper, validation")
+        if paper_test is not None:
+            ax.axhline(paper_test, color="#e6550d", ls="--", lw=1.0, label="paper, test")
+        ax.set_xticks(x, names, rotation=20, ha="right")
+        ax.set_ylim(0.45, 1.0)
+        ax.set_ylabel("accuracy")
+        ax.set_title("Baselines: random vs object-grouped CV vs the test objects (95 % CI)")
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        _save(fig, path)
+    return names
+
+
 __all__ = [
     "COLLAPSED_LABEL",
     "FINGER_NAMES",
+    "plot_baselines",
     "plot_accuracy_vs_depth",
     "plot_accuracy_vs_k",
     "plot_sample_graphs",

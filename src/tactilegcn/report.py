@@ -111,6 +111,9 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
 
 def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table and figure into ``pipeline.report_dir``; returns the headline metrics."""
+    import mlflow
+
+    from .baselines import load_results as load_baselines
     from .figures import (
         plot_accuracy_vs_depth,
         plot_accuracy_vs_k,
@@ -121,10 +124,11 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     from .graphs import edge_index_for
     from .schema import read_grasps
     from .sensor import taxel_coordinates_in
-    from .tracking import git_commit
+    from .tracking import git_commit, tracking_uri
 
     found = collect(params)  # first: fail before writing anything
     results_dir = params["pipeline"]["results_dir"]
+    baselines = load_baselines(mlflow.MlflowClient(tracking_uri(params["tracking"])), results_dir)
     search, authors = load_search(results_dir), load_authors(results_dir)
     data, graph = data_config(params), graph_config(params)
     out = Path(params["pipeline"]["report_dir"])
@@ -175,6 +179,36 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             reference=paper.BEST_VALIDATION_ACC,
         )
 
+    base_frame = None
+    if baselines is not None:
+        from .figures import plot_baselines
+
+        base_frame = baselines_frame(baselines)
+        write_table(base_frame, tables / "baselines")
+        write_table(baselines_test_frame(baselines), tables / "baselines_test")
+        cross = cross_orientation_frame(baselines)
+        if len(cross):
+            write_table(cross, tables / "cross_orientation")
+        plot_rows = []
+        for method in baselines.run_ids:
+            m = baselines.metrics[method]
+            plot_rows.append(
+                {
+                    "method": method,
+                    "cv_random": m["cv_random"],
+                    "cv_grouped": m["cv_grouped"],
+                    "test_all": m["test/all/acc"],
+                    "test_all_ci": (m["test/all/acc_ci_low"], m["test/all/acc_ci_high"]),
+                }
+            )
+        paper_row = base_frame.iloc[-1]
+        plot_baselines(
+            plot_rows,
+            figures / "baselines.png",
+            paper_cv=paper.BEST_VALIDATION_ACC,
+            paper_test=float(paper_row["test_all"]),
+        )
+
     headline = headline_metrics(found, mismatches)
     headline.update(commit=git_commit(), date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
     headline["collapsed"] = {
@@ -186,8 +220,15 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             "search_winner": search.winner["recipe"],
             "profile_matches_winner": not recipe_mismatches(params["train"], search.winner),
         }
+    if baselines is not None:
+        headline["baselines_test_all"] = {
+            method: baselines.metrics[method]["test/all/acc"] for method in baselines.run_ids
+        }
     write_json(out / "metrics.json", headline)
     sections = {
+        "baselines": baselines_section(
+            baselines, base_frame, None if baselines is None else baseline_drift(data)
+        ),
         "recipe": recipe_section(search, params["train"]),
         "authors": authors_section(authors),
         "differences": differences_section(found, search, authors, params["train"]),
@@ -420,6 +461,258 @@ def differences_section(
     return lines
 
 
+def baseline_drift(data: Any) -> dict[str, float]:
+    """Per finger: the largest |mean reading of a training file - that of its test file| (counts).
+
+    The sensor's baseline (its mean reading) shifts between recording sessions; this is how far
+    each orientation's test session sits from its training session, per finger.
+    """
+    from .schema import read_grasps
+
+    means = {}
+    for f in (*data.files_of("train"), *data.files_of("test")):
+        readings = read_grasps(data.raw_dir / f.name).readings  # [N, 24, 3]
+        means[(f.split, f.orientation)] = readings.reshape(-1, 3).astype(float).mean(0)
+    out = {}
+    for i, finger in enumerate(("index", "middle", "thumb")):
+        out[finger] = float(
+            max(
+                abs(means[("train", o)][i] - means[("test", o)][i])
+                for (split, o) in means
+                if split == "train" and ("test", o) in means
+            )
+        )
+    return out
+
+
+PAPER_TEST_N = {"palm_down": 316, "palm_45": 511, "palm_side": 322}
+
+
+def baselines_frame(b: Any):
+    """Method x (random CV, grouped CV, test per orientation, test all) from the MLflow runs."""
+    import pandas as pd
+
+    from .baselines import TEST_GROUPS
+
+    rows = []
+    for method in b.run_ids:
+        m, r = b.metrics[method], b.details["methods"][method]
+        row = {
+            "method": method,
+            "scaling": r["scaling"],
+            "chosen": ", ".join(f"{k}={v}" for k, v in r["params"].items()) or "-",
+            "cv_random": m["cv_random"],
+            "cv_grouped": m["cv_grouped"],
+        }
+        for g in TEST_GROUPS:
+            row[f"test_{g}"] = m[f"test/{g}/acc"]
+        row["test_all_ci95"] = f"{m['test/all/acc_ci_low']:.3f}-{m['test/all/acc_ci_high']:.3f}"
+        rows.append(row)
+    paper_all = sum(paper.GENERALIZATION[g].accuracy * n for g, n in PAPER_TEST_N.items()) / sum(
+        PAPER_TEST_N.values()
+    )
+    rows.append(
+        {
+            "method": "paper (GCN, best epoch; test epoch chosen on the test set)",
+            "scaling": "-",
+            "chosen": "-",
+            "cv_random": paper.BEST_VALIDATION_ACC,
+            "cv_grouped": float("nan"),
+            **{f"test_{g}": paper.GENERALIZATION[g].accuracy for g in PAPER_TEST_N},
+            "test_all": paper_all,
+            "test_all_ci95": "-",
+        }
+    )
+    return pd.DataFrame(rows)
+
+
+def baselines_test_frame(b: Any):
+    """Per method and test group: accuracy, precision, recall, F1 with 95 % bootstrap CIs, and
+    the confusion matrix (tn, fp, fn, tp; slip is the positive class)."""
+    import pandas as pd
+
+    from .baselines import TEST_GROUPS
+
+    rows = []
+    for method in b.run_ids:
+        m = b.metrics[method]
+        for g in TEST_GROUPS:
+            row = {"method": method, "test": g}
+            for key in ("acc", "precision", "recall", "f1"):
+                row[key] = m[f"test/{g}/{key}"]
+                row[f"{key}_ci95"] = (
+                    f"{m[f'test/{g}/{key}_ci_low']:.3f}-{m[f'test/{g}/{key}_ci_high']:.3f}"
+                )
+            (tn, fp), (fn, tp) = b.details["methods"][method]["test"][g]["confusion"]
+            row.update(n=tn + fp + fn + tp, tn=tn, fp=fp, fn=fn, tp=tp)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def cross_orientation_frame(b: Any):
+    import pandas as pd
+
+    rows = []
+    for method in b.run_ids:
+        cross = {k.split("/")[1]: v for k, v in b.metrics[method].items() if k.startswith("cross/")}
+        if cross:
+            rows.append(
+                {
+                    "method": method,
+                    **{f"held_out_{o}": cross.get(o, float("nan")) for o in PAPER_TEST_N},
+                    "trained_on_all_three_test_all": b.metrics[method]["test/all/acc"],
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _spearman(a: list[float], b: list[float]) -> float:
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(a, b).statistic)
+
+
+def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = None) -> list[str]:
+    """ "Beyond the paper": does the graph help, and what generalizes to new objects."""
+    lines = ["## Beyond the paper: baselines, object-grouped validation, honest test results", ""]
+    if b is None:
+        return lines + [
+            "Not run in this checkout (`results/baselines/runs.json` is missing): "
+            "`dvc repro baselines`.",
+            "",
+        ]
+    cfg = b.details["config"]
+    ours = frame[~frame["method"].str.startswith("paper")].set_index("method")
+    lines += [
+        "Every method sees the 72 readings of a grasp (index, middle, thumb: 24 electrodes each), "
+        "the same folds and the same scaling options, fitted on training parts only "
+        "(`baselines` stage, `tactilegcn.baselines`; parent run "
+        f"`{b.parent_run_id}`, one MLflow run per method, `tactilegcn.kind=baseline`). Each "
+        "method's hyper-parameters and scaling (`zscore` or `per_grasp`) were chosen by "
+        f"{cfg['train_folds']}-fold **object-grouped** CV on the training objects (seed "
+        f"{cfg['selection_seed']}, folds no number below uses); the GCNs keep the profile's "
+        "recipe and epochs and score their final epoch. Then, with that choice fixed: mean "
+        f"accuracy over {cfg['rounds']} x {cfg['train_folds']} random folds (the sweeps' first "
+        "round) and object-grouped folds, and one model trained on all training grasps scored "
+        "on the test sets (10 objects never seen in training); a GCN's test model is the "
+        "ensemble (mean probability) of the profile's round models, one per seed. The test "
+        "sets influenced nothing. 95 % intervals: "
+        f"percentile bootstrap over test grasps ({cfg['bootstrap']} resamples).",
+        "",
+        "![baselines](figures/baselines.png)",
+        "",
+        to_markdown(frame),
+        "The paper's `test_all` is the mean of its three orientations weighted by their sizes; its "
+        "test accuracies take the best epoch on the test set (the authors' code logs the "
+        "maximum test accuracy over epochs). Per test set with precision, recall and F1: "
+        "[tables/baselines_test.md](tables/baselines_test.md).",
+        "",
+    ]
+    reading = []
+    names = {
+        "gcn": "the hand-made graph",
+        "gcn_no_edges": "no edges (each node its own electrode)",
+        "gcn_complete": "the complete graph (k = 23)",
+    }
+    ablations = [m for m in ("gcn_no_edges", "gcn_complete") if m in ours.index]
+    if "gcn" in ours.index and ablations:
+        shown = ["gcn", *ablations]
+        g = ours.loc["gcn"]
+        verdicts = []
+        for m in ablations:
+            a = ours.loc[m]
+            diff = g["cv_grouped"] - a["cv_grouped"]
+            verdicts.append(
+                f"{names[m]} is {abs(diff):.3f} {'below' if diff > 0 else 'above'} the hand-made "
+                f"graph on grouped CV and {abs(g['test_all'] - a['test_all']):.3f} "
+                f"{'below' if g['test_all'] > a['test_all'] else 'above'} it on the test"
+            )
+        reading.append(
+            "**Does the graph help?** The GCN on "
+            + ", ".join(names[m] for m in shown)
+            + ": grouped CV "
+            + " / ".join(f"{ours.loc[m, 'cv_grouped']:.3f}" for m in shown)
+            + ", test "
+            + " / ".join(f"{ours.loc[m, 'test_all']:.3f}" for m in shown)
+            + ". So "
+            + "; ".join(verdicts)
+            + "."
+        )
+    classical = [m for m in ours.index if not m.startswith("gcn")]
+    if classical and "gcn" in ours.index:
+        pick = max(classical, key=lambda m: ours.loc[m, "cv_grouped"])
+        best_test = max(ours.index, key=lambda m: ours.loc[m, "test_all"])
+        p, g, t = ours.loc[pick], ours.loc["gcn"], ours.loc[best_test]
+        reading.append(
+            "**GCN against classical models.** By grouped CV (the choice one can make without "
+            f"the test) the best classical model is `{pick}` ({p['cv_grouped']:.3f}; test "
+            f"{p['test_all']:.3f}); the GCN has {g['cv_grouped']:.3f} and test "
+            f"{g['test_all']:.3f}. In hindsight the best test accuracy is `{best_test}`'s, "
+            f"{t['test_all']:.3f} ({t['test_all_ci95']})."
+        )
+    gap_rg = (ours["cv_random"] - ours["cv_grouped"]).mean()
+    gap_gt = (ours["cv_grouped"] - ours["test_all"]).mean()
+    rho = (
+        _spearman(list(ours["cv_grouped"]), list(ours["test_all"]))
+        if len(ours) > 2
+        else float("nan")
+    )
+    reading.append(
+        "**What costs generalization.** Random folds put grasps of one object on both sides: "
+        f"they score {gap_rg:.3f} higher than object-grouped folds on average over the methods. "
+        f"The test sets cost another {gap_gt:.3f}: they are new objects, and they were "
+        "recorded in other sessions, whose sensor baseline differs"
+        + (
+            " (the mean reading of a test file differs from its training file's by up to "
+            + ", ".join(f"{v:.0f}" for v in drift.values())
+            + " counts for the index, middle and thumb finger)"
+            if drift
+            else ""
+        )
+        + ", which no selection on the training objects sees. Across methods the rank "
+        f"correlation of grouped CV with test accuracy is {rho:.2f} (Spearman), so grouped CV "
+        f"is {'a poor' if not rho > 0.5 else 'a fair'} guide to the test; per-grasp "
+        "standardisation, which removes each grasp's baseline, is the "
+        "scaling the grouped CV chose for "
+        + (
+            ", ".join(f"`{m}`" for m in ours.index if ours.loc[m, "scaling"] == "per_grasp")
+            or "no method"
+        )
+        + "."
+    )
+    gcn = b.details["methods"].get("gcn")
+    if gcn is not None and gcn.get("test_per_model"):
+        per = gcn["test_per_model"]["all"]
+        reading.append(
+            f"**Ensemble against single models.** The GCN's {len(per)} round models alone: test "
+            + ", ".join(f"{a:.3f}" for a in per)
+            + f"; their ensemble {gcn['test']['all']['acc']:.3f}."
+        )
+    lines += [f"- {r}" for r in reading] + [""]
+    cross = cross_orientation_frame(b)
+    if len(cross):
+        lines += [
+            "**Across orientations**: trained on the training grasps of the other two "
+            "orientations, tested on the held-out orientation's test grasps (the last column: "
+            "trained on all three, all test grasps).",
+            "",
+            to_markdown(cross),
+        ]
+    show = [m for m in ("gcn",) if m in b.details["methods"]]
+    if classical:
+        show.append(max(classical, key=lambda m: ours.loc[m, "cv_grouped"]))
+    lines += [
+        "Confusion matrices on all test grasps (rows: true stable, slip; columns: "
+        "predicted stable, slip):",
+        "",
+    ]
+    for method in show:
+        cm = b.details["methods"][method]["test"]["all"]["confusion"]
+        lines.append(f"- `{method}`: {cm}")
+    lines.append("")
+    return lines
+
+
 def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections) -> str:
     profile = found["profile"]
     g = found["generalization"]
@@ -489,7 +782,8 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
             f"- {name}: [[{a:.1f}, {b:.1f}], [{c:.1f}, {d:.1f}]] (n = {entry['n']}), "
             f"accuracy {_pm(entry['acc'], entry['acc_std'])}"
         )
-    lines += ["", *sections["differences"], *sections["recipe"], *sections["authors"]]
+    lines += ["", *sections["differences"], *sections["baselines"], *sections["recipe"]]
+    lines += sections["authors"]
     lines += [
         "## Tactile graphs",
         "",

@@ -226,6 +226,7 @@ def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[
     tags = {
         "tactilegcn.kind": kind,
         "tactilegcn.profile": str(conf["train"]["profile"]),
+        "tactilegcn.cv": str(conf["train"].get("cv", "random")),
         "git.commit": git_commit(),
         "model.widths": "-".join(map(str, model_widths(conf["model"]))),
         **{f"data.sha256.{k}": v for k, v in graphs.meta["sources"].items()},
