@@ -105,6 +105,7 @@ stages:
       - src/tactilegcn/training.py
       - src/tactilegcn/scaling.py
       - src/tactilegcn/generalization.py
+      - src/tactilegcn/serving.py
     params:
       - pipeline.generalization
       - model

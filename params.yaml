@@ -98,6 +98,7 @@ pipeline:
   generalization:
     depth: 5
     k: 0
+    register_model: true
   results_dir: results
   report_dir: reports
   jobs: 2

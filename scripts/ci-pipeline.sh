@@ -53,6 +53,21 @@ for method, run_id in runs["run_ids"].items():
     assert abs(run.data.metrics["test/all/acc"] - m[method]["test_all"]) < 1e-9
 assert "## Beyond the paper" in open("reports/README.md").read()
 PY
+echo "ci-pipeline: the registered model predicts what its run logged"
+tactilegcn predict --model models:/tactilegcn-stability@champion data/raw/bts3v2_palm_45_test.csv \
+  -o /tmp/tactilegcn-ci-predictions.csv
+python - <<'PY'
+import json, os, mlflow, pandas as pd
+client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
+champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
+gen = json.load(open("results/generalization/metrics.json"))
+assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
+logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble"]
+pred = pd.read_csv("/tmp/tactilegcn-ci-predictions.csv")
+acc = (pred["label"] == pred["slipped"]).mean()
+assert abs(acc - logged) <= 0.005, (acc, logged)
+print("ci-pipeline: predict", acc, "vs logged", logged)
+PY
 python - <<'PY'
 # the dataset table must equal the paper's, checked against the paper's own numbers
 import pandas as pd

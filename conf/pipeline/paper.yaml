@@ -9,6 +9,7 @@ connectivity_sweep:      # the paper's connectivity figure, at the paper's chose
 generalization:          # trained on all training grasps, scored on the three test sets
   depth: 5
   k: 0
+  register_model: true   # log the ensemble as an MLflow model, registered tactilegcn-stability@champion
 results_dir: results     # small metrics/points files per stage (dvc metrics / plots)
 report_dir: reports
 # The sweep stages run their configurations in parallel with Hydra's joblib launcher: `jobs`

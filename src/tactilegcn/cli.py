@@ -44,6 +44,17 @@ def _baselines(args: argparse.Namespace) -> None:
     run_baselines(load_params(args.params))
 
 
+def _predict(args: argparse.Namespace) -> None:
+    from .serving import predict_csv
+
+    result = predict_csv(args.model, args.input, args.output)
+    where = args.output or "stdout"
+    if "accuracy" in result:
+        log.info("predict: %d rows to %s, accuracy %.4f", result["rows"], where, result["accuracy"])
+    else:
+        log.info("predict: %d rows to %s", result["rows"], where)
+
+
 def _report(args: argparse.Namespace) -> None:
     from .report import build_report
 
@@ -76,6 +87,10 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
         "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
     ),
     "report": (_report, "render reports/ from the runs in MLflow"),
+    "predict": (
+        _predict,
+        "score a CSV of readings with an MLflow model (p_slip, label per row)",
+    ),
     "export-params": (_export_params, "compose conf/ (with overrides) and write params.yaml"),
     "recipe-winner": (
         _recipe_winner,
@@ -97,6 +112,14 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "export-params":
             p.add_argument("--config-dir", default="conf", help="Hydra config folder")
             p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train=ci")
+        if name == "predict":
+            p.add_argument(
+                "--model",
+                default="models:/tactilegcn-stability@champion",
+                help="MLflow model URI (default: %(default)s)",
+            )
+            p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
+            p.add_argument("-o", "--output", help="output CSV (default: stdout)")
         if name == "recipe-winner":
             p.add_argument("dirs", nargs="+", help="summary folders (with trials.csv)")
             p.add_argument("--keys", nargs="+", help="recipe keys to print (default: all)")
@@ -118,6 +141,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args.func(args)
     except (ConfigError, DownloadError, SchemaError, FileNotFoundError, MissingRunError) as exc:
+        print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        from mlflow.exceptions import MlflowException
+
+        from .serving import InputError
+
+        if not isinstance(exc, (InputError, MlflowException)):
+            raise
         print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -21,6 +21,7 @@ from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_f
 from .config import ORIENTATIONS
 from .graphs import TactileGraphs, load_graphs
 from .results import write_json
+from .serving import log_and_register
 from .training import fit_members, prepare, resolve_device, run_params, run_tags
 
 log = logging.getLogger(__name__)
@@ -107,6 +108,10 @@ def generalize(cfg: Any) -> dict[str, Any]:
             progress=not os.environ.get("CI"),
         )
         results = evaluate(fitted.predict(test_set.readings), test_set)
+        # the registered model is the ensemble of the round models (mean slip probability)
+        ensemble = fitted.log_proba(test_set.readings).exp().mean(0).argmax(-1)
+        for group, entry in evaluate(ensemble.unsqueeze(0), test_set).items():
+            results[group]["ensemble"] = {k: entry[k] for k in (*METRICS, "confusion")}
         loss, acc = fitted.history.train_loss.numpy(), fitted.history.val_acc.numpy()
 
         def series():
@@ -116,12 +121,25 @@ def generalize(cfg: Any) -> dict[str, Any]:
                 for key in METRICS:
                     yield f"test/{group}/{key}", entry[key], 0
                     yield f"test/{group}/{key}_std", entry[f"{key}_std"], 0
+                    yield f"test/{group}/{key}_ensemble", entry["ensemble"][key], 0
             for epoch in range(loss.shape[0]):
                 yield "train/loss", loss[epoch].mean(), epoch + 1
                 yield "train/acc", acc[epoch].mean(), epoch + 1
 
         client = mlflow.MlflowClient()
         log_metric_series(client, run.info.run_id, series())
+        model = None
+        if gen.get("register_model", True):
+            with tempfile.TemporaryDirectory() as tmp:
+                model = log_and_register(fitted, conf["model"], tmp)
+            log.info(
+                "%s: logged as %s, registered as %s version %s (%s)",
+                name,
+                model["model_uri"],
+                model["registered_model"],
+                model["version"],
+                model["alias_uri"],
+            )
         payload = {
             "run_id": run.info.run_id,
             "profile": str(tcfg["profile"]),
@@ -130,6 +148,7 @@ def generalize(cfg: Any) -> dict[str, Any]:
             "depth": int(gen["depth"]),
             "k": int(gen["k"]),
             "positive_class": "slip (1)",
+            "model": model,
             "test": results,
         }
         with tempfile.TemporaryDirectory() as tmp:

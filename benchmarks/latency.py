@@ -1,0 +1,159 @@
+"""Prediction latency of the registered model: one grasp in-process and over HTTP.
+
+    .venv/bin/python benchmarks/latency.py          # models:/tactilegcn-stability@champion
+    .venv/bin/python benchmarks/latency.py --model runs:/<id>/model --requests 2000 --skip-http
+
+In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (what a Python caller does:
+the pyfunc wrapper, its schema check and our input validation included), and the bare
+:class:`tactilegcn.serving.Predictor` on a [1, 24, 3] array (the network alone). Over HTTP:
+``mlflow models serve --env-manager local`` on 127.0.0.1, one grasp per ``POST /invocations``
+(JSON ``dataframe_split``) on one kept-alive connection. Each: warm-up, then ``--requests``
+timed calls; p50 / p99 / mean. Prints a table and, as the last line, one JSON object
+(``inprocess_p50_us``, ``inprocess_p99_us``, ``bare_p99_us``, ``http_p50_ms``, ``http_p99_ms``,
+...).
+The grasp is the first row of the palm_45 test file (``--csv``), or zeros if that is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import http.client
+import json
+import os
+import platform
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def percentiles(seconds: list[float], scale: float) -> dict[str, float]:
+    a = np.asarray(seconds) * scale
+    return {
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "mean": float(a.mean()),
+    }
+
+
+def timed(call, n: int, warmup: int) -> list[float]:
+    for _ in range(warmup):
+        call()
+    out = []
+    for _ in range(n):
+        t = time.perf_counter()
+        call()
+        out.append(time.perf_counter() - t)
+    return out
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def http_latency(model_uri: str, body: bytes, n: int, warmup: int) -> dict[str, float]:
+    bin_dir = os.path.dirname(sys.executable)
+    env = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", "")}
+    port = free_port()
+    server = subprocess.Popen(
+        [os.path.join(bin_dir, "mlflow"), "models", "serve", "-m", model_uri, "--env-manager",
+         "local", "-h", "127.0.0.1", "-p", str(port), "-w", "1"],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    headers = {"Content-Type": "application/json"}
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+                conn.request("GET", "/ping")
+                if conn.getresponse().status == 200:
+                    break
+            except OSError:
+                pass
+            if time.time() > deadline or server.poll() is not None:
+                raise RuntimeError("mlflow models serve did not come up")
+            time.sleep(0.3)
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+
+        def call():
+            conn.request("POST", "/invocations", body=body, headers=headers)
+            resp = conn.getresponse()
+            payload = resp.read()
+            if resp.status != 200:
+                raise RuntimeError(f"HTTP {resp.status}: {payload[:200]!r}")
+
+        return percentiles(timed(call, n, warmup), 1e3)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def main() -> None:
+    import mlflow
+    import pandas as pd
+    import torch
+
+    from tactilegcn.serving import COLUMNS, Predictor, readings_from_frame
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", default="models:/tactilegcn-stability@champion")
+    p.add_argument("--csv", default="data/raw/bts3v2_palm_45_test.csv")
+    p.add_argument("--requests", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=100)
+    p.add_argument("--threads", type=int, default=1, help="torch threads in-process (1)")
+    p.add_argument("--skip-http", action="store_true")
+    args = p.parse_args()
+
+    torch.set_num_threads(args.threads)
+    if Path(args.csv).is_file():
+        row = pd.read_csv(args.csv).head(1)[list(COLUMNS)].astype("int64")
+    else:
+        row = pd.DataFrame([[0] * len(COLUMNS)], columns=list(COLUMNS), dtype="int64")
+    model = mlflow.pyfunc.load_model(args.model)
+    inproc = percentiles(timed(lambda: model.predict(row), args.requests, args.warmup), 1e6)
+    bundle = next(Path(mlflow.artifacts.download_artifacts(args.model)).rglob("*.pt"))
+    bare = Predictor.load(bundle)
+    readings = readings_from_frame(row)
+    bare_t = percentiles(timed(lambda: bare.p_slip(readings), args.requests, args.warmup), 1e6)
+    result = {
+        "model": args.model,
+        "requests": args.requests,
+        "threads": args.threads,
+        "inprocess_p50_us": inproc["p50"],
+        "inprocess_p99_us": inproc["p99"],
+        "inprocess_mean_us": inproc["mean"],
+        "bare_p50_us": bare_t["p50"],
+        "bare_p99_us": bare_t["p99"],
+        "http_p50_ms": None,
+        "http_p99_ms": None,
+        "http_mean_ms": None,
+        "torch": torch.__version__,
+        "mlflow": mlflow.__version__,
+        "cpu": platform.processor() or platform.machine(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    if not args.skip_http:
+        body = json.dumps(
+            {"dataframe_split": {"columns": list(COLUMNS), "data": row.values.tolist()}}
+        ).encode()
+        h = http_latency(args.model, body, args.requests, args.warmup)
+        result.update(http_p50_ms=h["p50"], http_p99_ms=h["p99"], http_mean_ms=h["mean"])
+    print(f"{'path':<40} {'p50':>10} {'p99':>10} {'mean':>10}")
+    print(f"{'pyfunc predict, one grasp (us)':<40} {inproc['p50']:>10.1f} {inproc['p99']:>10.1f} "
+          f"{inproc['mean']:>10.1f}")  # fmt: skip
+    print(f"{'bare network, one grasp (us)':<40} {bare_t['p50']:>10.1f} {bare_t['p99']:>10.1f} "
+          f"{bare_t['mean']:>10.1f}")  # fmt: skip
+    if result["http_p50_ms"] is not None:
+        print(f"{'HTTP /invocations, one grasp (ms)':<40} {result['http_p50_ms']:>10.2f} "
+              f"{result['http_p99_ms']:>10.2f} {result['http_mean_ms']:>10.2f}")  # fmt: skip
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

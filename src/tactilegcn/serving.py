@@ -1,0 +1,236 @@
+"""The trained network as an MLflow model: save, log, register, load, predict.
+
+The generalization stage trains ``train.rounds`` models (one per seed) on all training grasps;
+together they are one MLflow ``pyfunc`` model whose prediction is their ensemble (the mean slip
+probability). Everything it needs travels inside the model: the weights, the graph's normalised
+adjacency and the scaling statistics fitted on the training grasps, so it depends on neither the
+project's data folder nor its config.
+
+Input: a table with the dataset's 72 reading columns ``ff_biotac_1 .. ff_biotac_24,
+mf_biotac_1 .. mf_biotac_24, th_biotac_1 .. th_biotac_24`` (integers in 0..4095; other columns
+are ignored). Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node features 0, 1, 2
+COLUMNS = tuple(f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25))
+READING_MAX = 4095
+MODEL_NAME = "tactilegcn-stability"
+ALIAS = "champion"
+BUNDLE = "tactilegcn_model.pt"
+
+
+class InputError(ValueError):
+    """A prediction input that is not a table of valid readings (names the row and column)."""
+
+
+def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
+    """Validate the 72 reading columns of ``frame``; the readings as [N, 24, 3] int64.
+
+    Row numbers in errors are 1-based data rows (the CSV line is that + 1 for the header).
+
+    Raises:
+        InputError: a missing column, a value that is not an integer, NaN, or outside 0..4095.
+    """
+    import pandas as pd
+
+    if not isinstance(frame, pd.DataFrame):
+        raise InputError(f"{source}: expected a table with columns {COLUMNS[0]} .. {COLUMNS[-1]}")
+    missing = [c for c in COLUMNS if c not in frame.columns]
+    if missing:
+        more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+        shown = ", ".join(missing[:5]) + more
+        raise InputError(f"{source}: missing reading column(s) {shown}")
+    if len(frame) == 0:
+        raise InputError(f"{source}: no rows")
+    block = frame[list(COLUMNS)]
+    if all(np.issubdtype(t, np.integer) for t in block.dtypes):  # fast path: ints in range
+        values = block.to_numpy(dtype=np.int64)
+        if not ((values < 0) | (values > READING_MAX)).any():
+            return values.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
+    out = np.empty((len(frame), len(COLUMNS)), dtype=np.int64)
+    for j, col in enumerate(COLUMNS):
+        values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=float)
+        bad = ~np.isfinite(values) | (values != np.round(values))
+        bad |= (values < 0) | (values > READING_MAX)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"{source}: row {i + 1}, column {col}: {frame[col].iloc[i]!r} is not an integer "
+                f"reading in 0..{READING_MAX}"
+            )
+        out[:, j] = values.astype(np.int64)
+    return out.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
+
+
+def bundle_payload(fitted: Any, model_cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack."""
+    model = fitted.model
+    shift, factor = fitted.scale  # [S, 1, 1, 3] each
+    return {
+        "format": 1,
+        "arch": {
+            "num_members": model.num_members,
+            "in_channels": model.in_channels,
+            "widths": list(model.widths),
+            "num_nodes": model.num_nodes,
+            "hidden_channels": model.hidden_channels,
+            "num_classes": model.num_classes,
+            "head_activation": model.head_activation,
+        },
+        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "adj": fitted.adj.detach().cpu(),
+        "shift": shift.detach().cpu(),
+        "factor": factor.detach().cpu(),
+        "scaling": fitted.scaling,
+        "depth": int(model_cfg["depth"]),
+    }
+
+
+class Predictor:
+    """The ensemble of a saved stack, applied to raw readings (no MLflow needed)."""
+
+    def __init__(self, payload: Mapping[str, Any]):
+        import torch
+
+        from .models import StackedDenseGCN
+
+        self.model = StackedDenseGCN(**payload["arch"])
+        self.model.load_state_dict(payload["state_dict"])
+        self.model.eval()
+        self.adj = payload["adj"]
+        self.shift, self.factor = payload["shift"], payload["factor"]
+        self.scaling = str(payload["scaling"])
+        self._torch = torch
+
+    @classmethod
+    def load(cls, path: str | Path) -> Predictor:
+        import torch
+
+        return cls(torch.load(path, map_location="cpu", weights_only=True))
+
+    def p_slip(self, readings: np.ndarray) -> np.ndarray:
+        """Ensemble slip probability for raw readings [N, 24, 3]."""
+        torch = self._torch
+        from .scaling import grasp_features
+
+        with torch.no_grad():
+            feats = grasp_features(torch.as_tensor(readings), self.scaling)
+            x = (feats.unsqueeze(0) - self.shift) * self.factor
+            proba = self.model(x, self.adj).exp()  # [S, N, 2]
+        return proba.mean(0)[:, 1].double().numpy()
+
+    def predict_frame(self, frame: Any, source: str = "input") -> Any:
+        import pandas as pd
+
+        p = self.p_slip(readings_from_frame(frame, source))
+        return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
+
+
+def _python_model_class():
+    import mlflow.pyfunc
+
+    class StabilityModel(mlflow.pyfunc.PythonModel):
+        """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``)."""
+
+        def load_context(self, context):
+            self._predictor = Predictor.load(context.artifacts["bundle"])
+
+        def predict(self, context, model_input, params=None):
+            return self._predictor.predict_frame(model_input)
+
+    return StabilityModel
+
+
+def signature():
+    from mlflow.models import ModelSignature
+    from mlflow.types import ColSpec, Schema
+
+    return ModelSignature(
+        inputs=Schema([ColSpec("long", c) for c in COLUMNS]),
+        outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
+    )
+
+
+def log_and_register(
+    fitted: Any, model_cfg: Mapping[str, Any], tmp_dir: str | Path, name: str = MODEL_NAME
+) -> dict[str, Any]:
+    """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``.
+
+    Returns the model URI of the run's model, the registered version and its alias URI.
+    """
+    import mlflow
+    import torch
+
+    path = Path(tmp_dir) / BUNDLE
+    torch.save(bundle_payload(fitted, model_cfg), path)
+    requirements = [
+        f"torch=={torch.__version__.split('+')[0]}",
+        f"mlflow=={mlflow.__version__}",
+        f"numpy=={np.__version__}",
+        f"pandas=={__import__('pandas').__version__}",
+    ]
+    info = mlflow.pyfunc.log_model(
+        name="model",
+        python_model=_python_model_class()(),
+        artifacts={"bundle": str(path)},
+        signature=signature(),
+        pip_requirements=requirements,
+        registered_model_name=name,
+    )
+    version = str(info.registered_model_version)
+    client = mlflow.MlflowClient()
+    client.set_registered_model_alias(name, ALIAS, version)
+    return {
+        "model_uri": info.model_uri,
+        "registered_model": name,
+        "version": version,
+        "alias_uri": f"models:/{name}@{ALIAS}",
+    }
+
+
+def predict_csv(model_uri: str, input_path: str, output_path: str | None) -> dict[str, Any]:
+    """``tactilegcn predict``: score a CSV (``-`` for stdin) with an MLflow model URI.
+
+    Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
+    stdout when None). When the input has ``slipped``, returns (and the CLI prints) accuracy.
+    """
+    import mlflow
+    import pandas as pd
+
+    from .files import atomic_path
+
+    source = "stdin" if input_path == "-" else input_path
+    try:
+        frame = pd.read_csv(sys.stdin if input_path == "-" else input_path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{source}: cannot read a CSV: {exc}") from None
+    readings_from_frame(frame, source)  # clear errors before loading or writing anything
+    truth = None
+    if "slipped" in frame.columns:
+        truth = pd.to_numeric(frame["slipped"], errors="coerce").to_numpy()
+        if not np.isin(truth, (0, 1)).all():
+            i = int(np.flatnonzero(~np.isin(truth, (0, 1)))[0])
+            raise InputError(f"{source}: row {i + 1}, column slipped: expected 0 or 1")
+    model = mlflow.pyfunc.load_model(model_uri)
+    pred = model.predict(frame[list(COLUMNS)].astype("int64"))
+    out = frame.copy()
+    out["p_slip"] = np.asarray(pred["p_slip"], dtype=float)
+    out["label"] = np.asarray(pred["label"], dtype=np.int64)
+    if output_path is None:
+        out.to_csv(sys.stdout, index=False)
+    else:
+        with atomic_path(Path(output_path)) as tmp:
+            out.to_csv(tmp, index=False)
+    result: dict[str, Any] = {"rows": len(out)}
+    if truth is not None:
+        result["accuracy"] = float((out["label"].to_numpy() == truth).mean())
+    return result

@@ -1,0 +1,205 @@
+"""The trained network as a registered MLflow model, and ``tactilegcn predict``."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import mlflow
+import numpy as np
+import pandas as pd
+import pytest
+
+from tactilegcn.hydra_conf import compose_config
+from tactilegcn.serving import COLUMNS, InputError, readings_from_frame
+
+
+def test_readings_are_the_csv_columns_by_finger(raw_dir):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
+    readings = readings_from_frame(frame)
+    assert readings.shape == (511, 24, 3)
+    for f, finger in enumerate(("ff", "mf", "th")):
+        for i in (1, 13, 24):
+            np.testing.assert_array_equal(readings[:, i - 1, f], frame[f"{finger}_biotac_{i}"])
+
+
+@pytest.mark.parametrize(
+    ("value", "why"),
+    [(np.nan, "nan"), (4096, "4096"), (-1, "-1"), (12.5, "12.5"), ("x", "'x'")],
+)
+def test_a_bad_value_is_named_by_row_and_column(raw_dir, value, why):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").head(5).astype(object)
+    frame.loc[3, "mf_biotac_7"] = value
+    with pytest.raises(InputError, match=rf"t\.csv: row 4, column mf_biotac_7: {why}"):
+        readings_from_frame(frame, "t.csv")
+
+
+def test_missing_columns_are_named(raw_dir):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").drop(columns=["th_biotac_24"])
+    with pytest.raises(InputError, match="missing reading column.*th_biotac_24"):
+        readings_from_frame(frame)
+
+
+def predict(repo_root, store, *args):
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env |= {"MLFLOW_TRACKING_URI": store, "CI": "true"}
+    return subprocess.run(
+        [sys.executable, "-m", "tactilegcn.cli", "predict", *args],
+        cwd=repo_root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_registered_champion_predicts_what_its_run_logged(
+    repo_root, graph_root, raw_dir, tmp_path, monkeypatch
+):
+    from tactilegcn.generalization import generalize
+
+    store = f"sqlite:///{tmp_path}/mlflow.db"
+    monkeypatch.setenv("CI", "true")
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    cfg = compose_config(
+        repo_root / "conf",
+        [
+            "train=ci",
+            "train.epochs=3",
+            "train.rounds=2",
+            f"graph.root={graph_root}",
+            f"tracking.uri={store}",
+            f"tracking.artifact_root={tmp_path}/mlruns",
+            f"pipeline.results_dir={tmp_path}/results",
+        ],
+    )
+    payload = generalize(cfg)
+    client = mlflow.MlflowClient(store)
+    version = client.get_model_version_by_alias("tactilegcn-stability", "champion")
+    assert version.run_id == payload["run_id"]
+    assert payload["model"]["version"] == str(version.version)
+    model = mlflow.pyfunc.load_model("models:/tactilegcn-stability@champion")
+    inputs = model.metadata.get_input_schema().input_names()
+    assert inputs == list(COLUMNS)
+    assert model.metadata.get_output_schema().input_names() == ["p_slip", "label"]
+
+    logged = client.get_run(payload["run_id"]).data.metrics
+    out = tmp_path / "pred.csv"
+    proc = predict(repo_root, store, str(raw_dir / "bts3v2_palm_side_test.csv"), "-o", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    pred = pd.read_csv(out)
+    original = pd.read_csv(raw_dir / "bts3v2_palm_side_test.csv")
+    assert list(pred.columns) == [*original.columns, "p_slip", "label"]
+    pd.testing.assert_frame_equal(pred[original.columns], original)
+    assert ((pred["p_slip"] > 0.5).astype(int) == pred["label"]).all()
+    acc = (pred["label"] == pred["slipped"]).mean()
+    assert acc == pytest.approx(logged["test/palm_side/acc_ensemble"], abs=0.005)
+    assert f"accuracy {acc:.4f}" in proc.stderr
+
+    # stdin in, stdout out, extra columns kept and no `slipped` needed
+    rows = original.drop(columns=["slipped"]).head(7).assign(note="x")
+    proc = subprocess.run(
+        [sys.executable, "-m", "tactilegcn.cli", "predict", "-"],
+        input=rows.to_csv(index=False),
+        cwd=repo_root,
+        env={**os.environ, "MLFLOW_TRACKING_URI": store},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    back = pd.read_csv(__import__("io").StringIO(proc.stdout))
+    assert list(back["note"]) == ["x"] * 7
+    np.testing.assert_allclose(back["p_slip"], pred["p_slip"].head(7), rtol=0, atol=1e-6)
+
+    # a bad value: a clear error naming row and column, nothing written
+    bad = original.head(4).astype(object)
+    bad.loc[2, "ff_biotac_3"] = 5000
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    proc = predict(repo_root, store, str(tmp_path / "bad.csv"), "-o", str(tmp_path / "o.csv"))
+    assert proc.returncode == 1
+    assert "row 3, column ff_biotac_3" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o.csv").exists()
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_mlflow_models_serve_answers_like_predict(
+    repo_root, graph_root, raw_dir, tmp_path, monkeypatch
+):
+    """`mlflow models serve -m models:/tactilegcn-stability@champion --env-manager local`."""
+    import json
+    import time
+    import urllib.request
+
+    from tactilegcn.generalization import generalize
+
+    store = f"sqlite:///{tmp_path}/mlflow.db"
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env |= {"MLFLOW_TRACKING_URI": store, "CI": "true"}
+    cfg = compose_config(
+        repo_root / "conf",
+        [
+            "train=ci",
+            "train.epochs=2",
+            f"graph.root={graph_root}",
+            f"tracking.uri={store}",
+            f"tracking.artifact_root={tmp_path}/mlruns",
+            f"pipeline.results_dir={tmp_path}/results",
+        ],
+    )
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    monkeypatch.setenv("CI", "true")
+    generalize(cfg)
+    rows = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv").head(20)
+    port = free_port()
+    bin_dir = os.path.dirname(sys.executable)  # mlflow execs uvicorn from PATH
+    mlflow_bin = os.path.join(bin_dir, "mlflow")
+    env["PATH"] = bin_dir + os.pathsep + env.get("PATH", "")
+    server = subprocess.Popen(
+        [mlflow_bin, "models", "serve", "-m", "models:/tactilegcn-stability@champion",
+         "--env-manager", "local", "-h", "127.0.0.1", "-p", str(port), "-w", "1"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        body = json.dumps(
+            {
+                "dataframe_split": {
+                    "columns": list(COLUMNS),
+                    "data": rows[list(COLUMNS)].values.tolist(),
+                }
+            }
+        ).encode()
+        deadline, answer = time.time() + 120, None
+        while time.time() < deadline and server.poll() is None:
+            try:
+                req = urllib.request.Request(
+                    f"http://127.0.0.1:{port}/invocations",
+                    data=body,
+                    headers={"Content-Type": "application/json"},
+                )
+                with urllib.request.urlopen(req, timeout=10) as resp:
+                    answer = json.loads(resp.read())
+                break
+            except OSError:
+                time.sleep(0.5)
+        assert answer is not None, server.stdout.read().decode()[-3000:] if server.poll() else ""
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    served = pd.DataFrame(answer["predictions"])
+    assert list(served.columns) == ["p_slip", "label"] and len(served) == 20
+    # the same rows through `tactilegcn predict`
+    rows.to_csv(tmp_path / "rows.csv", index=False)
+    proc = predict(repo_root, store, str(tmp_path / "rows.csv"), "-o", str(tmp_path / "p.csv"))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    expected = pd.read_csv(tmp_path / "p.csv")
+    np.testing.assert_allclose(served["p_slip"], expected["p_slip"], rtol=0, atol=1e-6)
+    assert (served["label"] == expected["label"]).all()
