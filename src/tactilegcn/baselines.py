@@ -38,7 +38,7 @@ import json
 import logging
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -164,13 +164,18 @@ def bootstrap_ci(
     return out
 
 
+def group_mask(orientations: np.ndarray, group: str) -> np.ndarray:
+    """The test grasps of one orientation, or all of them for ``all``."""
+    return np.ones(len(orientations), bool) if group == "all" else orientations == group
+
+
 def test_scores(
     y_true: np.ndarray, y_pred: np.ndarray, orientations: np.ndarray, n_boot: int, seed: int
 ) -> dict[str, dict[str, Any]]:
     """Per test orientation and over all grasps: metrics, confusion matrix, bootstrap CIs."""
     out = {}
     for group in TEST_GROUPS:
-        mask = np.ones(len(y_true), bool) if group == "all" else orientations == group
+        mask = group_mask(orientations, group)
         entry: dict[str, Any] = {"n": int(mask.sum()), **score(y_true[mask], y_pred[mask])}
         entry["ci95"] = bootstrap_ci(y_true[mask], y_pred[mask], n_boot, seed)
         out[group] = entry
@@ -388,11 +393,12 @@ def _run_gcn(
     n_boot = int(b["bootstrap"])
     out["test"] = test_scores(data.test_labels, ensemble, data.test_orientations, n_boot, seed)
     out["test_per_model"] = {
-        g: [score(data.test_labels[mask], p[mask])["acc"] for p in seed_preds]
-        for g, mask in (
-            (g, np.ones(len(ensemble), bool) if g == "all" else data.test_orientations == g)
-            for g in TEST_GROUPS
-        )
+        g: [
+            float((p[mask] == data.test_labels[mask]).mean())
+            for p in seed_preds
+            for mask in [group_mask(data.test_orientations, g)]
+        ]
+        for g in TEST_GROUPS
     }
     out["cross_orientation"] = {}
     for j, (o, _, te) in enumerate(cross):
@@ -456,7 +462,7 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
     import mlflow
 
-    from .tracking import PARENT_TAG, git_commit, setup_experiment
+    from .tracking import PARENT_TAG, git_commit, log_metric_series, setup_experiment
     from .training import resolve_device
 
     cfg = dict(params)
@@ -512,8 +518,6 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
                 **{f"param.{k}": v for k, v in r["params"].items()},
             }.items():
                 client.log_param(run.info.run_id, key, str(value))
-            from .tracking import log_metric_series
-
             log_metric_series(
                 client, run.info.run_id, ((k, v, 0) for k, v in _run_metrics(r).items())
             )
@@ -545,28 +549,6 @@ def load_details(client: Any, parent_run_id: str) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         path = client.download_artifacts(parent_run_id, "baselines.json", tmp)
         return json.loads(Path(path).read_text())
-
-
-def methods_table_rows(details: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """One row per method: the six headline numbers and what was chosen."""
-    rows = []
-    for method, r in details["methods"].items():
-        rows.append(
-            {
-                "method": method,
-                "scaling": r["scaling"],
-                "chosen": ", ".join(f"{k}={v}" for k, v in r["params"].items()) or "-",
-                "cv_random": r["cv_random"],
-                "cv_grouped": r["cv_grouped"],
-                **{f"test_{g}": r["test"][g]["acc"] for g in TEST_GROUPS},
-                "test_all_ci95": "{:.3f}-{:.3f}".format(*r["test"]["all"]["ci95"]["acc"]),
-            }
-        )
-    return rows
-
-
-def best_by(rows: Sequence[Mapping[str, Any]], key: str) -> Mapping[str, Any]:
-    return max(rows, key=lambda r: r[key])
 
 
 @dataclass
