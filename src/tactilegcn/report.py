@@ -485,7 +485,10 @@ def baseline_drift(data: Any) -> dict[str, float]:
     return out
 
 
-PAPER_TEST_N = {"palm_down": 316, "palm_45": 511, "palm_side": 322}
+# test grasps per orientation, from the paper's dataset table (the size weights of its test_all)
+PAPER_TEST_N = {
+    o: paper.DATASET[o].test_stable + paper.DATASET[o].test_slip for o in paper.GENERALIZATION
+}
 
 
 def baselines_frame(b: Any):
