@@ -51,6 +51,7 @@ stages:
       - src/tactilegcn/folds.py
       - src/tactilegcn/scaling.py
       - src/tactilegcn/collapse.py
+      - src/tactilegcn/archive.py
     params:
       - pipeline.depth_sweep
       - pipeline.jobs
@@ -63,6 +64,9 @@ stages:
           cache: false
     outs:
       - ${pipeline.results_dir}/sweep_depth/points.csv:
+          cache: false
+      # the sweep's MLflow runs, restorable into a fresh clone's store (tactilegcn restore-runs)
+      - ${pipeline.results_dir}/sweep_depth/runs.json.gz:
           cache: false
 
   sweep_connectivity:
@@ -81,6 +85,7 @@ stages:
       - src/tactilegcn/folds.py
       - src/tactilegcn/scaling.py
       - src/tactilegcn/collapse.py
+      - src/tactilegcn/archive.py
     params:
       - pipeline.connectivity_sweep
       - pipeline.jobs
@@ -94,6 +99,9 @@ stages:
     outs:
       - ${pipeline.results_dir}/sweep_connectivity/points.csv:
           cache: false
+      # the sweep's MLflow runs, restorable into a fresh clone's store (tactilegcn restore-runs)
+      - ${pipeline.results_dir}/sweep_connectivity/runs.json.gz:
+          cache: false
 
   generalization:
     cmd: python -m pipeline.generalization
@@ -106,6 +114,7 @@ stages:
       - src/tactilegcn/scaling.py
       - src/tactilegcn/generalization.py
       - src/tactilegcn/serving.py
+      - src/tactilegcn/archive.py
     params:
       - pipeline.generalization
       - model
@@ -113,6 +122,9 @@ stages:
       - tracking.experiment
     metrics:
       - ${pipeline.results_dir}/generalization/metrics.json:
+          cache: false
+    outs:
+      - ${pipeline.results_dir}/generalization/runs.json.gz:
           cache: false
 
   # Classical models, the GCN and two graph ablations on the same folds and scalings;
@@ -129,6 +141,7 @@ stages:
       - src/tactilegcn/folds.py
       - src/tactilegcn/scaling.py
       - src/tactilegcn/generalization.py
+      - src/tactilegcn/archive.py
     params:
       - pipeline.baselines
       - pipeline.jobs
@@ -140,6 +153,8 @@ stages:
           cache: false
     outs:
       - ${pipeline.results_dir}/baselines/runs.json:
+          cache: false
+      - ${pipeline.results_dir}/baselines/runs.json.gz:
           cache: false
 
   # The two long measurements below are frozen: `dvc repro` (also -f) never reruns them, the

@@ -7,6 +7,37 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-env.sh
 export PATH="$PWD/.venv/bin:$PATH"
 
+echo "ci-pipeline: a fresh clone's main command (committed params) restores every cited run"
+dvc repro graphs  # the data and graph caches, which a clone lacks; nothing else may be stale
+dvc status --quiet || { dvc status >&2; echo "ci-pipeline: dvc.lock is stale" >&2; exit 1; }
+start=$SECONDS
+bash scripts/repro.sh
+echo "ci-pipeline: scripts/repro.sh on a fresh clone took $((SECONDS - start)) s"
+check_restored() {
+  python - "$@" <<'PY'
+import json, os, sys, mlflow, pandas as pd, subprocess
+from tactilegcn.archive import cited_run_ids
+client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
+cited = [(path, rid) for path, ids in cited_run_ids("results").items() for rid in ids]
+assert len(cited) >= 5, cited
+for path, rid in cited:
+    assert client.get_run(rid).info.status == "FINISHED", (path, rid)
+champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
+gen = json.load(open("results/generalization/metrics.json"))
+assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
+out = "/tmp/tactilegcn-ci-restored-predictions.csv"
+subprocess.run(["tactilegcn", "predict", "data/raw/bts3v2_palm_45_test.csv", "-o", out], check=True)
+logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble"]
+pred = pd.read_csv(out)
+acc = (pred["label"] == pred["slipped"]).mean()
+assert abs(acc - logged) <= 0.005, (acc, logged)
+assert abs(logged - gen["test"]["palm_45"]["ensemble"]["acc"]) < 1e-12
+print(f"ci-pipeline: {len(cited)} cited runs in the store; champion predicts {acc:.4f} "
+      f"on palm_45_test, its run logged {logged:.4f}")
+PY
+}
+check_restored
+
 tactilegcn export-params train=ci
 echo "ci-pipeline: dvc repro (ci profile)"
 dvc repro
@@ -68,6 +99,47 @@ acc = (pred["label"] == pred["slipped"]).mean()
 assert abs(acc - logged) <= 0.005, (acc, logged)
 print("ci-pipeline: predict", acc, "vs logged", logged)
 PY
+echo "ci-pipeline: the ci profile's runs restored into an empty store equal the originals"
+# a copy of the clone's results/ and params in a folder with no store (the data linked)
+fresh=$(mktemp -d)
+cp -r params.yaml results "$fresh/" && ln -s "$PWD/data" "$fresh/data"
+(cd "$fresh" && tactilegcn restore-runs && check_restored)
+FRESH_STORE="sqlite:///$fresh/mlflow.db" python - <<'PY'
+import os
+from pathlib import Path
+from urllib.parse import urlparse
+
+import mlflow
+from tactilegcn.archive import find_archives, read_archive
+
+def files(run):
+    root = Path(urlparse(run.info.artifact_uri).path)
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+old = mlflow.MlflowClient("sqlite:///mlflow.db")
+new = mlflow.MlflowClient(os.environ["FRESH_STORE"])
+n = 0
+for path in find_archives("results"):
+    for record in read_archive(path)["runs"]:
+        rid = record["run_id"]
+        a, b = old.get_run(rid), new.get_run(rid)
+        assert (a.data.params, a.data.tags, a.data.metrics) == (b.data.params, b.data.tags,
+                                                               b.data.metrics), rid
+        ia, ib = a.info, b.info
+        assert (ia.run_name, ia.status, ia.start_time, ia.end_time) == (
+            ib.run_name, ib.status, ib.start_time, ib.end_time), rid
+        for key in a.data.metrics:
+            ha = sorted((m.step, m.timestamp, m.value) for m in old.get_metric_history(rid, key))
+            hb = sorted((m.step, m.timestamp, m.value) for m in new.get_metric_history(rid, key))
+            assert ha == hb, (rid, key)
+        # files from disk: the client caches artifact repositories by run id across stores
+        fa, fb = files(a), files(b)
+        assert set(fa) == set(fb), (rid, set(fa) ^ set(fb))
+        assert all(fa[k] == fb[k] for k in fa if k != "learning_curve.png"), rid  # re-drawn
+        n += 1
+print(f"ci-pipeline: {n} restored runs equal the originals (info, params, tags, histories, files)")
+PY
+
 python - <<'PY'
 # the dataset table must equal the paper's, checked against the paper's own numbers
 import pandas as pd

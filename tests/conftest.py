@@ -15,6 +15,18 @@ from tactilegcn.download import fetch_dataset
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _mlflow_uri_per_test():
+    """Undo MLFLOW_TRACKING_URI changes: mlflow.set_tracking_uri exports it, and a store of one
+    test would otherwise receive the runs of every later test that leaves it unset."""
+    before = os.environ.get("MLFLOW_TRACKING_URI")
+    yield
+    if before is None:
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
+    else:
+        os.environ["MLFLOW_TRACKING_URI"] = before
+
+
 def _mirror() -> Path | None:
     env = os.environ.get("TACTILEGCN_TEST_MIRROR") or os.environ.get("TACTILEGCN_DATA_URL")
     for cand in (env, REPO.parent / "shared" / "biotacsp-stability-set-v2"):

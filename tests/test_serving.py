@@ -122,6 +122,25 @@ def test_registered_champion_predicts_what_its_run_logged(
     assert "row 3, column ff_biotac_3" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "o.csv").exists()
 
+    # the stage's archive, restored into an empty store (a fresh clone): same run id, and the
+    # champion there predicts exactly what the original predicted
+    from tactilegcn.archive import FILENAME, restore_archives
+
+    fresh = f"sqlite:///{tmp_path}/fresh.db"
+    monkeypatch.delenv("MLFLOW_TRACKING_URI")
+    counts = restore_archives(
+        [tmp_path / "results" / "generalization" / FILENAME],
+        {"uri": fresh, "experiment": "tactilegcn", "artifact_root": str(tmp_path / "fresh")},
+    )
+    assert counts == {"restored": 1, "present": 0, "models": 1}
+    again = mlflow.MlflowClient(fresh).get_model_version_by_alias(
+        "tactilegcn-stability", "champion"
+    )
+    assert again.run_id == payload["run_id"]
+    proc = predict(repo_root, fresh, str(raw_dir / "bts3v2_palm_side_test.csv"), "-o", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    np.testing.assert_array_equal(pd.read_csv(out)["p_slip"], pred["p_slip"])
+
 
 def free_port() -> int:
     import socket

@@ -49,12 +49,21 @@ def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
     assert len(t["data.sha256.bts3v2_palm_45.csv"]) == 64 and "git.commit" in t
     client = mlflow.MlflowClient()
     assert len(client.get_metric_history(run.info.run_id, "val/acc")) == 12
-    assert len(client.get_metric_history(run.info.run_id, "fold/r0_f4/val_acc")) == 12
+    # per-fold curves are a table artifact, not 2 metric charts per fold-model
+    assert not any(key.startswith("fold/") for key in m)
     assert m["val/collapsed"] == 0 and m["val/members"] == 5
     assert p["train.cv"] == "random" and p["train.init"] == "kaiming"
     arts = {a.path for a in client.list_artifacts(run.info.run_id)}
-    assert arts == {"config.yaml", "folds.csv", "learning_curve.png"}
+    assert arts == {"config.yaml", "folds.csv", "fold_curves.csv", "learning_curve.png"}
     import pandas as pd
+
+    curves = pd.read_csv(
+        client.download_artifacts(run.info.run_id, "fold_curves.csv", str(tmp_path))
+    )
+    assert len(curves) == 5 * 12 and set(curves["fold"]) == set(range(5))
+    means = curves.groupby("epoch")["val_acc"].mean().to_numpy()
+    history = client.get_metric_history(run.info.run_id, "val/acc")
+    assert means == pytest.approx([h.value for h in sorted(history, key=lambda h: h.step)])
 
     folds = pd.read_csv(client.download_artifacts(run.info.run_id, "folds.csv", str(tmp_path)))
     assert len(folds) == 5 and folds["n_val"].sum() == 4682

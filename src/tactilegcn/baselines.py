@@ -541,6 +541,9 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
+    from .archive import FILENAME, export_runs
+
+    export_runs(client, [pid], out_dir / FILENAME)
     return details
 
 

@@ -55,6 +55,43 @@ def _predict(args: argparse.Namespace) -> None:
         log.info("predict: %d rows to %s", result["rows"], where)
 
 
+def _restore_runs(args: argparse.Namespace) -> None:
+    import os
+
+    from .archive import cited_run_ids, find_archives, restore_archives
+    from .tracking import tracking_uri
+
+    params = load_params(args.params)
+    results_dir = args.results or str(params["pipeline"]["results_dir"])
+    archives = find_archives(results_dir)
+    counts = restore_archives(archives, params["tracking"])
+    log.info(
+        "restore-runs: %d archive(s), %d run(s) restored, %d already in %s, %d model version(s)",
+        len(archives),
+        counts["restored"],
+        counts["present"],
+        tracking_uri(params["tracking"]),
+        counts["models"],
+    )
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    client = mlflow.MlflowClient(tracking_uri(params["tracking"]))
+    missing = []
+    for path, run_ids in cited_run_ids(results_dir).items():
+        for run_id in run_ids:
+            try:
+                client.get_run(run_id)
+            except MlflowException:
+                missing.append(f"{run_id} ({os.path.relpath(path)})")
+    if missing:
+        raise MissingRunError(
+            "the store lacks run(s) that results/ cites and no archive holds: "
+            + ", ".join(missing)
+            + "; rerun the stage that logged them (`dvc repro -f <stage>`)"
+        )
+
+
 def _report(args: argparse.Namespace) -> None:
     from .report import build_report
 
@@ -87,6 +124,10 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
         "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
     ),
     "report": (_report, "render reports/ from the runs in MLflow"),
+    "restore-runs": (
+        _restore_runs,
+        "recreate the runs that results/ cites (from results/**/runs.json.gz) in the MLflow store",
+    ),
     "predict": (
         _predict,
         "score a CSV of readings with an MLflow model (p_slip, label per row)",
@@ -120,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
             )
             p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
             p.add_argument("-o", "--output", help="output CSV (default: stdout)")
+        if name == "restore-runs":
+            p.add_argument("--results", help="results folder (default: pipeline.results_dir)")
         if name == "recipe-winner":
             p.add_argument("dirs", nargs="+", help="summary folders (with trials.csv)")
             p.add_argument("--keys", nargs="+", help="recipe keys to print (default: all)")
@@ -146,9 +189,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         from mlflow.exceptions import MlflowException
 
+        from .archive import ArchiveError
         from .serving import InputError
 
-        if not isinstance(exc, (InputError, MlflowException)):
+        if not isinstance(exc, (ArchiveError, InputError, MlflowException)):
             raise
         print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -156,6 +156,9 @@ def generalize(cfg: Any) -> dict[str, Any]:
             client.log_artifacts(run.info.run_id, tmp)
     out = Path(conf["pipeline"]["results_dir"]) / "generalization" / "metrics.json"
     write_json(out, payload)
+    from .archive import FILENAME, export_runs
+
+    export_runs(mlflow.MlflowClient(), [payload["run_id"]], out.parent / FILENAME)
     for group, entry in results.items():
         log.info(
             "%s: acc %.3f precision %.3f recall %.3f f1 %.3f",

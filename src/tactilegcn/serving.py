@@ -160,6 +160,30 @@ def signature():
     )
 
 
+def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
+    """Log a saved bundle as the active run's ``model`` (pyfunc) and register it as ``name``.
+
+    Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
+    """
+    import mlflow
+    import torch
+
+    requirements = [
+        f"torch=={torch.__version__.split('+')[0]}",
+        f"mlflow=={mlflow.__version__}",
+        f"numpy=={np.__version__}",
+        f"pandas=={__import__('pandas').__version__}",
+    ]
+    return mlflow.pyfunc.log_model(
+        name="model",
+        python_model=_python_model_class()(),
+        artifacts={"bundle": str(path)},
+        signature=signature(),
+        pip_requirements=requirements,
+        registered_model_name=name,
+    )
+
+
 def log_and_register(
     fitted: Any, model_cfg: Mapping[str, Any], tmp_dir: str | Path, name: str = MODEL_NAME
 ) -> dict[str, Any]:
@@ -172,20 +196,7 @@ def log_and_register(
 
     path = Path(tmp_dir) / BUNDLE
     torch.save(bundle_payload(fitted, model_cfg), path)
-    requirements = [
-        f"torch=={torch.__version__.split('+')[0]}",
-        f"mlflow=={mlflow.__version__}",
-        f"numpy=={np.__version__}",
-        f"pandas=={__import__('pandas').__version__}",
-    ]
-    info = mlflow.pyfunc.log_model(
-        name="model",
-        python_model=_python_model_class()(),
-        artifacts={"bundle": str(path)},
-        signature=signature(),
-        pip_requirements=requirements,
-        registered_model_name=name,
-    )
+    info = log_bundle(path, name)
     version = str(info.registered_model_version)
     client = mlflow.MlflowClient()
     client.set_registered_model_alias(name, ALIAS, version)

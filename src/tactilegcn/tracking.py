@@ -23,6 +23,9 @@ PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
 _BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
 PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # rewritten by the pipeline itself
+# MLflow 3's UI opens an experiment without this tag in its GenAI view ("send your first trace");
+# with it, on the runs table of "Model training"
+EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
 
 
 def tracking_uri(tracking: Mapping[str, Any]) -> str:
@@ -44,6 +47,8 @@ def setup_experiment(tracking: Mapping[str, Any]) -> str:
     name = str(tracking["experiment"])
     exp = mlflow.get_experiment_by_name(name)
     if exp is not None:
+        if exp.tags.get(EXPERIMENT_KIND[0]) is None:
+            mlflow.MlflowClient(uri).set_experiment_tag(exp.experiment_id, *EXPERIMENT_KIND)
         return exp.experiment_id
     artifact_root = tracking.get("artifact_root")
     location = None
@@ -51,7 +56,9 @@ def setup_experiment(tracking: Mapping[str, Any]) -> str:
         # Only a local store gets a local artifact root; a server keeps its own.
         location = Path(str(artifact_root)).resolve().as_uri()
     try:
-        return mlflow.create_experiment(name, artifact_location=location)
+        return mlflow.create_experiment(
+            name, artifact_location=location, tags=dict([EXPERIMENT_KIND])
+        )
     except MlflowException:  # created meanwhile by another worker
         exp = mlflow.get_experiment_by_name(name)
         if exp is None:
@@ -154,6 +161,7 @@ class MlflowSweepCallback(Callback):
 
         if self._run_id is None:
             return
+        run_id = self._run_id
         client = mlflow.MlflowClient(tracking_uri(config.tracking))
         fmt = str(config.sweep.get("summary_format") or "points")
         writers = {"points": write_sweep_summary, "trials": write_trials_summary}
@@ -163,13 +171,18 @@ class MlflowSweepCallback(Callback):
                     raise ValueError(f"sweep.summary_format: expected one of {sorted(writers)}")
                 writers[fmt](
                     client,
-                    self._run_id,
+                    run_id,
                     str(config.sweep.name or "sweep"),
                     str(config.train.profile),
                     config.sweep.summary,
                 )
                 log.info("sweep summary written to %s", config.sweep.summary)
         finally:
-            client.set_terminated(self._run_id)
+            client.set_terminated(run_id)
             os.environ.pop(PARENT_RUN_ENV, None)
             self._run_id = None
+        if config.sweep.summary:
+            from .archive import FILENAME, export_runs
+
+            # the finished parent and its configuration runs, restorable into a fresh clone's store
+            export_runs(client, [run_id], Path(str(config.sweep.summary)) / FILENAME)

@@ -311,12 +311,6 @@ def _log_results(run_id: str, conf: dict, result: CVResult, summary: dict[str, f
         for epoch in range(acc.shape[0]):
             yield "val/acc", acc[epoch].mean(), epoch + 1
             yield "train/loss", loss[epoch].mean(), epoch + 1
-        if conf["tracking"].get("log_fold_curves", True):
-            for m, f in enumerate(result.folds):
-                key = f"fold/r{f.round}_f{f.fold}"
-                for epoch in range(acc.shape[0]):
-                    yield f"{key}/val_acc", acc[epoch, m], epoch + 1
-                    yield f"{key}/train_loss", loss[epoch, m], epoch + 1
 
     log_metric_series(client, run_id, series())
     with tempfile.TemporaryDirectory() as tmp:
@@ -325,11 +319,39 @@ def _log_results(run_id: str, conf: dict, result: CVResult, summary: dict[str, f
         import pandas as pd
 
         pd.DataFrame(result.fold_table()).to_csv(tmp / "folds.csv", index=False)
-        _learning_curve(acc, loss, tmp / "learning_curve.png")
+        if conf["tracking"].get("log_fold_curves", True):
+            # per-fold curves as a table, not as metrics: the UI's metric charts then start with
+            # the fold means (train/, val/) instead of 2 charts per fold-model
+            fold_curves(result, acc, loss).to_csv(tmp / "fold_curves.csv", index=False)
+        learning_curve_figure(acc, loss, tmp / "learning_curve.png")
         client.log_artifacts(run_id, str(tmp))
 
 
-def _learning_curve(acc: np.ndarray, loss: np.ndarray, path: Path) -> None:
+def fold_curves(result: CVResult, acc: np.ndarray, loss: np.ndarray) -> Any:
+    """One row per fold-model and epoch: member, round, fold, epoch, val_acc, train_loss."""
+    import pandas as pd
+
+    epochs = np.arange(1, acc.shape[0] + 1)
+    return pd.concat(
+        [
+            pd.DataFrame(
+                {
+                    "member": m,
+                    "round": f.round,
+                    "fold": f.fold,
+                    "epoch": epochs,
+                    "val_acc": acc[:, m],
+                    "train_loss": loss[:, m],
+                }
+            )
+            for m, f in enumerate(result.folds)
+        ],
+        ignore_index=True,
+    )
+
+
+def learning_curve_figure(acc: np.ndarray, loss: np.ndarray, path: Path) -> None:
+    """Fold-mean validation accuracy (± std) and training loss per epoch; acc, loss [E, M]."""
     import matplotlib
 
     matplotlib.use("Agg")

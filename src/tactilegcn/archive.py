@@ -1,0 +1,395 @@
+"""A committed copy of the MLflow runs a stage logged, restorable into any SQL store by run id.
+
+A fresh clone has ``results/`` and ``dvc.lock`` (so DVC retrains nothing) but an empty MLflow
+store, while ``results/*/metrics.json`` and ``reports/README.md`` cite runs by id. Every stage that
+logs runs therefore also writes ``runs.json.gz`` beside its ``metrics.json``: the cited runs and
+their nested children, each with its info, params, tags, full metric histories and small
+artifacts, and the bundle of any model registered from it. ``tactilegcn restore-runs`` (called by
+``scripts/repro.sh`` before ``dvc repro``) recreates the runs that a store lacks **with the same
+run ids**, re-renders their learning-curve figures, and re-registers their models under the same
+name and aliases, so the report's links and ``models:/tactilegcn-stability@champion`` work.
+
+Run ids can only be chosen in a SQL store (``sqlite:///…`` or another database URI): the run's
+row is inserted with MLflow's own ORM model; everything else goes through the public client.
+"""
+
+from __future__ import annotations
+
+import base64
+import gzip
+import json
+import logging
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .files import atomic_path
+from .tracking import PARENT_TAG
+
+log = logging.getLogger(__name__)
+
+FORMAT = "tactilegcn-mlflow-runs"
+VERSION = 1
+FILENAME = "runs.json.gz"
+RENDERED = "learning_curve.png"  # re-drawn from the archived curves, never archived itself
+MAX_ARTIFACT_BYTES = 2_000_000  # a larger artifact is a bug in what a run logs
+
+
+class ArchiveError(ValueError):
+    """An archive that cannot be read or restored (names the file and the reason)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# export
+
+
+def _descendants(client: Any, run: Any) -> list[Any]:
+    """``run`` and every run nested under it (depth first), by ``mlflow.parentRunId``."""
+    out = [run]
+    children = client.search_runs(
+        [run.info.experiment_id],
+        filter_string=f"tags.`{PARENT_TAG}` = '{run.info.run_id}'",
+        max_results=50_000,
+    )
+    for child in sorted(children, key=lambda r: (r.info.start_time, r.info.run_id)):
+        out.extend(_descendants(client, child))
+    return out
+
+
+def _artifacts(client: Any, run_id: str) -> dict[str, str]:
+    """Every artifact of a run but the rendered figure, as base64, by relative path."""
+    out: dict[str, str] = {}
+    if not client.list_artifacts(run_id):
+        return out
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(client.download_artifacts(run_id, "", tmp))
+        for path in sorted(p for p in root.rglob("*") if p.is_file()):
+            rel = path.relative_to(root).as_posix()
+            if rel == RENDERED:
+                continue
+            if path.stat().st_size > MAX_ARTIFACT_BYTES:
+                raise ArchiveError(
+                    f"run {run_id}: artifact {rel} is {path.stat().st_size} bytes "
+                    f"(> {MAX_ARTIFACT_BYTES}); keep large files out of the runs"
+                )
+            out[rel] = base64.b64encode(path.read_bytes()).decode("ascii")
+    return out
+
+
+def _models(client: Any, run_id: str) -> list[dict[str, Any]]:
+    """Registered versions made from this run: name, aliases and the model's bundle file."""
+    import mlflow
+
+    from .serving import BUNDLE
+
+    out = []
+    for found in client.search_model_versions(f"run_id = '{run_id}'"):
+        # search results lack aliases and the model id; the version itself has them
+        version = client.get_model_version(found.name, found.version)
+        aliases = list(version.aliases or [])
+        model_id = version.model_id or str(version.source).removeprefix("models:/")
+        location = client.get_logged_model(model_id).artifact_location
+        with tempfile.TemporaryDirectory() as tmp:
+            local = mlflow.artifacts.download_artifacts(
+                artifact_uri=f"{location}/artifacts/{BUNDLE}", dst_path=tmp
+            )
+            bundle = base64.b64encode(Path(local).read_bytes()).decode("ascii")
+        out.append({"registered_model": version.name, "aliases": sorted(aliases), "bundle": bundle})
+    return out
+
+
+def _run_record(client: Any, run: Any) -> dict[str, Any]:
+    info, data = run.info, run.data
+    metrics = {}
+    for key in sorted(data.metrics):
+        history = client.get_metric_history(info.run_id, key)
+        metrics[key] = [[m.step, m.timestamp, m.value] for m in sorted(history, key=_order)]
+    return {
+        "run_id": info.run_id,
+        "run_name": info.run_name,
+        "status": info.status,
+        "start_time": info.start_time,
+        "end_time": info.end_time,
+        "user_id": info.user_id,
+        "params": dict(sorted(data.params.items())),
+        "tags": dict(sorted(data.tags.items())),
+        "metrics": metrics,
+        "artifacts": _artifacts(client, info.run_id),
+        "models": _models(client, info.run_id),
+    }
+
+
+def _order(metric: Any) -> tuple[int, int, float]:
+    return (metric.step, metric.timestamp, metric.value)
+
+
+def export_runs(client: Any, run_ids: Sequence[str], path: str | Path) -> dict[str, Any]:
+    """Write the runs ``run_ids`` and their descendants to ``path`` (gzip JSON, atomically).
+
+    The bytes depend only on what the runs hold (sorted keys, gzip without a timestamp).
+    """
+    import os
+
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    runs: list[Any] = []
+    experiment = None
+    for run_id in run_ids:
+        root = client.get_run(run_id)
+        if experiment is None:
+            experiment = client.get_experiment(root.info.experiment_id).name
+        runs.extend(_descendants(client, root))
+    unique = {run.info.run_id: run for run in runs}  # a cited child is also its parent's
+    runs = list(unique.values())
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "experiment": experiment,
+        "roots": list(run_ids),
+        "runs": [_run_record(client, run) for run in runs],
+    }
+    raw = json.dumps(payload, sort_keys=True, separators=(",", ":")).encode()
+    with (
+        atomic_path(path) as tmp,
+        open(tmp, "wb") as fh,
+        gzip.GzipFile(filename="", fileobj=fh, mode="wb", mtime=0) as gz,
+    ):
+        gz.write(raw)
+    log.info(
+        "archived %d MLflow run(s) to %s (%d bytes)", len(runs), path, Path(path).stat().st_size
+    )
+    return payload
+
+
+# ---------------------------------------------------------------------------------------------
+# restore
+
+
+def read_archive(path: str | Path) -> dict[str, Any]:
+    """Parse and check an archive; :class:`ArchiveError` naming the file if it is not one."""
+    path = Path(path)
+    try:
+        with gzip.open(path, "rb") as fh:
+            payload = json.loads(fh.read())
+    except (OSError, EOFError, json.JSONDecodeError) as exc:
+        raise ArchiveError(f"{path}: not a readable runs archive ({exc})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise ArchiveError(f"{path}: not a {FORMAT} archive")
+    if payload.get("version") != VERSION:
+        raise ArchiveError(
+            f"{path}: archive version {payload.get('version')!r}, expected {VERSION}"
+        )
+    for i, run in enumerate(payload.get("runs", [])):
+        missing = {"run_id", "status", "params", "tags", "metrics", "artifacts"} - set(run)
+        if missing:
+            raise ArchiveError(f"{path}: run #{i} lacks {sorted(missing)}")
+    return payload
+
+
+def find_archives(results_dir: str | Path) -> list[Path]:
+    """Every archive under ``results_dir``, in a stable order."""
+    return sorted(Path(results_dir).rglob(FILENAME))
+
+
+def cited_run_ids(results_dir: str | Path) -> dict[str, list[str]]:
+    """Run ids that the results files cite: ``*run_id`` keys of metrics.json / runs.json."""
+    out: dict[str, list[str]] = {}
+
+    def walk(node: Any, found: list[str]) -> None:
+        if isinstance(node, Mapping):
+            for key, value in node.items():
+                if isinstance(value, str) and (key.endswith("run_id")):
+                    found.append(value)
+                elif key == "run_ids" and isinstance(value, Mapping):
+                    found.extend(str(v) for v in value.values())
+                else:
+                    walk(value, found)
+
+    for name in ("metrics.json", "runs.json"):
+        for path in sorted(Path(results_dir).rglob(name)):
+            found: list[str] = []
+            walk(json.loads(path.read_text()), found)
+            if found:
+                out[path.as_posix()] = found
+    return out
+
+
+def _sql_store(tracking_uri: str, artifact_root: str | None, check_only: bool = False) -> Any:
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    if tracking_uri.startswith(("http:", "https:", "databricks", "file:")) or "://" not in (
+        tracking_uri
+    ):
+        raise ArchiveError(
+            f"restoring runs by id needs a SQL tracking store (sqlite:///… or a database URI); "
+            f"{tracking_uri!r} is not one. Restore into the local store, or rerun the stages "
+            "(`dvc repro -f`) against this one"
+        )
+    return None if check_only else SqlAlchemyStore(tracking_uri, artifact_root)
+
+
+def _insert_run(store: Any, experiment_id: str, artifact_location: str, run: Mapping) -> None:
+    """The run's row with its archived id, status and times (MLflow's ORM, one transaction)."""
+    from mlflow.entities import LifecycleStage, SourceType
+    from mlflow.store.tracking.dbmodels.models import SqlRun
+    from mlflow.utils.uri import append_to_uri_path
+
+    with store.ManagedSessionMaker(read_only=False) as session:
+        session.add(
+            SqlRun(
+                name=run.get("run_name") or run["run_id"],
+                artifact_uri=append_to_uri_path(artifact_location, run["run_id"], "artifacts"),
+                run_uuid=run["run_id"],
+                experiment_id=int(experiment_id),
+                source_type=SourceType.to_string(SourceType.UNKNOWN),
+                source_name="",
+                entry_point_name="",
+                user_id=run.get("user_id") or "",
+                status="RUNNING",  # until everything is logged; then the archived status
+                start_time=run.get("start_time"),
+                end_time=None,
+                deleted_time=None,
+                source_version="",
+                lifecycle_stage=LifecycleStage.ACTIVE,
+            )
+        )
+
+
+def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
+    for i in range(0, len(items), size):
+        yield items[i : i + size]
+
+
+def _log_data(client: Any, run: Mapping) -> None:
+    from mlflow.entities import Metric, Param, RunTag
+
+    rid = run["run_id"]
+    params = [Param(k, str(v)) for k, v in run["params"].items()]
+    tags = [RunTag(k, str(v)) for k, v in run["tags"].items()]
+    metrics = [
+        Metric(key, float(value), int(ts), int(step))
+        for key, points in run["metrics"].items()
+        for step, ts, value in points
+    ]
+    for chunk in _chunks(params, 100):
+        client.log_batch(rid, params=list(chunk))
+    for chunk in _chunks(tags, 100):
+        client.log_batch(rid, tags=list(chunk))
+    for chunk in _chunks(metrics, 1000):
+        client.log_batch(rid, metrics=list(chunk))
+
+
+def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
+    """(val acc, train loss) as [epochs, members] for the learning-curve figure, if any."""
+    import io
+
+    import numpy as np
+    import pandas as pd
+
+    if "fold_curves.csv" in files:
+        table = pd.read_csv(io.BytesIO(files["fold_curves.csv"]))
+        acc = table.pivot(index="epoch", columns="member", values="val_acc").to_numpy()
+        loss = table.pivot(index="epoch", columns="member", values="train_loss").to_numpy()
+        return acc, loss
+    acc, loss = run["metrics"].get("val/acc"), run["metrics"].get("train/loss")
+    if not acc or not loss:
+        return None
+    return (
+        np.array([v for _, _, v in acc], dtype=float)[:, None],
+        np.array([v for _, _, v in loss], dtype=float)[:, None],
+    )
+
+
+def _log_artifacts(client: Any, run: Mapping) -> None:
+    from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
+
+    from .training import learning_curve_figure
+
+    files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
+    curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
+    if not files and curves is None:
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        for rel, data in files.items():
+            target = root / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        if curves is not None:
+            learning_curve_figure(*curves, root / RENDERED)
+        # the repository of this store's run: the client caches repositories by run id, which
+        # would send the files to another store's run of the same id in this process
+        artifact_uri = client.get_run(run["run_id"]).info.artifact_uri
+        get_artifact_repository(artifact_uri).log_artifacts(str(root))
+
+
+def _register(client: Any, run: Mapping, model: Mapping) -> str:
+    """Log the archived bundle as the run's pyfunc model again and register it; its version."""
+    import mlflow
+
+    from .serving import BUNDLE, log_bundle
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / BUNDLE
+        path.write_bytes(base64.b64decode(model["bundle"]))
+        with mlflow.start_run(run_id=run["run_id"]):
+            info = log_bundle(path, model["registered_model"])
+    version = str(info.registered_model_version)
+    for alias in model.get("aliases", []):
+        client.set_registered_model_alias(model["registered_model"], alias, version)
+    return version
+
+
+def restore_archives(paths: Sequence[str | Path], tracking: Mapping[str, Any]) -> dict[str, int]:
+    """Recreate every archived run the store lacks, with its id; counts restored and present."""
+    import mlflow
+    from mlflow.exceptions import MlflowException
+
+    from .tracking import setup_experiment, tracking_uri
+
+    archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
+    uri = tracking_uri(tracking)
+    _sql_store(uri, None, check_only=True)  # before creating anything
+    experiment_id = setup_experiment(tracking)
+    client = mlflow.MlflowClient(uri)
+    artifact_location = client.get_experiment(experiment_id).artifact_location
+    store = _sql_store(uri, artifact_location)
+    counts = {"restored": 0, "present": 0, "models": 0}
+    for path, payload in archives:
+        if payload.get("experiment") and payload["experiment"] != tracking["experiment"]:
+            log.info(
+                "%s: runs of experiment %r restored into %r",
+                path,
+                payload["experiment"],
+                tracking["experiment"],
+            )
+        restored = 0
+        for run in payload["runs"]:
+            try:
+                client.get_run(run["run_id"])
+                counts["present"] += 1
+                continue
+            except MlflowException:
+                pass
+            _insert_run(store, experiment_id, artifact_location, run)
+            try:
+                _log_data(client, run)
+                _log_artifacts(client, run)
+                for model in run.get("models", []):
+                    _register(client, run, model)
+                    counts["models"] += 1
+                if run["status"] != "RUNNING":
+                    client.set_terminated(run["run_id"], run["status"], run.get("end_time"))
+            except BaseException:
+                # never leave a half-restored run that a later restore would take as present
+                store._hard_delete_run(run["run_id"])
+                raise
+            restored += 1
+        counts["restored"] += restored
+        log.info(
+            "%s: %d run(s) restored, %d already in the store",
+            path,
+            restored,
+            len(payload["runs"]) - restored,
+        )
+    return counts

@@ -1,0 +1,168 @@
+"""The MLflow UI in a real browser (headless Chromium) over a ci-profile sweep's store.
+
+Skipped where Chromium or its driver is missing, unless ``TACTILEGCN_REQUIRE_BROWSER`` is set
+(``.ci/run`` sets it, after installing Debian's ``chromium`` and ``chromium-driver``). The
+screenshots stay in the test's tmp dir (runs.png, metrics.png, val_acc.png, artifact.png).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+import mlflow
+import pytest
+from test_multirun import run_train
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+DRIVER = shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(
+    not (CHROMIUM and DRIVER) and not os.environ.get("TACTILEGCN_REQUIRE_BROWSER"),
+    reason="no chromium + chromedriver (Debian: chromium chromium-driver)",
+)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def ui(repo_root, graph_root, tmp_path):
+    """A 2-configuration sweep (ci profile, 2 epochs) and `mlflow ui` over its store."""
+    run_train(
+        repo_root, tmp_path, graph_root, "-m", "model.depth=1,2", "graph.k=0", "sweep.name=depth"
+    )
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    log = open(tmp_path / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mlflow",
+            "ui",
+            "--backend-store-uri",
+            f"sqlite:///{tmp_path}/mlflow.db",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+        ],
+        cwd=tmp_path,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                urllib.request.urlopen(f"{url}/health", timeout=2)
+                break
+            except OSError:
+                if server.poll() is not None or time.time() > deadline:
+                    raise RuntimeError((tmp_path / "ui.log").read_text()[-3000:]) from None
+                time.sleep(1)
+        yield url, tmp_path
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+        log.close()
+
+
+@pytest.fixture
+def browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--window-size=1600,1000",
+    ):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+
+
+def wait_for_text(driver, *texts, timeout=60):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    def shown(d):
+        body = d.find_element(By.TAG_NAME, "body").text
+        return body if all(t in body for t in texts) else False
+
+    return WebDriverWait(driver, timeout).until(shown)
+
+
+def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    url, tmp = ui
+    client = mlflow.MlflowClient(f"sqlite:///{tmp}/mlflow.db")
+    exp = client.get_experiment_by_name("tactilegcn")
+    runs = client.search_runs([exp.experiment_id])
+    parent = next(r for r in runs if r.data.tags.get("tactilegcn.kind") == "sweep")
+    child = next(r for r in runs if r.info.run_name == "depth2-k0")
+
+    # what README links to: the experiment's runs table, the sweep's parent run in it
+    browser.get(f"{url}/#/experiments/{exp.experiment_id}/runs")
+    wait_for_text(browser, "Run Name", "depth")
+    link = browser.find_element(By.XPATH, "//a[normalize-space()='depth']")
+    row = link.find_element(By.XPATH, "./ancestor::div[@role='row'][1]")
+    assert "depth1-k0" not in browser.find_element(By.TAG_NAME, "body").text  # nested, folded
+    row.find_element(By.XPATH, ".//button[contains(@data-component-id, 'runnamecell')]").click()
+    wait_for_text(browser, "depth1-k0", "depth2-k0")
+    browser.save_screenshot(str(tmp / "runs.png"))
+
+    # a configuration run's metric charts: the fold-mean curves, no per-fold sections first
+    browser.get(f"{url}/#/experiments/{exp.experiment_id}/runs/{child.info.run_id}/model-metrics")
+    body = wait_for_text(browser, "train/loss")
+    sections = re.findall(r"^([\w./-]+)\n\((\d+)\)$", body, flags=re.M)  # "val\n(7)"
+    assert [name for name, _ in sections][:3] == ["time", "train", "val"], sections
+    assert "fold/" not in body
+    browser.save_screenshot(str(tmp / "metrics.png"))
+    search = browser.find_element(By.XPATH, "//input[contains(@placeholder, 'Search metric')]")
+    search.send_keys("val/acc")
+    wait_for_text(browser, f"{child.info.run_name} (val/acc)")  # the curve's legend
+    assert browser.find_elements(By.CSS_SELECTOR, "svg.main-svg"), "no chart drawn"
+    browser.save_screenshot(str(tmp / "val_acc.png"))
+
+    # its artifacts: the learning-curve figure opens as an image
+    browser.get(f"{url}/#/experiments/{exp.experiment_id}/runs/{child.info.run_id}/artifacts")
+    wait_for_text(browser, "learning_curve.png", "fold_curves.csv", "config.yaml")
+    browser.find_elements(By.XPATH, "//*[normalize-space()='learning_curve.png']")[-1].click()
+
+    def image(d):  # the preview: a blob: image as wide as the figure (6 in at 110 dpi)
+        widths = [
+            d.execute_script("return arguments[0].naturalWidth", i)
+            for i in d.find_elements(By.TAG_NAME, "img")
+            if (i.get_attribute("src") or "").startswith("blob:")
+        ]
+        return 660 in widths
+
+    WebDriverWait(browser, 60).until(image)
+    browser.save_screenshot(str(tmp / "artifact.png"))
+    assert parent.info.status == "FINISHED"
