@@ -42,6 +42,7 @@ stages:
       hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
       train.threads=${pipeline.threads_per_job}
       sweep.name=depth sweep.summary=${pipeline.results_dir}/sweep_depth
+      sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
       - train.py
@@ -52,8 +53,10 @@ stages:
       - src/tactilegcn/scaling.py
       - src/tactilegcn/collapse.py
       - src/tactilegcn/archive.py
+      - src/tactilegcn/checks.py
     params:
       - pipeline.depth_sweep
+      - pipeline.reuse
       - pipeline.jobs
       - pipeline.threads_per_job
       - model
@@ -76,6 +79,7 @@ stages:
       hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
       train.threads=${pipeline.threads_per_job}
       sweep.name=connectivity sweep.summary=${pipeline.results_dir}/sweep_connectivity
+      sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
       - train.py
@@ -86,8 +90,10 @@ stages:
       - src/tactilegcn/scaling.py
       - src/tactilegcn/collapse.py
       - src/tactilegcn/archive.py
+      - src/tactilegcn/checks.py
     params:
       - pipeline.connectivity_sweep
+      - pipeline.reuse
       - pipeline.jobs
       - pipeline.threads_per_job
       - model

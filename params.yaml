@@ -99,6 +99,7 @@ pipeline:
     depth: 5
     k: 0
     register_model: true
+  reuse: true
   results_dir: results
   report_dir: reports
   jobs: 2
@@ -115,6 +116,7 @@ sweep:
   name: null
   summary: null
   summary_format: points
+  reuse: false
 hydra:
   job:
     chdir: false

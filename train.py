@@ -6,19 +6,32 @@
 Every job is one MLflow run; a multirun adds a parent run. See README for profiles and launchers.
 """
 
+import signal
 import sys
+from pathlib import Path
 
 import hydra
 import torch
 
-from tactilegcn.sweep_args import expand_ranges
+from tactilegcn.checks import check_overrides, launchers
+from tactilegcn.config import ConfigError
+from tactilegcn.tracking import end_open_sweeps
+
+
+def fail(exc: Exception) -> None:
+    """A bad parameter: one line, exit code 2, nothing trained or logged."""
+    print(f"train.py: error: {exc}", file=sys.stderr)
+    sys.exit(2)
 
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg) -> float:
     from tactilegcn.training import train
 
-    return train(cfg)["val/acc_final"]
+    try:
+        return train(cfg)["val/acc_final"]
+    except ConfigError as exc:
+        fail(exc)
 
 
 if __name__ == "__main__":
@@ -26,5 +39,21 @@ if __name__ == "__main__":
     # and pool threads copy it only when they are created. Confident predictions push softmax
     # terms below float32's normal range, and without this CPU epochs got ~10x slower after ~12.
     torch.set_flush_denormal(True)
-    sys.argv[1:] = expand_ranges(sys.argv[1:])  # before Hydra parses argv
-    main()
+    try:  # a..b ranges expanded and every value of the known fields checked before Hydra
+        sys.argv[1:] = check_overrides(sys.argv[1:], launchers(Path(__file__).parent / "conf"))
+    except ConfigError as exc:
+        fail(exc)
+
+    def terminate(signum, frame):  # SIGTERM (a scheduler, `kill`) unwinds like Ctrl-C
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, terminate)
+    try:
+        main()
+    except KeyboardInterrupt:
+        end_open_sweeps("KILLED")  # the configuration runs ended KILLED as they unwound
+        sys.exit(130)
+    except SystemExit as exc:  # Hydra exits 1 after a job's exception
+        if exc.code not in (0, None):
+            end_open_sweeps("FAILED")
+        raise

@@ -17,6 +17,11 @@ sweep:
   name: null
   summary: null
   summary_format: points
+  # true: a configuration whose run already FINISHED in the store with the same resolved config,
+  # code and data (tag tactilegcn.config_key) is copied into this sweep instead of trained again;
+  # the pipeline's sweeps set it from pipeline.reuse (a sweep killed at configuration 17 keeps
+  # the first 16). false (the default by hand) always trains.
+  reuse: false
 
 hydra:
   job:

@@ -106,6 +106,7 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
             log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k) for d, k in configs
         ]
         write_sweep_summary(client, parent, name, "ci", results / f"sweep_{name}")
+        client.set_terminated(parent)  # the report uses FINISHED runs only
     gen = client.create_run(
         exp, tags={"tactilegcn.kind": "generalization", "tactilegcn.profile": "ci"}
     ).info.run_id
@@ -117,6 +118,7 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
         for m in ("acc", "precision", "recall", "f1"):
             client.log_metric(gen, f"test/{group}/{m}", 0.7 + 0.01 * i)
             client.log_metric(gen, f"test/{group}/{m}_std", 0.0)
+    client.set_terminated(gen)
     art = tmp_path / "gen_art"
     payload = {
         "run_id": gen,

@@ -89,6 +89,7 @@ def search_store(tmp_path, monkeypatch):
         for epoch in (1, 2, 3):
             client.log_metric(run, "val/acc", acc - 0.1 / epoch, step=epoch)
             client.log_metric(run, "train/loss", 0.5 / epoch, step=epoch)
+        client.set_terminated(run)  # summaries take FINISHED runs only
     return client, parent
 
 

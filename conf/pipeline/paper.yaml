@@ -10,6 +10,9 @@ generalization:          # trained on all training grasps, scored on the three t
   depth: 5
   k: 0
   register_model: true   # log the ensemble as an MLflow model, registered tactilegcn-stability@champion
+# Sweep stages copy configurations that already FINISHED with the same config, code and data
+# (sweep.reuse) instead of training them again; `dvc exp run -S pipeline.reuse=false` retrains.
+reuse: true
 results_dir: results     # small metrics/points files per stage (dvc metrics / plots)
 report_dir: reports
 # The sweep stages run their configurations in parallel with Hydra's joblib launcher: `jobs`

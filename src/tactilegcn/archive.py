@@ -393,3 +393,21 @@ def restore_archives(paths: Sequence[str | Path], tracking: Mapping[str, Any]) -
             len(payload["runs"]) - restored,
         )
     return counts
+
+
+def copy_run(client: Any, source: Any, experiment_id: str, tags: Mapping[str, str]) -> str:
+    """A new FINISHED run with ``source``'s params, metric histories and artifacts; its id.
+
+    Its tags are ``tags`` (the caller's: parent, process, provenance), not the source's.
+    """
+    record = _run_record(client, source)
+    run = client.create_run(experiment_id, run_name=source.info.run_name, tags=dict(tags))
+    record = {**record, "run_id": run.info.run_id, "tags": {}, "models": []}
+    try:
+        _log_data(client, record)
+        _log_artifacts(client, {**record, "tags": dict(tags)})
+    except BaseException:
+        client.set_terminated(run.info.run_id, "FAILED")
+        raise
+    client.set_terminated(run.info.run_id, "FINISHED")
+    return run.info.run_id

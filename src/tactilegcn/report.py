@@ -53,7 +53,7 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
     sweeps = {}
     for stage in ("sweep_depth", "sweep_connectivity"):
         meta = read_json(results / stage / "metrics.json", stage)
-        points = sweep_points(child_runs(client, meta["parent_run_id"]))
+        points = sweep_points(child_runs(client, meta["parent_run_id"], require_finished=True))
         if len(points) != meta["runs"]:
             raise MissingRunError(
                 f"{stage}: MLflow holds {len(points)} run(s) under parent {meta['parent_run_id']}, "
@@ -72,6 +72,11 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
             f"MLflow store {client.tracking_uri!r} has no generalization run {gen_meta['run_id']}: "
             f"rerun `dvc repro -f generalization` or point MLFLOW_TRACKING_URI at its store"
         ) from exc
+    if run.info.status != "FINISHED":
+        raise MissingRunError(
+            f"generalization run {run.info.run_id} is {run.info.status}, not FINISHED: rerun "
+            "`dvc repro -f generalization`"
+        )
     test: dict[str, dict[str, Any]] = {}
     for group in (*paper.GENERALIZATION, "all"):
         entry = {}

@@ -44,8 +44,12 @@ def read_json(path: str | Path, stage: str) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
-def child_runs(client: Any, parent_run_id: str) -> list[Any]:
-    """The configuration runs nested under a sweep's parent run."""
+def child_runs(client: Any, parent_run_id: str, require_finished: bool = False) -> list[Any]:
+    """The configuration runs nested under a sweep's parent run, all of them FINISHED.
+
+    ``require_finished`` also requires the parent to be FINISHED (the report; a sweep writing
+    its summary calls this while its parent still runs).
+    """
     try:
         parent = client.get_run(parent_run_id)
     except Exception as exc:  # MlflowException: RESOURCE_DOES_NOT_EXIST
@@ -53,12 +57,26 @@ def child_runs(client: Any, parent_run_id: str) -> list[Any]:
             f"MLflow store {client.tracking_uri!r} has no run {parent_run_id}: rerun the stage "
             f"that logged it (`dvc repro -f <stage>`) or point MLFLOW_TRACKING_URI at its store"
         ) from exc
-    runs = client.search_runs(
-        [parent.info.experiment_id],
-        filter_string=f"tags.`mlflow.parentRunId` = '{parent_run_id}'",
-        max_results=10_000,
+    runs = list(
+        client.search_runs(
+            [parent.info.experiment_id],
+            filter_string=f"tags.`mlflow.parentRunId` = '{parent_run_id}'",
+            max_results=10_000,
+        )
     )
-    return list(runs)
+    # a killed or failed run is never a result (its metrics stop wherever it stopped)
+    unfinished = [r for r in runs if r.info.status != "FINISHED"]
+    if require_finished and parent.info.status != "FINISHED":
+        unfinished.insert(0, parent)
+    if unfinished:
+        named = ", ".join(
+            f"{r.info.run_name} {r.info.run_id} ({r.info.status})" for r in unfinished
+        )
+        raise MissingRunError(
+            f"sweep {parent_run_id}: run(s) not FINISHED: {named}; rerun the stage that logged "
+            "them (`dvc repro -f <stage>`)"
+        )
+    return runs
 
 
 def sweep_points(runs: Sequence[Any]) -> list[dict[str, Any]]:

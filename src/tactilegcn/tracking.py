@@ -7,11 +7,13 @@ artifacts under ``mlruns/``), so nothing has to be started; ``MLFLOW_TRACKING_UR
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import subprocess
+import sys
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
 _BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
 PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # rewritten by the pipeline itself
+CHECKED = ("model", "graph", "train")  # config sections a sweep checks before its parent run
 # MLflow 3's UI opens an experiment without this tag in its GenAI view ("send your first trace");
 # with it, on the runs table of "Model training"
 EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
@@ -39,10 +42,39 @@ def setup_experiment(tracking: Mapping[str, Any]) -> str:
     Creating the experiment migrates a new SQLite database, so call this once before parallel
     workers start (the sweep callback does), or they race on the schema.
     """
+    uri = tracking_uri(tracking)
+    with _store_setup_lock(uri):
+        return _setup_experiment(tracking, uri)
+
+
+@contextlib.contextmanager
+def _store_setup_lock(uri: str) -> Iterator[None]:
+    """One process at a time creates (migrates) a SQLite store and its experiment.
+
+    Two sweeps starting together on a new ``mlflow.db`` otherwise both run MLflow's schema
+    migration, and one dies ("table experiments already exists"). Other stores need no lock.
+    """
+    if not uri.startswith("sqlite:"):
+        yield
+        return
+    import fcntl
+    import hashlib
+    import tempfile
+
+    db = Path(uri.split(":///", 1)[-1]).resolve()
+    name = f"tactilegcn-mlflow-{hashlib.sha256(str(db).encode()).hexdigest()[:16]}.lock"
+    with open(Path(tempfile.gettempdir()) / name, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _setup_experiment(tracking: Mapping[str, Any], uri: str) -> str:
     import mlflow
     from mlflow.exceptions import MlflowException
 
-    uri = tracking_uri(tracking)
     mlflow.set_tracking_uri(uri)
     name = str(tracking["experiment"])
     exp = mlflow.get_experiment_by_name(name)
@@ -64,6 +96,69 @@ def setup_experiment(tracking: Mapping[str, Any]) -> str:
         if exp is None:
             raise
         return exp.experiment_id
+
+
+HOST_TAG, PID_TAG = "tactilegcn.host", "tactilegcn.pid"  # who runs it: found dead -> FAILED
+FAILURE_TAG = "tactilegcn.failure"
+
+
+def process_tags() -> dict[str, str]:
+    """This process's host and pid, so that a later sweep can tell a dead run from a live one."""
+    import socket
+
+    return {HOST_TAG: socket.gethostname(), PID_TAG: str(os.getpid())}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def reap_dead_runs(client: Any, experiment_id: str) -> list[str]:
+    """Mark FAILED every RUNNING run of this host whose process is gone (SIGKILL, power loss).
+
+    A run of another host, or one without the process tags, is left as it is. Returns the ids.
+    """
+    import socket
+
+    host = socket.gethostname()
+    reaped = []
+    for run in client.search_runs(
+        [experiment_id], filter_string="attributes.status = 'RUNNING'", max_results=10_000
+    ):
+        tags = run.data.tags
+        pid = tags.get(PID_TAG, "")
+        if tags.get(HOST_TAG) != host or not pid.isdigit() or _alive(int(pid)):
+            continue
+        client.set_tag(
+            run.info.run_id, FAILURE_TAG, f"process {pid} on {host} ended without closing the run"
+        )
+        client.set_terminated(run.info.run_id, "FAILED")
+        log.warning(
+            "MLflow run %s (%s) was left RUNNING by a dead process: marked FAILED",
+            run.info.run_id,
+            run.info.run_name,
+        )
+        reaped.append(run.info.run_id)
+    return reaped
+
+
+_OPEN_SWEEPS: dict[str, str] = {}  # parent run id -> tracking URI, while its multirun runs
+
+
+def end_open_sweeps(status: str) -> None:
+    """End the parent run of a multirun that stops early (``KILLED`` or ``FAILED``)."""
+    import mlflow
+
+    for run_id, uri in list(_OPEN_SWEEPS.items()):
+        mlflow.MlflowClient(uri).set_terminated(run_id, status)
+        log.warning("sweep parent run %s ended %s", run_id, status)
+        _OPEN_SWEEPS.pop(run_id, None)
 
 
 def git_commit(cwd: str | os.PathLike | None = None) -> str:
@@ -120,6 +215,24 @@ def log_metric_series(client: Any, run_id: str, series: Iterable[tuple[str, floa
         client.log_batch(run_id, metrics=batch)
 
 
+def _fatal(step: Any, config: Any) -> None:
+    """Run a callback step; any error ends the process (exit code 1) with one message.
+
+    Hydra turns an exception raised in a callback into a warning and carries on, which left a
+    sweep without its parent run (its runs orphaned, no summary) and exit code 0.
+    """
+    try:
+        step(config)
+    except Exception as exc:
+        log.error("sweep callback failed: %s: %s", type(exc).__name__, exc)
+        end_open_sweeps("FAILED")
+        print(
+            f"train.py: error: sweep bookkeeping failed: {type(exc).__name__}: {exc}",
+            file=sys.stderr,
+        )
+        sys.exit(1)
+
+
 class MlflowSweepCallback(Callback):
     """Hydra callback: one MLflow parent run per multirun, children attach to it.
 
@@ -131,17 +244,40 @@ class MlflowSweepCallback(Callback):
         self._run_id: str | None = None
 
     def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        _fatal(self._start, config)
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        _fatal(self._end, config)
+
+    def _start(self, config: Any) -> None:
         import mlflow
         from hydra.core.hydra_config import HydraConfig
+        from omegaconf import OmegaConf
+
+        from .checks import check_sweep
+        from .config import ConfigError
 
         tracking = config.tracking
+        # the multirun's own overrides, sweep lists included (HydraConfig is not set up yet)
+        task = OmegaConf.select(config, "hydra.overrides.task", default=None)
+        if task is not None:
+            overrides = [str(o) for o in task]
+        else:
+            overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+        try:  # every configuration's values, before the parent run exists
+            sections = {k: OmegaConf.to_container(config[k], resolve=True) for k in CHECKED}
+            check_sweep(sections, overrides)
+        except ConfigError as exc:
+            print(f"train.py: error: {exc}", file=sys.stderr)
+            sys.exit(2)
         experiment_id = setup_experiment(tracking)
-        overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
         client = mlflow.MlflowClient(tracking_uri(tracking))
+        reap_dead_runs(client, experiment_id)
         run = client.create_run(
             experiment_id,
             run_name=str(config.sweep.name or "sweep"),
             tags={
+                **process_tags(),
                 "tactilegcn.kind": "sweep",
                 "tactilegcn.sweep": str(config.sweep.name or ""),
                 "tactilegcn.profile": str(config.train.profile),
@@ -150,10 +286,11 @@ class MlflowSweepCallback(Callback):
             },
         )
         self._run_id = run.info.run_id
+        _OPEN_SWEEPS[self._run_id] = tracking_uri(tracking)
         os.environ[PARENT_RUN_ENV] = self._run_id
         log.info("MLflow sweep parent run %s in %s", self._run_id, tracking_uri(tracking))
 
-    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+    def _end(self, config: Any) -> None:
         import mlflow
 
         from .results import write_sweep_summary
@@ -179,6 +316,7 @@ class MlflowSweepCallback(Callback):
                 log.info("sweep summary written to %s", config.sweep.summary)
         finally:
             client.set_terminated(run_id)
+            _OPEN_SWEEPS.pop(run_id, None)
             os.environ.pop(PARENT_RUN_ENV, None)
             self._run_id = None
         if config.sweep.summary:

@@ -219,11 +219,16 @@ def cross_validate(
     return CVResult(folds, fitted.history, fitted.seconds, majority)
 
 
+CONFIG_KEY_TAG = "tactilegcn.config_key"  # sha256 of resolved config, code and data
+REUSED_TAG = "tactilegcn.reused_from"  # a copy of this FINISHED run (sweep.reuse)
+
+
 def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
     """Tags of a training run: what it is, the profile, the code and the data it used."""
-    from .tracking import PARENT_RUN_ENV, PARENT_TAG, git_commit
+    from .tracking import PARENT_RUN_ENV, PARENT_TAG, git_commit, process_tags
 
     tags = {
+        **process_tags(),
         "tactilegcn.kind": kind,
         "tactilegcn.profile": str(conf["train"]["profile"]),
         "tactilegcn.cv": str(conf["train"].get("cv", "random")),
@@ -233,7 +238,63 @@ def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[
     }
     if os.environ.get(PARENT_RUN_ENV):
         tags[PARENT_TAG] = os.environ[PARENT_RUN_ENV]
+    tags[CONFIG_KEY_TAG] = config_key(conf, graphs.meta["sources"])
     return tags
+
+
+def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
+    """What makes two configuration runs the same: resolved config, code and data (sha256).
+
+    The code is the bytes of this package and of train.py (not the git commit, which a dirty
+    tree leaves ambiguous); device and thread count are left out, as they do not change what a
+    CPU run computes (the sweeps' joblib workers and a run by hand give the same numbers).
+    """
+    import hashlib
+    import json
+
+    params = run_params(conf)
+    for key in ("train.device", "train.threads", "tracking.uri", "tracking.artifact_root"):
+        params.pop(key, None)
+    code = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted([*root.rglob("*.py"), root.parents[1] / "train.py"]):
+        if path.is_file():
+            code.update(path.name.encode() + b"\0" + path.read_bytes())
+    payload = {
+        "params": params,
+        "code": code.hexdigest(),
+        "data": dict(sorted(data_sha256.items())),
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def reuse_finished_run(
+    client: Any, experiment_id: str, name: str, tags: Mapping[str, str]
+) -> dict[str, float] | None:
+    """A FINISHED run with the same config key, copied under this sweep; its summary, or None.
+
+    The copy is a new run (nested under the current parent, tagged ``tactilegcn.reused_from``)
+    with the original's params, metric histories and artifacts, so the sweep's summary lists it
+    like a trained one and nothing is trained again.
+    """
+    from .archive import copy_run
+    from .results import SUMMARY
+
+    key = tags[CONFIG_KEY_TAG]
+    found = client.search_runs(
+        [experiment_id],
+        filter_string=f"tags.`{CONFIG_KEY_TAG}` = '{key}' and attributes.status = 'FINISHED'",
+        order_by=["attributes.start_time DESC"],
+        max_results=1,
+    )
+    if not found:
+        return None
+    source = found[0]
+    origin = source.data.tags.get(REUSED_TAG, source.info.run_id)
+    new_id = copy_run(client, source, experiment_id, {**tags, REUSED_TAG: origin})
+    log.info("%s: reused FINISHED run %s (same config, code and data) as %s", name, origin, new_id)
+    metrics = client.get_run(new_id).data.metrics
+    return {k: metrics[k] for k in SUMMARY if k in metrics}
 
 
 def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
@@ -260,9 +321,11 @@ def train(cfg: Any) -> dict[str, float]:
     """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
     import mlflow
 
-    from .tracking import setup_experiment
+    from .checks import check_config
+    from .tracking import reap_dead_runs, setup_experiment
 
     conf = prepare(cfg)
+    check_config(conf)  # a bad value stops here: no run is created
     tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
     device = resolve_device(str(tcfg["device"]))
     graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
@@ -277,13 +340,23 @@ def train(cfg: Any) -> dict[str, float]:
         "-".join(map(str, model_widths(mcfg))),
         device,
     )
-    with mlflow.start_run(
-        experiment_id=experiment_id, run_name=name, tags=run_tags(conf, graphs, "configuration")
-    ) as run:
-        mlflow.log_params(run_params(conf))
-        result = cross_validate(graphs, mcfg, tcfg, device, progress=not os.environ.get("CI"))
-        summary = result.summary(int(tcfg["rounds"]))
-        _log_results(run.info.run_id, conf, result, summary)
+    client = mlflow.MlflowClient()
+    reap_dead_runs(client, experiment_id)
+    tags = run_tags(conf, graphs, "configuration")
+    if (conf.get("sweep") or {}).get("reuse"):
+        reused = reuse_finished_run(client, experiment_id, name, tags)
+        if reused is not None:
+            return reused
+    with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
+        try:
+            mlflow.log_params(run_params(conf))
+            result = cross_validate(graphs, mcfg, tcfg, device, progress=not os.environ.get("CI"))
+            summary = result.summary(int(tcfg["rounds"]))
+            _log_results(run.info.run_id, conf, result, summary)
+        except KeyboardInterrupt:  # SIGINT, or SIGTERM (train.py turns it into this)
+            mlflow.end_run("KILLED")  # not FAILED, which MLflow would set
+            log.warning("%s: interrupted, run %s ended KILLED", name, run.info.run_id)
+            raise
     log.info(
         "%s: val/acc_best_epoch %.4f, val/acc_final %.4f (%.1f s)",
         name,
