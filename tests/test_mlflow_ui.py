@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -19,6 +18,7 @@ import urllib.request
 import mlflow
 import pytest
 from test_multirun import run_train
+from test_serving import free_port
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -26,12 +26,6 @@ pytestmark = pytest.mark.skipif(
     not (CHROMIUM and DRIVER) and not os.environ.get("TACTILEGCN_REQUIRE_BROWSER"),
     reason="no chromium + chromedriver (Debian: chromium chromium-driver)",
 )
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

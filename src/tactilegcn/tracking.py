@@ -26,8 +26,8 @@ PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI n
 _BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
 PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # rewritten by the pipeline itself
 CHECKED = ("model", "graph", "train")  # config sections a sweep checks before its parent run
-# MLflow 3's UI opens an experiment without this tag in its GenAI view ("send your first trace");
-# with it, on the runs table of "Model training"
+# Marks the experiment as model training for MLflow 3's UI. Its experiment page still opens on
+# the GenAI overview in 3.18 (seen in Chromium), so README links to /#/experiments/<id>/runs.
 EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
 
 
@@ -39,8 +39,8 @@ def tracking_uri(tracking: Mapping[str, Any]) -> str:
 def setup_experiment(tracking: Mapping[str, Any]) -> str:
     """Point MLflow at the configured store and create the experiment if needed; its id.
 
-    Creating the experiment migrates a new SQLite database, so call this once before parallel
-    workers start (the sweep callback does), or they race on the schema.
+    Creating the experiment migrates a new SQLite database; a file lock makes concurrent
+    callers (parallel sweeps, joblib workers) take turns, so none of them sees a half-made schema.
     """
     uri = tracking_uri(tracking)
     with _store_setup_lock(uri):
