@@ -26,11 +26,12 @@ def fail(exc: Exception) -> None:
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg) -> float:
+    from tactilegcn.graphs import CacheError
     from tactilegcn.training import train
 
     try:
         return train(cfg)["val/acc_final"]
-    except ConfigError as exc:
+    except (ConfigError, CacheError) as exc:
         fail(exc)
 
 

@@ -190,9 +190,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from mlflow.exceptions import MlflowException
 
         from .archive import ArchiveError
+        from .graphs import CacheError
         from .serving import InputError
 
-        if not isinstance(exc, (ArchiveError, InputError, MlflowException)):
+        if not isinstance(exc, (ArchiveError, CacheError, InputError, MlflowException)):
             raise
         print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -181,8 +181,32 @@ def _serialise(payload: dict[str, Any]) -> bytes:
     return buf.getvalue()
 
 
+class CacheError(ValueError):
+    """A graph cache file that cannot be read (truncated, overwritten, not a cache)."""
+
+
 def _read_cache(path: Path) -> dict[str, Any]:
-    return torch.load(path, weights_only=True)
+    try:
+        payload = torch.load(path, weights_only=True)
+    except Exception as exc:  # truncated zip, garbage bytes, a pickle torch refuses
+        raise CacheError(
+            f"{path}: unreadable graph cache ({type(exc).__name__}); rebuild it with "
+            "`dvc repro graphs` (or `tactilegcn graphs`)"
+        ) from None
+    if not isinstance(payload, dict):
+        raise CacheError(f"{path}: not a graph cache; rebuild it with `dvc repro graphs`")
+    return payload
+
+
+def _cache_meta(path: Path) -> Any:
+    """The recorded inputs of an existing cache; None when it is missing or unreadable."""
+    if not path.exists():
+        return None
+    try:
+        return _read_cache(path).get("meta")
+    except CacheError as exc:
+        log.warning("%s: rebuilding", exc)
+        return None
 
 
 def build_graph_caches(data: DataConfig, graph: GraphConfig, progress: bool = True) -> list[Path]:
@@ -202,7 +226,7 @@ def build_graph_caches(data: DataConfig, graph: GraphConfig, progress: bool = Tr
                 "edge_index": edge_index,
                 "meta": cache_meta(graph, k, split, base["sources"]),
             }
-            if path.exists() and _read_cache(path).get("meta") == payload["meta"]:
+            if _cache_meta(path) == payload["meta"]:
                 log.info("%s: up to date", path)
                 continue
             with atomic_path(path) as tmp:

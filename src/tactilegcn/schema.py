@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +23,7 @@ NUM_TAXELS = 24
 READING_MIN, READING_MAX = 0, 4095
 READING_COLUMNS = tuple(f"{f}_biotac_{i}" for f in FINGERS for i in range(1, NUM_TAXELS + 1))
 COLUMNS = ("object", "slipped", *READING_COLUMNS)
+_INTEGER = re.compile(r"[+-]?[0-9]+")
 
 
 class SchemaError(ValueError):
@@ -57,37 +60,50 @@ def read_grasps(path: str | os.PathLike, expected: DataFile | None = None) -> Gr
     """
     path = Path(path)
     label = expected.name if expected is not None else path.name
-    with open(path, newline="") as fh:
+    try:
+        return _read_grasps(path, label, expected)
+    except UnicodeDecodeError as exc:
+        raise SchemaError(f"{label}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def _read_grasps(path: Path, label: str, expected: DataFile | None) -> Grasps:
+    # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column's name
+    with open(path, newline="", encoding="utf-8-sig") as fh:
         reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
+        try:
+            return _parse(reader, label, expected)
+        except csv.Error as exc:  # e.g. a NUL byte
+            raise SchemaError(f"{label}: line {reader.line_num}: unreadable CSV ({exc})") from None
+
+
+def _parse(reader: Any, label: str, expected: DataFile | None) -> Grasps:
+    header = next(reader, None)
+    if header is None:
+        raise SchemaError(f"{label}: file is empty, expected a header of {len(COLUMNS)} columns")
+    _check_header(label, header)
+    objects: list[str] = []
+    labels: list[int] = []
+    rows: list[list[str]] = []
+    for row in reader:
+        line = reader.line_num
+        if not row:
+            continue
+        if len(row) != len(COLUMNS):
+            hint = " (truncated row?)" if len(row) < len(COLUMNS) else ""
             raise SchemaError(
-                f"{label}: file is empty, expected a header of {len(COLUMNS)} columns"
+                f"{label}: line {line}: expected {len(COLUMNS)} fields, got {len(row)}{hint}"
             )
-        _check_header(label, header)
-        objects: list[str] = []
-        labels: list[int] = []
-        rows: list[list[str]] = []
-        for row in reader:
-            line = reader.line_num
-            if not row:
-                continue
-            if len(row) != len(COLUMNS):
-                hint = " (truncated row?)" if len(row) < len(COLUMNS) else ""
-                raise SchemaError(
-                    f"{label}: line {line}: expected {len(COLUMNS)} fields, got {len(row)}{hint}"
-                )
-            obj, slipped = row[0].strip(), row[1].strip()
-            if not obj:
-                raise SchemaError(f"{label}: line {line}, column 'object': missing value")
-            if slipped not in ("0", "1"):
-                raise SchemaError(
-                    f"{label}: line {line}, column 'slipped': expected 0 or 1, got {row[1]!r}"
-                )
-            objects.append(obj)
-            labels.append(int(slipped))
-            rows.append(row[2:])
-            _check_readings(label, line, row)
+        obj, slipped = row[0].strip(), row[1].strip()
+        if not obj:
+            raise SchemaError(f"{label}: line {line}, column 'object': missing value")
+        if slipped not in ("0", "1"):
+            raise SchemaError(
+                f"{label}: line {line}, column 'slipped': expected 0 or 1, got {row[1]!r}"
+            )
+        objects.append(obj)
+        labels.append(int(slipped))
+        rows.append(row[2:])
+        _check_readings(label, line, row)
     if not rows:
         raise SchemaError(f"{label}: no data rows")
     readings = np.asarray(rows, dtype=np.int16)  # validated above: all fit
@@ -123,12 +139,12 @@ def _check_readings(label: str, line: int, row: list[str]) -> None:
         text = raw.strip()
         if not text:
             raise SchemaError(f"{label}: line {line}, column '{col}': missing value")
-        try:
-            value = int(text)
-        except ValueError:
+        # ASCII digits only: int() would also take "1_0" (10) and other scripts' digits
+        if not _INTEGER.fullmatch(text):
             raise SchemaError(
                 f"{label}: line {line}, column '{col}': expected an integer reading, got {raw!r}"
-            ) from None
+            )
+        value = int(text)
         if not READING_MIN <= value <= READING_MAX:
             raise SchemaError(
                 f"{label}: line {line}, column '{col}': reading {value} outside "
