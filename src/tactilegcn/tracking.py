@@ -251,7 +251,6 @@ class MlflowSweepCallback(Callback):
 
     def _start(self, config: Any) -> None:
         import mlflow
-        from hydra.core.hydra_config import HydraConfig
         from omegaconf import OmegaConf
 
         from .checks import check_sweep
@@ -259,11 +258,7 @@ class MlflowSweepCallback(Callback):
 
         tracking = config.tracking
         # the multirun's own overrides, sweep lists included (HydraConfig is not set up yet)
-        task = OmegaConf.select(config, "hydra.overrides.task", default=None)
-        if task is not None:
-            overrides = [str(o) for o in task]
-        else:
-            overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+        overrides = [str(o) for o in OmegaConf.select(config, "hydra.overrides.task", default=[])]
         try:  # every configuration's values, before the parent run exists
             sections = {k: OmegaConf.to_container(config[k], resolve=True) for k in CHECKED}
             check_sweep(sections, overrides)
