@@ -81,6 +81,8 @@ train:
   init: kaiming
   scaling: zscore
   seed: 0
+  checkpoint_every: 16
+  checkpoint_dir: checkpoints
   device: auto
   threads: 0
 tracking:
@@ -88,6 +90,9 @@ tracking:
   experiment: tactilegcn
   artifact_root: mlruns
   log_fold_curves: true
+  http_retries: 3
+  http_backoff_factor: 1
+  http_timeout_s: 30
 pipeline:
   depth_sweep:
     depths: 1..10

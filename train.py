@@ -27,12 +27,16 @@ def fail(exc: Exception) -> None:
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg) -> float:
     from tactilegcn.graphs import CacheError
+    from tactilegcn.tracking import TrackingUnavailable
     from tactilegcn.training import train
 
     try:
         return train(cfg)["val/acc_final"]
     except (ConfigError, CacheError) as exc:
         fail(exc)
+    except TrackingUnavailable as exc:  # not the parameters' fault: exit code 1
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ BAD = [
     ("train.epochs=-3", "train.epochs=-3: expected an integer >= 1"),
     ("train.rounds=0", "train.rounds=0: expected an integer >= 1"),
     ("train.folds=1", "train.folds=1: expected an integer >= 2"),
+    ("train.checkpoint_every=-1", "train.checkpoint_every=-1: expected an integer >= 0"),
     ("train.lr=0", "train.lr=0: expected a positive number"),
     ("hydra/launcher=stacked", "hydra/launcher=stacked: expected one of basic, joblib, slurm"),
     (

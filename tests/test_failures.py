@@ -223,8 +223,9 @@ def test_a_sigkilled_sweep_resumes_without_retraining(repo_root, graph_root, tmp
     assert metrics[0] == metrics[1]
 
 
-def test_two_parallel_sweeps_share_one_sqlite_store(repo_root, graph_root, tmp_path):
-    """Two joblib sweeps (2 workers each) at once against one SQLite store: nothing lost."""
+def two_parallel_sweeps(repo_root, graph_root, tmp_path, *args) -> None:
+    """Two joblib sweeps ("left", "right"; 2 workers, 4 configurations each) started together;
+    asserts both ended 0."""
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     procs = []
     for name in ("left", "right"):
@@ -243,13 +244,18 @@ def test_two_parallel_sweeps_share_one_sqlite_store(repo_root, graph_root, tmp_p
                 "graph.k=0,3",
                 f"sweep.name={name}",
                 f"hydra.sweep.dir={tmp_path}/{name}/multirun",
+                *args,
             )
         )
     for proc in procs:
         assert proc.wait(timeout=600) == 0, proc.stderr.read()[-3000:]
-    client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+
+
+def assert_two_complete_sweeps(client) -> list:
+    """Both sweeps FINISHED, each with its 4 configurations FINISHED exactly once; their runs."""
     parents = client.search_runs(["1"], filter_string="tags.`tactilegcn.kind` = 'sweep'")
     assert sorted(p.info.run_name for p in parents) == ["left", "right"]
+    runs = []
     for parent in parents:
         assert parent.info.status == "FINISHED"
         children = [r for r in runs_by(client) if r.data.tags[PARENT_TAG] == parent.info.run_id]
@@ -259,6 +265,14 @@ def test_two_parallel_sweeps_share_one_sqlite_store(repo_root, graph_root, tmp_p
         assert got == [(1, 0), (1, 3), (2, 0), (2, 3)], parent.info.run_name
         assert all(r.info.status == "FINISHED" for r in children)
         assert all(len(client.get_metric_history(r.info.run_id, "val/acc")) == 2 for r in children)
+        runs += children
+    return runs
+
+
+def test_two_parallel_sweeps_share_one_sqlite_store(repo_root, graph_root, tmp_path):
+    """Two joblib sweeps (2 workers each) at once against one SQLite store: nothing lost."""
+    two_parallel_sweeps(repo_root, graph_root, tmp_path)
+    assert_two_complete_sweeps(mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db"))
 
 
 def test_a_failing_sweep_callback_fails_the_sweep(repo_root, graph_root, tmp_path):

@@ -7,7 +7,6 @@ import os
 import socket
 import subprocess
 import sys
-import time
 import urllib.request
 from pathlib import Path
 
@@ -88,49 +87,11 @@ def rest(base: str, path: str, body: dict | None = None) -> dict:
 @pytest.fixture
 def mlflow_server(tmp_path):
     """A real `mlflow server` on 127.0.0.1 with a SQLite backend, stopped after the test."""
-    port = free_port()
-    log = open(tmp_path / "server.log", "w")  # noqa: SIM115 (closed in the finally below)
-    proc = subprocess.Popen(
-        [
-            str(Path(sys.executable).parent / "mlflow"),
-            "server",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-            "--backend-store-uri",
-            f"sqlite:///{tmp_path}/server.db",
-            "--artifacts-destination",
-            (tmp_path / "server-artifacts").as_uri(),
-        ],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        env=base_env(),
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    try:
-        while True:
-            try:
-                with urllib.request.urlopen(base + "/health", timeout=2) as resp:
-                    if resp.status == 200:
-                        break
-            except OSError:
-                pass
-            if proc.poll() is not None or time.monotonic() > deadline:
-                tail = (tmp_path / "server.log").read_text()[-3000:]
-                raise RuntimeError(f"mlflow server did not start:\n{tail}")
-            time.sleep(0.5)
-        yield base
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
+    from test_tracking_server import start_server, stop_server
+
+    proc, uri = start_server(tmp_path, env=base_env())
+    yield uri
+    stop_server(proc)
 
 
 def test_parallel_sweep_against_mlflow_server(repo_root, graph_root, tmp_path, mlflow_server):

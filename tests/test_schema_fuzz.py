@@ -118,7 +118,19 @@ def test_only_ascii_integers_are_readings(tmp_path, text):
         read_grasps(path)
 
 
-@pytest.mark.parametrize("damage", ["truncate", "garbage", "empty"])
+def flip_a_reading(data: bytes) -> bytes:
+    """The cache's bytes with one bit of one stored reading flipped (torch still loads it)."""
+    import io
+
+    import torch
+
+    readings = torch.load(io.BytesIO(data), weights_only=True)["x"].contiguous().numpy()
+    at = data.find(readings.tobytes()[:256]) + 1000
+    assert at > 1000
+    return data[:at] + bytes([data[at] ^ 1]) + data[at + 1 :]
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "empty", "flipped_bit"])
 def test_a_damaged_graph_cache_is_refused_by_path_and_rebuilt(
     raw_dir, graph_root, tmp_path, damage, project_params
 ):
@@ -131,9 +143,17 @@ def test_a_damaged_graph_cache_is_refused_by_path_and_rebuilt(
     shutil.copytree(graph_root, root)
     path = cache_path(root, 3, "train")
     good = path.read_bytes()
-    damaged = {"truncate": good[: len(good) // 2], "garbage": b"\x00garbage" * 50, "empty": b""}
-    path.write_bytes(damaged[damage])
-    with pytest.raises(CacheError, match=rf"{path}: (unreadable graph cache|not a graph cache)"):
+    damaged = {
+        "truncate": lambda: good[: len(good) // 2],
+        "garbage": lambda: b"\x00garbage" * 50,
+        "empty": lambda: b"",
+        "flipped_bit": lambda: flip_a_reading(good),
+    }
+    path.write_bytes(damaged[damage]())
+    message = {"flipped_bit": "content does not match its sha256 \\(modified\\)"}.get(
+        damage, "(unreadable graph cache|not a graph cache)"
+    )
+    with pytest.raises(CacheError, match=rf"{path}: {message}"):
         load_graphs(3, "train", root)
     # the caches' builder finds it unreadable and writes it again (same bytes as before)
     params = {**project_params, "graph": {**project_params["graph"], "root": str(root)}}

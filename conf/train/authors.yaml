@@ -20,5 +20,10 @@ weight_decay: 5.0e-4
 init: glorot
 scaling: none
 seed: 0
+# Every N epochs the stack's model, optimiser and RNG state go to
+# <checkpoint_dir>/<config key>.pt (atomically); a rerun of the same configuration, code and data
+# continues from there and ends with the same numbers as an uninterrupted run. 0: off.
+checkpoint_every: 16
+checkpoint_dir: checkpoints
 device: auto
 threads: 0

@@ -27,5 +27,10 @@ init: kaiming
 # all 24 electrodes, and per_grasp makes that average 0 for every grasp)
 scaling: zscore
 seed: 0
+# Every N epochs the stack's model, optimiser and RNG state go to
+# <checkpoint_dir>/<config key>.pt (atomically); a rerun of the same configuration, code and data
+# continues from there and ends with the same numbers as an uninterrupted run. 0: off.
+checkpoint_every: 16
+checkpoint_dir: checkpoints
 device: auto        # auto: CUDA when present, else CPU
 threads: 0          # torch threads; 0 keeps torch's default (set 1 per joblib worker)

@@ -68,6 +68,7 @@ def rules() -> dict[str, Callable[[Any], str | None]]:
         "train.epochs": _int_in(1, None),
         "train.rounds": _int_in(1, None),
         "train.folds": _int_in(2, None),
+        "train.checkpoint_every": _int_in(0, None),
         "train.lr": _positive_number,
         "train.scaling": _one_of(METHODS),
         "train.cv": _one_of(CV_METHODS),

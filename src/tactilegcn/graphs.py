@@ -25,7 +25,7 @@ from .sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
 
 log = logging.getLogger(__name__)
 
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: the payload carries its content's sha256
 
 
 # -- edges ------------------------------------------------------------------------------------
@@ -182,7 +182,31 @@ def _serialise(payload: dict[str, Any]) -> bytes:
 
 
 class CacheError(ValueError):
-    """A graph cache file that cannot be read (truncated, overwritten, not a cache)."""
+    """A graph cache file that cannot be read (truncated, overwritten, not a cache, modified)."""
+
+
+_CONTENT_TENSORS = ("x", "y", "pos", "edge_index")
+_CONTENT_LISTS = ("object", "orientation")
+
+
+def content_sha256(payload: dict[str, Any]) -> str:
+    """sha256 of what a cache holds: its tensors (dtype, shape, bytes), lists and meta.
+
+    Stored in the cache as ``sha256`` and checked on every load: torch reads a file with a
+    flipped bit inside a tensor without complaint, so only this catches a modified cache.
+    """
+    import hashlib
+    import json
+
+    digest = hashlib.sha256()
+    for key in _CONTENT_TENSORS:
+        tensor = payload[key].contiguous()
+        digest.update(f"{key}:{tensor.dtype}:{tuple(tensor.shape)}:".encode())
+        digest.update(tensor.numpy().tobytes())
+    for key in _CONTENT_LISTS:
+        digest.update(f"{key}:".encode() + json.dumps(list(payload[key])).encode())
+    digest.update(json.dumps(payload["meta"], sort_keys=True).encode())
+    return digest.hexdigest()
 
 
 def _read_cache(path: Path) -> dict[str, Any]:
@@ -193,8 +217,17 @@ def _read_cache(path: Path) -> dict[str, Any]:
             f"{path}: unreadable graph cache ({type(exc).__name__}); rebuild it with "
             "`dvc repro graphs` (or `tactilegcn graphs`)"
         ) from None
+    rebuild = "rebuild it with `dvc repro graphs` (or `tactilegcn graphs`)"
     if not isinstance(payload, dict):
-        raise CacheError(f"{path}: not a graph cache; rebuild it with `dvc repro graphs`")
+        raise CacheError(f"{path}: not a graph cache; {rebuild}")
+    if payload.get("meta", {}).get("format") != CACHE_FORMAT:
+        raise CacheError(f"{path}: cache format differs from {CACHE_FORMAT}; {rebuild}")
+    try:
+        intact = payload.get("sha256") == content_sha256(payload)
+    except (KeyError, AttributeError, TypeError):  # a field missing or of another type
+        intact = False
+    if not intact:
+        raise CacheError(f"{path}: content does not match its sha256 (modified); {rebuild}")
     return payload
 
 
@@ -226,6 +259,7 @@ def build_graph_caches(data: DataConfig, graph: GraphConfig, progress: bool = Tr
                 "edge_index": edge_index,
                 "meta": cache_meta(graph, k, split, base["sources"]),
             }
+            payload["sha256"] = content_sha256(payload)
             if _cache_meta(path) == payload["meta"]:
                 log.info("%s: up to date", path)
                 continue
@@ -245,7 +279,4 @@ def load_graphs(k: int, split: str, root: str | os.PathLike = "data/graphs") -> 
         raise FileNotFoundError(
             f"no graph cache at {path}: build it with `dvc repro graphs` (or `tactilegcn graphs`)"
         )
-    payload = _read_cache(path)
-    if payload.get("meta", {}).get("format") != CACHE_FORMAT:
-        raise ValueError(f"{path}: cache format differs from {CACHE_FORMAT}; rebuild the caches")
-    return TactileGraphs(payload)
+    return TactileGraphs(_read_cache(path))

@@ -12,14 +12,19 @@ retrained alone (e.g. through plain PyG) on exactly the same batches.
 
 from __future__ import annotations
 
+import logging
 import math
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import torch
 from torch import Tensor
 
 from tactilegcn.models import StackedDenseGCN
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -175,6 +180,74 @@ def clip_member_grad_norms_(params: Sequence[Tensor], max_norm: float) -> Tensor
     return norms
 
 
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass
+class Checkpoint:
+    """Where and how often :func:`train_stacked` saves its state, and what it resumed from.
+
+    Every ``every`` epochs (and never after the last) the model, the optimiser (Adam's moments
+    and step counts), the shuffling generator's state, the history so far and the step count are
+    written to ``path`` atomically (a temporary file renamed over it). When ``path`` exists at the
+    start, training continues after its epoch: the same batches, the same updates, so the final
+    model and history equal an uninterrupted run's bit for bit (same device, dtype and threads).
+
+    ``key`` identifies the training problem (e.g. the configuration's config key); a file saved
+    for another key, or one that cannot be read, is set aside (renamed ``*.bad``) with a warning
+    and training starts from epoch 0.
+
+    Attributes set by :func:`train_stacked`: ``resumed_epoch`` (epochs restored, 0 if none) and
+    ``prior_seconds`` (training time the restored epochs took, as saved).
+    """
+
+    path: Path
+    every: int
+    key: str = ""
+    resumed_epoch: int = field(default=0, init=False)
+    prior_seconds: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        self.path = Path(self.path)
+        if int(self.every) < 1:
+            raise ValueError(f"checkpoint every must be >= 1 epoch, got {self.every}")
+
+    def load(self, members: int, epochs: int) -> dict | None:
+        """The saved state if it belongs to this problem and can be read, else None."""
+        if not self.path.is_file():
+            return None
+        try:
+            state = torch.load(self.path, map_location="cpu", weights_only=True)
+            ok = (
+                isinstance(state, dict)
+                and state.get("format") == CHECKPOINT_FORMAT
+                and state.get("key") == self.key
+                and state.get("members") == members
+                and state.get("epochs") == epochs
+                and 0 < int(state["epoch"]) < epochs
+            )
+        except Exception as exc:  # truncated, overwritten, not a torch file
+            ok, state = False, None
+            log.warning("checkpoint %s unreadable (%s): starting from epoch 0", self.path, exc)
+        if not ok:
+            if state is not None:
+                log.warning("checkpoint %s is for another run: starting from epoch 0", self.path)
+            self.path.replace(self.path.with_name(self.path.name + ".bad"))
+            return None
+        return state
+
+    def save(self, state: dict) -> None:
+        from tactilegcn.files import atomic_path
+
+        state = {"format": CHECKPOINT_FORMAT, "key": self.key, **state}
+        with atomic_path(self.path) as tmp:
+            torch.save(state, tmp)
+
+    def remove(self) -> None:
+        """Drop the file once the run it belongs to has finished (and been logged)."""
+        self.path.unlink(missing_ok=True)
+
+
 @torch.no_grad()
 def _member_accuracy(
     model: StackedDenseGCN,
@@ -216,6 +289,7 @@ def train_stacked(
     lr_schedule: str = "constant",
     warmup_epochs: float = 0.0,
     grad_clip: float | None = None,
+    checkpoint: Checkpoint | None = None,
 ) -> StackedHistory:
     """Train all members of ``model`` together with one Adam, each on its own folds.
 
@@ -251,6 +325,8 @@ def train_stacked(
         warmup_epochs: length of the linear learning-rate warm-up, in epochs (may be fractional).
         grad_clip: if set, each member's gradient is clipped to this L2 norm before each step
             (:func:`clip_member_grad_norms_`).
+        checkpoint: if set, state is saved every ``checkpoint.every`` epochs and training
+            resumes from the file when it exists (:class:`Checkpoint`).
 
     Returns:
         The per-epoch history, on the CPU.
@@ -307,8 +383,22 @@ def train_stacked(
     val_acc = torch.zeros(epochs, s, device=device, dtype=dtype)
     val_pos = torch.zeros(epochs, s, device=device, dtype=dtype)
     was_training = model.training
+    first_epoch, prior_seconds = 0, 0.0
+    state = checkpoint.load(s, epochs) if checkpoint is not None else None
+    if state is not None:
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])
+        first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
+        prior_seconds = float(state["seconds"])
+        for saved, into in ((state["train_loss"], train_loss), (state["val_acc"], val_acc)):
+            into[:first_epoch] = saved.to(device=device, dtype=dtype)
+        val_pos[:first_epoch] = state["val_pos_rate"].to(device=device, dtype=dtype)
+        checkpoint.resumed_epoch, checkpoint.prior_seconds = first_epoch, prior_seconds
+        log.info("resumed from %s after epoch %d of %d", checkpoint.path, first_epoch, epochs)
+    start = time.perf_counter()
 
-    for epoch in range(epochs):
+    for epoch in range(first_epoch, epochs):
         model.train()
         sched = batch_schedule(train_idx, batch_size, generator)
         index = sched.index.to(device)
@@ -340,6 +430,23 @@ def train_stacked(
         )
         if on_epoch is not None:
             on_epoch(epoch, train_loss[epoch], val_acc[epoch])
+        done = epoch + 1
+        if checkpoint is not None and done % checkpoint.every == 0 and done < epochs:
+            checkpoint.save(
+                {
+                    "members": s,
+                    "epochs": epochs,
+                    "epoch": done,
+                    "global_step": global_step,
+                    "seconds": prior_seconds + time.perf_counter() - start,
+                    "model": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "generator": generator.get_state(),
+                    "train_loss": train_loss[:done].cpu(),
+                    "val_acc": val_acc[:done].cpu(),
+                    "val_pos_rate": val_pos[:done].cpu(),
+                }
+            )
 
     model.train(was_training)
     return StackedHistory(

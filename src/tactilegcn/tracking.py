@@ -36,6 +36,64 @@ def tracking_uri(tracking: Mapping[str, Any]) -> str:
     return os.environ.get("MLFLOW_TRACKING_URI") or str(tracking["uri"])
 
 
+# tracking.<key> -> MLflow's environment variable for its HTTP client (an mlflow server)
+HTTP_ENV = {
+    "http_retries": "MLFLOW_HTTP_REQUEST_MAX_RETRIES",
+    "http_backoff_factor": "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR",
+    "http_timeout_s": "MLFLOW_HTTP_REQUEST_TIMEOUT",
+}
+
+
+class TrackingUnavailable(RuntimeError):
+    """The MLflow tracking server stopped answering (after the HTTP client's retries)."""
+
+
+def is_server(uri: str) -> bool:
+    return uri.startswith(("http://", "https://"))
+
+
+def configure_http(tracking: Mapping[str, Any]) -> None:
+    """Bound MLflow's HTTP retries by config (its defaults wait ~4 min per request on a dead
+    server). A variable already set in the environment wins; joblib workers inherit them."""
+    for key, env in HTTP_ENV.items():
+        if tracking.get(key) is not None:
+            os.environ.setdefault(env, str(int(tracking[key])))
+
+
+def server_answers(uri: str, timeout: float = 5.0) -> bool:
+    """Whether an MLflow server answers its ``/health`` endpoint."""
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=timeout) as response:
+            return response.status == 200
+    except OSError:
+        return False
+
+
+@contextlib.contextmanager
+def server_errors_named(uri: str) -> Iterator[None]:
+    """Turn any error raised while the tracking server is down into one named error.
+
+    Against a server, an exception in the block (MLflow's, requests', whatever deep inside the
+    client) is checked against the server's ``/health``: if it does not answer, the exception
+    becomes :class:`TrackingUnavailable` naming the URI and what to do. Other stores, and errors
+    while the server is up, pass through unchanged.
+    """
+    try:
+        yield
+    except Exception as exc:
+        if not is_server(uri) or isinstance(exc, TrackingUnavailable) or server_answers(uri):
+            raise
+        retries = os.environ.get(HTTP_ENV["http_retries"], "7")
+        raise TrackingUnavailable(
+            f"tracking.uri={uri}: the MLflow tracking server does not answer (gave up after "
+            f"{retries} retries: {type(exc).__name__}); the interrupted run is not FINISHED. "
+            "Start the server again and rerun the same command (with sweep.reuse=true the "
+            "finished configurations are copied, not retrained; the dead runs are marked FAILED)"
+        ) from exc
+
+
 def setup_experiment(tracking: Mapping[str, Any]) -> str:
     """Point MLflow at the configured store and create the experiment if needed; its id.
 
@@ -43,6 +101,7 @@ def setup_experiment(tracking: Mapping[str, Any]) -> str:
     callers (parallel sweeps, joblib workers) take turns, so none of them sees a half-made schema.
     """
     uri = tracking_uri(tracking)
+    configure_http(tracking)
     with _store_setup_lock(uri):
         return _setup_experiment(tracking, uri)
 
@@ -156,9 +215,13 @@ def end_open_sweeps(status: str) -> None:
     import mlflow
 
     for run_id, uri in list(_OPEN_SWEEPS.items()):
-        mlflow.MlflowClient(uri).set_terminated(run_id, status)
-        log.warning("sweep parent run %s ended %s", run_id, status)
         _OPEN_SWEEPS.pop(run_id, None)
+        try:
+            mlflow.MlflowClient(uri).set_terminated(run_id, status)
+        except Exception as exc:  # the store itself is what failed (a server gone away)
+            log.warning("sweep parent run %s could not be ended %s: %s", run_id, status, exc)
+            continue
+        log.warning("sweep parent run %s ended %s", run_id, status)
 
 
 def git_commit(cwd: str | os.PathLike | None = None) -> str:
@@ -222,7 +285,12 @@ def _fatal(step: Any, config: Any) -> None:
     sweep without its parent run (its runs orphaned, no summary) and exit code 0.
     """
     try:
-        step(config)
+        with server_errors_named(tracking_uri(config.tracking)):
+            step(config)
+    except TrackingUnavailable as exc:
+        end_open_sweeps("FAILED")
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        sys.exit(1)
     except Exception as exc:
         log.error("sweep callback failed: %s: %s", type(exc).__name__, exc)
         end_open_sweeps("FAILED")

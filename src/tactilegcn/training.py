@@ -24,7 +24,7 @@ from .folds import Fold, cv_folds
 from .graphs import TactileGraphs, load_graphs
 from .models import StackedDenseGCN, normalized_adjacency, widths_for_depth
 from .scaling import fit_stacked_scalers, grasp_features
-from .stacked import StackedHistory, train_stacked
+from .stacked import Checkpoint, StackedHistory, train_stacked
 
 log = logging.getLogger(__name__)
 
@@ -132,8 +132,13 @@ def fit_members(
     train_cfg: Mapping[str, Any],
     device: torch.device,
     progress: bool = False,
+    checkpoint: Checkpoint | None = None,
 ) -> FittedMembers:
-    """Train one stacked member per (train_idx, val_idx) pair on ``graphs``, together."""
+    """Train one stacked member per (train_idx, val_idx) pair on ``graphs``, together.
+
+    With ``checkpoint``, training saves its state every ``checkpoint.every`` epochs and resumes
+    from the file if it exists; the returned ``seconds`` then include the restored epochs' time.
+    """
     from tqdm import tqdm
 
     model = StackedDenseGCN(
@@ -185,8 +190,10 @@ def fit_members(
             lr_schedule=str(train_cfg.get("lr_schedule", "constant")),
             warmup_epochs=float(train_cfg.get("warmup_epochs", 0) or 0),
             grad_clip=None if train_cfg.get("grad_clip") is None else float(train_cfg["grad_clip"]),
+            checkpoint=checkpoint,
         )
-    return FittedMembers(model, history, adj, scale, time.perf_counter() - start, scaling)
+    seconds = time.perf_counter() - start + (checkpoint.prior_seconds if checkpoint else 0.0)
+    return FittedMembers(model, history, adj, scale, seconds, scaling)
 
 
 def cross_validate(
@@ -195,6 +202,7 @@ def cross_validate(
     train_cfg: Mapping[str, Any],
     device: torch.device,
     progress: bool = False,
+    checkpoint: Checkpoint | None = None,
 ) -> CVResult:
     """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
     labels = graphs.labels.numpy()
@@ -214,6 +222,7 @@ def cross_validate(
         train_cfg,
         device,
         progress,
+        checkpoint,
     )
     majority = np.array([majority_rate(labels[f.val_idx]) for f in folds])
     return CVResult(folds, fitted.history, fitted.seconds, majority)
@@ -221,6 +230,19 @@ def cross_validate(
 
 CONFIG_KEY_TAG = "tactilegcn.config_key"  # sha256 of resolved config, code and data
 REUSED_TAG = "tactilegcn.reused_from"  # a copy of this FINISHED run (sweep.reuse)
+RESUMED_TAG = "tactilegcn.resumed_from_epoch"  # continued from a checkpoint after this epoch
+# Parameters that never change what a CPU run computes: left out of the config key.
+NOT_IN_KEY = (
+    "train.device",
+    "train.threads",
+    "train.checkpoint_every",
+    "train.checkpoint_dir",
+    "tracking.uri",
+    "tracking.artifact_root",
+    "tracking.http_retries",
+    "tracking.http_backoff_factor",
+    "tracking.http_timeout_s",
+)
 
 
 def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
@@ -246,14 +268,15 @@ def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
     """What makes two configuration runs the same: resolved config, code and data (sha256).
 
     The code is the bytes of this package and of train.py (not the git commit, which a dirty
-    tree leaves ambiguous); device and thread count are left out, as they do not change what a
-    CPU run computes (the sweeps' joblib workers and a run by hand give the same numbers).
+    tree leaves ambiguous); device, thread count, checkpointing and the store are left out
+    (:data:`NOT_IN_KEY`), as they do not change what a CPU run computes (the sweeps' joblib
+    workers and a run by hand give the same numbers; a resumed run equals an uninterrupted one).
     """
     import hashlib
     import json
 
     params = run_params(conf)
-    for key in ("train.device", "train.threads", "tracking.uri", "tracking.artifact_root"):
+    for key in NOT_IN_KEY:
         params.pop(key, None)
     code = hashlib.sha256()
     root = Path(__file__).resolve().parent
@@ -297,6 +320,19 @@ def reuse_finished_run(
     return {k: metrics[k] for k in SUMMARY if k in metrics}
 
 
+def run_checkpoint(train_cfg: Mapping[str, Any], key: str) -> Checkpoint | None:
+    """The configuration's checkpoint (``<train.checkpoint_dir>/<config key>.pt``), or None.
+
+    ``train.checkpoint_every: 0`` turns checkpoints off. The file is named by the config key, so
+    a rerun of the same configuration, code and data (and only that) resumes from it.
+    """
+    every = int(train_cfg.get("checkpoint_every") or 0)
+    if every <= 0:
+        return None
+    directory = Path(str(train_cfg.get("checkpoint_dir") or "checkpoints"))
+    return Checkpoint(directory / f"{key}.pt", every, key)
+
+
 def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
     """The resolved config, flattened, as MLflow params."""
     from .tracking import flatten
@@ -319,13 +355,20 @@ def prepare(cfg: Any) -> dict[str, Any]:
 
 def train(cfg: Any) -> dict[str, float]:
     """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
-    import mlflow
-
     from .checks import check_config
-    from .tracking import reap_dead_runs, setup_experiment
+    from .tracking import server_errors_named, tracking_uri
 
     conf = prepare(cfg)
     check_config(conf)  # a bad value stops here: no run is created
+    with server_errors_named(tracking_uri(conf["tracking"])):  # a server gone: one named error
+        return _train(conf)
+
+
+def _train(conf: dict[str, Any]) -> dict[str, float]:
+    import mlflow
+
+    from .tracking import reap_dead_runs, setup_experiment
+
     tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
     device = resolve_device(str(tcfg["device"]))
     graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
@@ -347,16 +390,23 @@ def train(cfg: Any) -> dict[str, float]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
             return reused
+    checkpoint = run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
     with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
         try:
             mlflow.log_params(run_params(conf))
-            result = cross_validate(graphs, mcfg, tcfg, device, progress=not os.environ.get("CI"))
+            result = cross_validate(
+                graphs, mcfg, tcfg, device, not os.environ.get("CI"), checkpoint
+            )
+            if checkpoint is not None and checkpoint.resumed_epoch:
+                mlflow.set_tag(RESUMED_TAG, str(checkpoint.resumed_epoch))
             summary = result.summary(int(tcfg["rounds"]))
             _log_results(run.info.run_id, conf, result, summary)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM (train.py turns it into this)
             mlflow.end_run("KILLED")  # not FAILED, which MLflow would set
             log.warning("%s: interrupted, run %s ended KILLED", name, run.info.run_id)
             raise
+    if checkpoint is not None:
+        checkpoint.remove()  # the run is FINISHED and logged: a rerun is a new run
     log.info(
         "%s: val/acc_best_epoch %.4f, val/acc_final %.4f (%.1f s)",
         name,
