@@ -498,6 +498,91 @@ def malloc_no_mmap() -> bool:
         return False
 
 
+def fastest_pyg(
+    setup: StackSetup, batch_size: int, steps: int | None, warmup: int, thread_counts: list[int]
+) -> dict:
+    """The plain PyG loop at each of ``thread_counts``; the fastest run, with its ``threads``.
+
+    PyG's small per-batch ops often run faster on one thread than on several, so each round
+    gives PyG the thread count that suits it best; the process's setting is restored after.
+    """
+    before = torch.get_num_threads()
+    best = None
+    try:
+        for count in thread_counts:
+            torch.set_num_threads(count or before)
+            res = bench_pyg(setup, batch_size, steps, warmup) | {"threads": count or before}
+            if best is None or res["rate"] > best["rate"]:
+                best = res
+    finally:
+        torch.set_num_threads(before)
+    return best
+
+
+def median_range(values: Sequence[float | None]) -> tuple[float | None, list[float] | None]:
+    """Median and [min, max] of the values that are not None; (None, None) if there are none."""
+    import statistics
+
+    got = [v for v in values if v is not None]
+    if not got:
+        return None, None
+    return statistics.median(got), [min(got), max(got)]
+
+
+def run_rounds(setup: StackSetup, args: argparse.Namespace, flop_dense: float) -> list[dict]:
+    """``args.rounds`` rounds of the contenders, interleaved, the order rotated every round.
+
+    Each round's ratios compare figures measured minutes apart at most, so the machine's drift
+    (up to 2x on shared hardware) cancels far better than between separate runs.
+    """
+    device = setup.device
+    contenders = ["stacked", "matmul"]
+    if not args.skip_pyg:
+        contenders[1:1] = ["pyg_b32"] + ([] if args.skip_b1 else ["pyg_b1"])
+    thread_counts = [int(t) for t in str(args.pyg_threads).split(",") if t.strip()]
+    rounds = []
+    for r in range(args.rounds):
+        order = contenders[r % len(contenders) :] + contenders[: r % len(contenders)]
+        res: dict = {}
+        for name in order:
+            if name == "stacked":
+                res[name] = bench_stacked(setup, args.epochs, args.warmup_epochs, args.batch_size)
+            elif name == "pyg_b32":
+                res[name] = fastest_pyg(setup, 32, args.pyg_b32_steps or None, 10, thread_counts)
+            elif name == "pyg_b1":
+                res[name] = fastest_pyg(setup, 1, args.pyg_b1_steps, 20, thread_counts)
+            else:
+                res[name] = bench_matmul(args.matmul_size, args.matmul_reps, device)
+        stacked = res["stacked"]["rate_train_only"]
+        b32 = res.get("pyg_b32", {}).get("rate")
+        b1 = res.get("pyg_b1", {}).get("rate")
+        mm = res["matmul"]["gflops"]
+        row = {
+            "order": order,
+            "stacked": stacked,
+            "stacked_with_val": res["stacked"]["rate_with_val"],
+            "pyg_b32": b32,
+            "pyg_b32_threads": res.get("pyg_b32", {}).get("threads"),
+            "pyg_b1": b1,
+            "pyg_b1_threads": res.get("pyg_b1", {}).get("threads"),
+            "matmul_gflops": mm,
+            "ratio_vs_pyg_b32": None if b32 is None else stacked / b32,
+            "ratio_vs_pyg_b1": None if b1 is None else stacked / b1,
+            "matmul_share": stacked * flop_dense / 1e9 / mm,
+            "detail": res,
+        }
+        rounds.append(row)
+        print(
+            f"# round {r + 1}/{args.rounds} ({' '.join(order)}): stacked {fmt_rate(stacked)}, "
+            f"pyg b32 {fmt_rate(b32)} ({row['pyg_b32_threads']} thr), "
+            f"pyg b1 {fmt_rate(b1)} ({row['pyg_b1_threads']} thr), matmul {mm:.0f} GFLOP/s; "
+            f"ratio b32 {'-' if b32 is None else f'{stacked / b32:.1f}'}x, "
+            f"share of matmul {100 * row['matmul_share']:.1f}%",
+            flush=True,
+        )
+    return rounds
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--epochs", type=int, default=3, help="timed stacked epochs (default 3)")
@@ -561,7 +646,24 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="glibc: no mmap for large blocks, no trimming (cuts page faults at large S)",
     )
     p.add_argument("--loop-steps", type=int, default=60, help="steps per step-loop timing (60)")
-    return p.parse_args(argv)
+    p.add_argument(
+        "--rounds",
+        type=int,
+        default=5,
+        help="interleaved rounds of the contenders (stacked, PyG b32, PyG b1, matmul; the order "
+        "rotates each round); ratios are taken within a round and reported as their median and "
+        "range over rounds (5)",
+    )
+    p.add_argument(
+        "--pyg-threads",
+        default="1,0",
+        help="torch thread counts the PyG rows try in every round (0: the benchmark's own); the "
+        "fastest one is the round's PyG figure (default 1,0)",
+    )
+    args = p.parse_args(argv)
+    if args.rounds < 1:
+        p.error("--rounds must be >= 1")
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -590,8 +692,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
 
     results: dict = {}
-    print("# stacked (train_stacked) ...", flush=True)
-    st = bench_stacked(setup, args.epochs, args.warmup_epochs, args.batch_size)
+    flop_model = flops_per_sample_step(setup.widths, "out")
+    flop_dense = flops_per_sample_step(setup.widths, "in")
+    print(f"# {args.rounds} interleaved rounds ...", flush=True)
+    rounds = run_rounds(setup, args, flop_dense)
+    # the detailed rows below are the median round's (by stacked rate); the headline figures
+    # are medians over rounds, each ratio the median of the per-round ratios
+    by_rate = sorted(rounds, key=lambda row: row["stacked"])
+    median_round = by_rate[(len(by_rate) - 1) // 2]["detail"]
+    st = median_round["stacked"]
     results["stacked"] = st
 
     st1 = None
@@ -661,20 +770,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if step_loops:
         results["step_loop"] = step_loops
 
-    if not args.skip_pyg:
-        print("# pyg batch 32 ...", flush=True)
-        results["pyg_b32"] = bench_pyg(setup, 32, args.pyg_b32_steps or None, 10)
-        if not args.skip_b1:
-            print("# pyg batch 1 ...", flush=True)
-            results["pyg_b1"] = bench_pyg(setup, 1, args.pyg_b1_steps, 20)
-    print("# matmul ...", flush=True)
-    mm = bench_matmul(args.matmul_size, args.matmul_reps, device)
-    results["matmul"] = mm
-
-    flop_model = flops_per_sample_step(setup.widths, "out")
-    flop_dense = flops_per_sample_step(setup.widths, "in")
-    b32 = results.get("pyg_b32", {}).get("rate")
-    b1 = results.get("pyg_b1", {}).get("rate")
+    stat = {
+        key: median_range([row[key] for row in rounds])
+        for key in (
+            "stacked",
+            "stacked_with_val",
+            "pyg_b32",
+            "pyg_b1",
+            "matmul_gflops",
+            "ratio_vs_pyg_b32",
+            "ratio_vs_pyg_b1",
+            "matmul_share",
+        )
+    }
+    mm = {"n": args.matmul_size, "reps": args.matmul_reps, "gflops": stat["matmul_gflops"][0]}
+    b32, b1 = stat["pyg_b32"][0], stat["pyg_b1"][0]
+    for name in ("pyg_b32", "pyg_b1"):
+        if name in median_round:
+            results[name] = median_round[name]
 
     def gflops(rate: float | None, flop: float) -> float | None:
         return None if rate is None else rate * flop / 1e9
@@ -682,13 +795,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = [
         (
             f"stacked S={st['members']} b{st['batch_size']}, training only (headline)",
-            st["rate_train_only"],
+            stat["stacked"][0],
             st["ms_per_step"],
             flop_dense,
         ),
         (
             f"stacked S={st['members']} b{st['batch_size']}, incl. validation pass",
-            st["rate_with_val"],
+            stat["stacked_with_val"][0],
             None,
             flop_dense,
         ),
@@ -707,6 +820,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if b1 is not None:
         rows.append(("pyg TactileGCN b1, one model", b1, results["pyg_b1"]["ms_per_step"], None))
     print()
+    print(f"# medians over {len(rounds)} rounds (ms/step: the median round's)")
     print(f"{'run':<52} {'sample-steps/s':>15} {'ms/step':>8} {'GFLOP/s':>8} {'% mm':>5}")
     for name, rate, ms, flop in rows:
         g = gflops(rate, flop if flop is not None else flop_model)
@@ -715,7 +829,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{g:>8.2f} {100 * g / mm['gflops']:>5.1f}"
         )
     print(
-        f"{'matmul fp32 ' + str(mm['n']) + '^2 (best of ' + str(mm['reps']) + ')':<52} "
+        f"{'matmul fp32 ' + str(mm['n']) + '^2 (median of rounds)':<52} "
         f"{'':>15} {'':>8} {mm['gflops']:>8.1f} {100.0:>5.1f}"
     )
     print(
@@ -736,11 +850,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"epoch incl. validation for {st1['members']} fold-models; the authors' 512 epochs "
             f"would take {512 * epoch_s / 3600:.1f} h per configuration here"
         )
-    if b32 is not None:
-        print(
-            f"# stacked / pyg_b32 = {st['rate_train_only'] / b32:.1f}x"
-            + (f", stacked / pyg_b1 = {st['rate_train_only'] / b1:.1f}x" if b1 else "")
-        )
+
+    def med(key: str, scale: float = 1.0, unit: str = "x") -> str:
+        mid, span = stat[key]
+        if mid is None:
+            return "-"
+        return f"{scale * mid:.1f}{unit} ({scale * span[0]:.1f}-{scale * span[1]:.1f})"
+
+    print(
+        f"# per-round ratios, median (range) over {len(rounds)} rounds: stacked / pyg_b32 "
+        f"{med('ratio_vs_pyg_b32')}, stacked / pyg_b1 {med('ratio_vs_pyg_b1')}, "
+        f"share of the matmul ceiling {med('matmul_share', 100, '%')}; PyG threads per round: "
+        f"b32 {[row['pyg_b32_threads'] for row in rounds]}, "
+        f"b1 {[row['pyg_b1_threads'] for row in rounds]}"
+    )
 
     summary = {
         "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
@@ -758,9 +881,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "batch_size": st["batch_size"],
         "epochs": st["epochs"],
         "warmup_epochs": st["warmup_epochs"],
-        "headline": "stacked_sample_steps_per_s = training only (validation time subtracted)",
-        "stacked_sample_steps_per_s": st["rate_train_only"],
-        "stacked_with_val_sample_steps_per_s": st["rate_with_val"],
+        "headline": "stacked_sample_steps_per_s = training only (validation time subtracted); "
+        "rates are medians over interleaved rounds, ratios and matmul_share medians of the "
+        "per-round values",
+        "rounds": len(rounds),
+        "pyg_threads_tried": [int(t) for t in str(args.pyg_threads).split(",") if t.strip()],
+        "stacked_sample_steps_per_s": stat["stacked"][0],
+        "stacked_sample_steps_per_s_range": stat["stacked"][1],
+        "stacked_with_val_sample_steps_per_s": stat["stacked_with_val"][0],
         "stacked_ms_per_step": st["ms_per_step"],
         "stacked_val_seconds_per_epoch": st["val_seconds_per_epoch"],
         "stacked_epoch_prep_seconds": st["epoch_prep_seconds"],
@@ -775,17 +903,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         else sum(st1["epoch_seconds"]) / len(st1["epoch_seconds"]),
         "ratio_stacked_b1_vs_pyg_b1": None
         if st1 is None or b1 is None
-        else st1["rate_train_only"] / b1,
+        else st1["rate_train_only"] / b1,  # the b1 stack is timed once, against PyG's median
         "pyg_b32_sample_steps_per_s": b32,
+        "pyg_b32_sample_steps_per_s_range": stat["pyg_b32"][1],
         "pyg_b1_sample_steps_per_s": b1,
-        "ratio_vs_pyg_b32": None if b32 is None else st["rate_train_only"] / b32,
-        "ratio_vs_pyg_b1": None if b1 is None else st["rate_train_only"] / b1,
+        "pyg_b1_sample_steps_per_s_range": stat["pyg_b1"][1],
+        "ratio_vs_pyg_b32": stat["ratio_vs_pyg_b32"][0],
+        "ratio_vs_pyg_b32_range": stat["ratio_vs_pyg_b32"][1],
+        "ratio_vs_pyg_b1": stat["ratio_vs_pyg_b1"][0],
+        "ratio_vs_pyg_b1_range": stat["ratio_vs_pyg_b1"][1],
         "matmul_gflops": mm["gflops"],
+        "matmul_gflops_range": stat["matmul_gflops"][1],
         "matmul_n": mm["n"],
         "mflop_per_sample_step": flop_model / 1e6,
         "dense_impl_mflop_per_sample_step": flop_dense / 1e6,
-        "stacked_gflops": gflops(st["rate_train_only"], flop_dense),
-        "stacked_fraction_of_matmul": gflops(st["rate_train_only"], flop_dense) / mm["gflops"],
+        "stacked_gflops": gflops(stat["stacked"][0], flop_dense),
+        "matmul_share": stat["matmul_share"][0],
+        "matmul_share_range": stat["matmul_share"][1],
+        "per_round": [{k: v for k, v in row.items() if k != "detail"} for row in rounds],
     }
     for name, res in step_loops.items():
         if "error" in res:
