@@ -848,7 +848,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"# stacked b1: {st1['steps'] // st1['epochs']} steps per epoch, {epoch_s:.1f} s per "
             f"epoch incl. validation for {st1['members']} fold-models; the authors' 512 epochs "
-            f"would take {512 * epoch_s / 3600:.1f} h per configuration here"
+            f"would take {512 * epoch_s / 3600:.1f} h here "
+            + (
+                "per configuration"
+                if len(ks) == 1
+                else f"for all {len(ks)} configurations (k = {args.ks}) together"
+            )
         )
 
     def med(key: str, scale: float = 1.0, unit: str = "x") -> str:
