@@ -36,13 +36,20 @@ import torch.nn.functional as F  # noqa: E402
 from tactilegcn.folds import cv_folds  # noqa: E402
 from tactilegcn.graphs import load_graphs  # noqa: E402
 from tactilegcn.models import (  # noqa: E402
+    StackedBackprop,
     StackedDenseGCN,
     TactileGCN,
     normalized_adjacency,
     widths_for_depth,
 )
 from tactilegcn.scaling import fit_stacked_scalers  # noqa: E402
-from tactilegcn.stacked import batch_schedule, train_stacked  # noqa: E402
+from tactilegcn.stacked import (  # noqa: E402
+    _member_accuracy,
+    _pad_indices,
+    batch_schedule,
+    eval_batch_size_for,
+    train_stacked,
+)
 
 DEPTH = 5
 FOLDS = 5
@@ -163,36 +170,24 @@ class StackSetup:
 
 
 def validation_seconds(setup: StackSetup, model: StackedDenseGCN, reps: int = 3) -> float:
-    """Best time of one validation pass as train_stacked runs it (eval mode, chunks of 2048).
+    """Best time of one validation pass as train_stacked runs it (eval mode, its default chunks).
 
     The validation inputs are gathered once before timing, as train_stacked does before its
     epoch loop.
     """
     device = setup.device
-    sizes = [int(t.numel()) for t in setup.val_idx]
-    length = max(sizes)
-    index = torch.zeros(len(sizes), length, dtype=torch.long)
-    mask = torch.zeros(len(sizes), length, dtype=torch.bool)
-    for i, (idx, n) in enumerate(zip(setup.val_idx, sizes, strict=True)):
-        index[i, :n] = idx
-        mask[i, :n] = True
-    shift, factor = setup.scale
-    x_val = ((setup.x[index] - shift) * factor).to(device)
-    y_val, mask = setup.y[index].to(device), mask.to(device)
-    adj = setup.adj.to(device)
+    index, mask = _pad_indices(setup.val_idx, device)
+    shift, factor = (t.to(device) for t in setup.scale)
+    x_val = (setup.x.to(device)[index] - shift) * factor
+    y_val, adj = setup.y.to(device)[index], setup.adj.to(device)
+    chunk = eval_batch_size_for(setup.num_members, device)
     was_training = model.training
     model.eval()
     best = math.inf
-    with torch.no_grad():
-        for _ in range(reps):
-            t0 = now(device)
-            correct = torch.zeros(len(sizes), dtype=torch.long, device=device)
-            for start in range(0, length, 2048):
-                sl = slice(start, start + 2048)
-                pred = model(x_val[:, sl], adj).argmax(dim=-1)
-                correct += ((pred == y_val[:, sl]) & mask[:, sl]).sum(dim=1)
-            _ = correct / mask.sum(dim=1)
-            best = min(best, now(device) - t0)
+    for _ in range(reps):
+        t0 = now(device)
+        _member_accuracy(model, x_val, y_val, mask, adj, chunk)
+        best = min(best, now(device) - t0)
     model.train(was_training)
     return best
 
@@ -218,7 +213,9 @@ def epoch_prep_seconds(setup: StackSetup, batch_size: int, reps: int = 3) -> flo
     return best
 
 
-def bench_stacked(setup: StackSetup, epochs: int, warmup: int, batch_size: int) -> dict:
+def bench_stacked(
+    setup: StackSetup, epochs: int, warmup: int, batch_size: int, backward: str = "manual"
+) -> dict:
     device = setup.device
     model = setup.new_model()
     stamps: list[float] = []
@@ -241,6 +238,7 @@ def bench_stacked(setup: StackSetup, epochs: int, warmup: int, batch_size: int) 
         generator=torch.Generator().manual_seed(SEED + 1),
         scale=setup.scale,
         on_epoch=on_epoch,
+        backward=backward,
     )
     # Epoch intervals between on_epoch calls: training + one validation pass each. Without a
     # warm-up epoch the first interval also holds train_stacked's one-off setup.
@@ -288,12 +286,17 @@ def stacked_step_loop(
     profile_rows: int = 25,
     profile_shapes: bool = False,
     bf16: bool = False,
+    backward: str = "manual",
 ) -> dict:
     """Run ``warmup_steps + steps`` optimiser steps exactly as train_stacked's inner loop does.
 
-    With ``breakdown`` the forward (incl. loss), backward and optimiser phases are timed
-    separately (with a device synchronisation between them, which costs a little on a GPU).
+    ``backward`` is train_stacked's: ``manual`` (StackedBackprop, forward and backward in one
+    call) or ``autograd`` (the model's forward, then ``loss.backward()``; ``compile_model`` and
+    ``bf16`` need it). With ``breakdown`` the forward (incl. loss), backward and optimiser phases
+    are timed separately (with a device synchronisation between them, which costs a little on a
+    GPU); for ``manual`` the backward phase is part of the forward one.
     """
+    manual = backward == "manual" and not (compile_model or bf16)
     device = setup.device
     model = setup.new_model()
     forward: Callable = model
@@ -309,6 +312,7 @@ def stacked_step_loop(
         model.parameters(), lr=LR, weight_decay=WEIGHT_DECAY, fused=device.type in ("cpu", "cuda")
     )
     gen = torch.Generator().manual_seed(SEED + 1)
+    backprop = StackedBackprop(model) if manual else None
 
     def batches():
         while True:
@@ -317,6 +321,8 @@ def stacked_step_loop(
             counts = sched.counts.to(device=device, dtype=x.dtype)
             weights = sched.mask.to(device=device, dtype=x.dtype) / counts[..., None]
             xb_all, yb_all = source[index + offsets], y[index].unsqueeze(-1)
+            if manual:  # train_stacked's layout for StackedBackprop
+                xb_all, yb_all = xb_all.transpose(2, 3).contiguous(), yb_all.squeeze(-1)
             for t in range(sched.num_steps):
                 yield xb_all[t], yb_all[t], weights[t], int(sched.counts[t].sum())
 
@@ -325,19 +331,24 @@ def stacked_step_loop(
     def step(xb, yb, w) -> None:
         if breakdown:
             t0 = now(device)
-        if bf16:
+        if backprop is not None:
+            backprop(xb, yb, w, adj)
+            if breakdown:
+                t1 = t2 = now(device)
+        elif bf16:
             with torch.autocast(device.type, dtype=torch.bfloat16):
                 logp = forward(xb, adj).float()
         else:
             logp = forward(xb, adj)
-        nll = -logp.gather(-1, yb).squeeze(-1)
-        member_loss = (nll * w).sum(dim=1)
-        if breakdown:
-            t1 = now(device)
-        optimizer.zero_grad(set_to_none=True)
-        member_loss.sum().backward()
-        if breakdown:
-            t2 = now(device)
+        if backprop is None:
+            nll = -logp.gather(-1, yb).squeeze(-1)
+            member_loss = (nll * w).sum(dim=1)
+            if breakdown:
+                t1 = now(device)
+            optimizer.zero_grad(set_to_none=True)
+            member_loss.sum().backward()
+            if breakdown:
+                t2 = now(device)
         optimizer.step()
         if breakdown:
             t3 = now(device)
@@ -386,6 +397,7 @@ def stacked_step_loop(
         "steps": steps,
         "compiled": compile_model,
         "bf16_autocast": bf16,
+        "backward": "manual" if manual else "autograd",
         "profiled": profile,
         "seconds": elapsed,
         "ms_per_step": 1e3 * elapsed / steps,
@@ -394,6 +406,8 @@ def stacked_step_loop(
         "profile_table": table,
     }
     if breakdown:
+        if manual:  # one call does both
+            phases = {"forward_and_backward": phases["forward"], "optimizer": phases["optimizer"]}
         total = sum(phases.values())
         out["phase_seconds"] = dict(phases)
         out["phase_share"] = {k: v / total for k, v in phases.items()}
@@ -537,6 +551,8 @@ def run_rounds(setup: StackSetup, args: argparse.Namespace, flop_dense: float) -
     """
     device = setup.device
     contenders = ["stacked", "matmul"]
+    if not args.skip_autograd:
+        contenders[1:1] = ["stacked_autograd"]
     if not args.skip_pyg:
         contenders[1:1] = ["pyg_b32"] + ([] if args.skip_b1 else ["pyg_b1"])
     thread_counts = [int(t) for t in str(args.pyg_threads).split(",") if t.strip()]
@@ -547,6 +563,10 @@ def run_rounds(setup: StackSetup, args: argparse.Namespace, flop_dense: float) -
         for name in order:
             if name == "stacked":
                 res[name] = bench_stacked(setup, args.epochs, args.warmup_epochs, args.batch_size)
+            elif name == "stacked_autograd":
+                res[name] = bench_stacked(
+                    setup, args.epochs, args.warmup_epochs, args.batch_size, backward="autograd"
+                )
             elif name == "pyg_b32":
                 res[name] = fastest_pyg(setup, 32, args.pyg_b32_steps or None, 10, thread_counts)
             elif name == "pyg_b1":
@@ -557,9 +577,12 @@ def run_rounds(setup: StackSetup, args: argparse.Namespace, flop_dense: float) -
         b32 = res.get("pyg_b32", {}).get("rate")
         b1 = res.get("pyg_b1", {}).get("rate")
         mm = res["matmul"]["gflops"]
+        autograd = res.get("stacked_autograd", {}).get("rate_train_only")
         row = {
             "order": order,
             "stacked": stacked,
+            "stacked_autograd": autograd,
+            "ratio_manual_vs_autograd": None if autograd is None else stacked / autograd,
             "stacked_with_val": res["stacked"]["rate_with_val"],
             "pyg_b32": b32,
             "pyg_b32_threads": res.get("pyg_b32", {}).get("threads"),
@@ -574,6 +597,7 @@ def run_rounds(setup: StackSetup, args: argparse.Namespace, flop_dense: float) -
         rounds.append(row)
         print(
             f"# round {r + 1}/{args.rounds} ({' '.join(order)}): stacked {fmt_rate(stacked)}, "
+            f"stacked autograd {fmt_rate(autograd)}, "
             f"pyg b32 {fmt_rate(b32)} ({row['pyg_b32_threads']} thr), "
             f"pyg b1 {fmt_rate(b1)} ({row['pyg_b1_threads']} thr), matmul {mm:.0f} GFLOP/s; "
             f"ratio b32 {'-' if b32 is None else f'{stacked / b32:.1f}'}x, "
@@ -604,6 +628,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--batch-size", type=int, default=32, help="stacked batch size (32)")
     p.add_argument("--skip-pyg", action="store_true", help="skip both PyG baselines")
+    p.add_argument(
+        "--skip-autograd",
+        action="store_true",
+        help="skip the stacked_autograd row (train_stacked with backward=autograd, the trainer "
+        "before the hand-written backward)",
+    )
     p.add_argument("--skip-b1", action="store_true", help="skip the PyG batch-size-1 baseline")
     p.add_argument(
         "--skip-stacked-b1",
@@ -646,6 +676,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="glibc: no mmap for large blocks, no trimming (cuts page faults at large S)",
     )
     p.add_argument("--loop-steps", type=int, default=60, help="steps per step-loop timing (60)")
+    p.add_argument(
+        "--backward",
+        choices=("manual", "autograd"),
+        default="manual",
+        help="train_stacked's backward in the --profile step loops (manual: StackedBackprop, the "
+        "default; autograd: the model's forward + loss.backward(), the earlier trainer)",
+    )
     p.add_argument(
         "--rounds",
         type=int,
@@ -709,6 +746,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("# stacked batch 1 (train_stacked) ...", flush=True)
         st1 = bench_stacked(setup, args.stacked_b1_epochs, 0, 1)
         results["stacked_b1"] = st1
+    st1_auto = None
+    if not args.skip_stacked_b1 and not args.skip_autograd:
+        print("# stacked batch 1, backward=autograd (train_stacked) ...", flush=True)
+        st1_auto = bench_stacked(setup, args.stacked_b1_epochs, 0, 1, backward="autograd")
+        results["stacked_b1_autograd"] = st1_auto
 
     step_loops: dict = {}
     if args.profile:
@@ -721,6 +763,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             profile=True,
             profile_rows=args.profile_rows,
             profile_shapes=args.profile_shapes,
+            backward=args.backward,
         )
         print(prof.pop("profile_table"))
         print(
@@ -728,7 +771,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{fmt_rate(prof['rate'])} sample-steps/s (profiler overhead included)"
         )
         step_loops["profiled"] = prof
-        br = stacked_step_loop(setup, args.batch_size, args.loop_steps, 5, breakdown=True)
+        br = stacked_step_loop(
+            setup, args.batch_size, args.loop_steps, 5, breakdown=True, backward=args.backward
+        )
         br.pop("profile_table")
         shares = ", ".join(
             f"{k} {1e3 * br['phase_seconds'][k] / br['steps']:.2f} ms ({100 * v:.0f}%)"
@@ -737,7 +782,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"# phases per step: {shares}")
         step_loops["breakdown"] = br
     if args.compile or args.profile or args.bf16:
-        eager = stacked_step_loop(setup, args.batch_size, args.loop_steps, 5)
+        eager = stacked_step_loop(
+            setup, args.batch_size, args.loop_steps, 5, backward=args.backward
+        )
         eager.pop("profile_table")
         step_loops["eager"] = eager
         print(f"# step loop eager: {eager['ms_per_step']:.2f} ms/step, {fmt_rate(eager['rate'])}/s")
@@ -775,6 +822,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for key in (
             "stacked",
             "stacked_with_val",
+            "stacked_autograd",
+            "ratio_manual_vs_autograd",
             "pyg_b32",
             "pyg_b1",
             "matmul_gflops",
@@ -806,15 +855,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             flop_dense,
         ),
     ]
-    if st1 is not None:
+    if stat["stacked_autograd"][0] is not None:
+        auto = median_round.get("stacked_autograd", {})
         rows.append(
             (
-                f"stacked S={st1['members']} b1, training only",
-                st1["rate_train_only"],
-                st1["ms_per_step"],
+                f"stacked S={st['members']} b{st['batch_size']}, backward=autograd",
+                stat["stacked_autograd"][0],
+                auto.get("ms_per_step"),
                 flop_dense,
             )
         )
+    for res, label in ((st1, "training only"), (st1_auto, "backward=autograd")):
+        if res is not None:
+            rows.append(
+                (
+                    f"stacked S={res['members']} b1, {label}",
+                    res["rate_train_only"],
+                    res["ms_per_step"],
+                    flop_dense,
+                )
+            )
     if b32 is not None:
         rows.append(("pyg TactileGCN b32, one model", b32, results["pyg_b32"]["ms_per_step"], None))
     if b1 is not None:
@@ -865,7 +925,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"# per-round ratios, median (range) over {len(rounds)} rounds: stacked / pyg_b32 "
         f"{med('ratio_vs_pyg_b32')}, stacked / pyg_b1 {med('ratio_vs_pyg_b1')}, "
-        f"share of the matmul ceiling {med('matmul_share', 100, '%')}; PyG threads per round: "
+        f"share of the matmul ceiling {med('matmul_share', 100, '%')}, manual / autograd "
+        f"backward {med('ratio_manual_vs_autograd')}; PyG threads per round: "
         f"b32 {[row['pyg_b32_threads'] for row in rounds]}, "
         f"b1 {[row['pyg_b1_threads'] for row in rounds]}"
     )
@@ -900,12 +961,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         "stacked_steps_per_epoch": st["steps"] // st["epochs"],
         "stacked_epoch_seconds_incl_val": st["epoch_seconds"],
         "stacked_final_val_acc": st["final_val_acc"],
+        "stacked_autograd_sample_steps_per_s": stat["stacked_autograd"][0],
+        "stacked_autograd_sample_steps_per_s_range": stat["stacked_autograd"][1],
+        "ratio_manual_vs_autograd": stat["ratio_manual_vs_autograd"][0],
+        "ratio_manual_vs_autograd_range": stat["ratio_manual_vs_autograd"][1],
         "stacked_b1_sample_steps_per_s": None if st1 is None else st1["rate_train_only"],
         "stacked_b1_ms_per_step": None if st1 is None else st1["ms_per_step"],
         "stacked_b1_members": None if st1 is None else st1["members"],
         "stacked_b1_epoch_seconds": None
         if st1 is None
         else sum(st1["epoch_seconds"]) / len(st1["epoch_seconds"]),
+        "stacked_b1_autograd_sample_steps_per_s": None
+        if st1_auto is None
+        else st1_auto["rate_train_only"],
+        "stacked_b1_autograd_epoch_seconds": None
+        if st1_auto is None
+        else sum(st1_auto["epoch_seconds"]) / len(st1_auto["epoch_seconds"]),
         "ratio_stacked_b1_vs_pyg_b1": None
         if st1 is None or b1 is None
         else st1["rate_train_only"] / b1,  # the b1 stack is timed once, against PyG's median

@@ -40,12 +40,16 @@ def test_throughput_reports_medians_of_interleaved_rounds(repo_root, graph_root)
         ("matmul_share", "matmul_share"),
         ("stacked_sample_steps_per_s", "stacked"),
         ("pyg_b32_sample_steps_per_s", "pyg_b32"),
+        ("stacked_autograd_sample_steps_per_s", "stacked_autograd"),
+        ("ratio_manual_vs_autograd", "ratio_manual_vs_autograd"),
     ):
         values = [r[field] for r in rounds]
         assert out[key] == statistics.median(values), key
         assert out[f"{key}_range"] == [min(values), max(values)], key
     for r in rounds:  # a ratio is taken within its round
         assert r["ratio_vs_pyg_b32"] == r["stacked"] / r["pyg_b32"]
+        assert r["ratio_manual_vs_autograd"] == r["stacked"] / r["stacked_autograd"]
+        assert sorted(r["order"]) == ["matmul", "pyg_b1", "pyg_b32", "stacked", "stacked_autograd"]
         assert r["pyg_b32_threads"] in (1, out["threads"])
     assert out["members"] == 5 and out["stacked_b1_sample_steps_per_s"] is None
 

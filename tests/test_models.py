@@ -7,6 +7,7 @@ from torch_geometric.nn import GCNConv
 
 from tactilegcn.models import (
     PAPER_WIDTHS,
+    StackedBackprop,
     StackedDenseGCN,
     TactileGCN,
     normalized_adjacency,
@@ -193,6 +194,63 @@ def test_stacked_gradients_match_pyg() -> None:
         torch.testing.assert_close(stacked.conv_weights[0].grad[i], m.convs[0].lin.weight.grad.t())
         torch.testing.assert_close(stacked.lin1_weight.grad[i], m.lin1.weight.grad.t())
         torch.testing.assert_close(stacked.lin2_bias.grad[i], m.lin2.bias.grad)
+
+
+def autograd_loss_and_grads(model, x, y, weights, adj):
+    # The reference: the model's forward, the weighted NLL, loss.backward().
+    model.zero_grad(set_to_none=True)
+    logp = model(x, adj)
+    member_loss = -(logp.gather(-1, y.unsqueeze(-1)).squeeze(-1) * weights).sum(dim=1)
+    member_loss.sum().backward()
+    return member_loss.detach(), {k: p.grad.clone() for k, p in model.named_parameters()}
+
+
+@pytest.mark.parametrize("activation", [None, "relu", "elu", "tanh"])
+@pytest.mark.parametrize("widths", [(8,), PAPER_WIDTHS[:5]])
+@pytest.mark.parametrize("per_member_adj", [False, True])
+def test_hand_written_backward_equals_autograd(activation, widths, per_member_adj) -> None:
+    # float64, so that only rounding (~1e-16 relative) separates the two.
+    g = graphs()
+    dtype = torch.float64
+    s, b = 3, 7
+    gen = torch.Generator().manual_seed(11)
+    model = StackedDenseGCN(s, widths=widths, head_activation=activation).to(dtype)
+    model.reset_parameters(generator=gen)
+    with torch.no_grad():  # non-zero conv biases: a bias / transposition mix-up cannot hide
+        for bias in model.conv_biases:
+            bias.normal_(std=0.1, generator=gen)
+    if per_member_adj:
+        adj = torch.stack(
+            [normalized_adjacency(g[k], NUM_NODES, dtype=dtype) for k in ("ring", "knn3", "ring")]
+        )
+    else:
+        adj = normalized_adjacency(g["tactile_k0"], NUM_NODES, dtype=dtype)
+    backprop = StackedBackprop(model)
+    grads_before = [p.grad for p in model.parameters()]
+    for _ in range(2):  # the second call must overwrite, not accumulate, the first's .grad
+        x = torch.randn(s, b, NUM_NODES, 3, generator=gen, dtype=dtype)
+        y = torch.randint(0, 2, (s, b), generator=gen)
+        weights = torch.rand(s, b, generator=gen, dtype=dtype)
+        weights[:, -2:] = 0  # padding slots
+        want_loss, want = autograd_loss_and_grads(model, x, y, weights, adj)
+        for p, grad in zip(model.parameters(), grads_before, strict=True):
+            p.grad = grad
+        loss = backprop(x.transpose(1, 2).contiguous(), y, weights, adj)
+        torch.testing.assert_close(loss, want_loss, rtol=1e-12, atol=0)
+        for name, p in model.named_parameters():
+            assert want[name].abs().max() > 0, name  # every gradient is exercised
+            torch.testing.assert_close(p.grad, want[name], rtol=1e-10, atol=1e-14, msg=name)
+    # .grad stays the same tensors (what optimisers and clipping hold on to)
+    assert all(p.grad is grad for p, grad in zip(model.parameters(), grads_before, strict=True))
+
+
+def test_hand_written_backward_checks_layout() -> None:
+    model = StackedDenseGCN(2, widths=(4,))
+    with pytest.raises(ValueError, match=r"x must have shape \[2, 24, B, 3\]"):
+        StackedBackprop(model)(
+            torch.randn(2, 5, NUM_NODES, 3), torch.zeros(2, 5, dtype=torch.long),
+            torch.ones(2, 5), torch.eye(NUM_NODES),
+        )  # fmt: skip
 
 
 def test_stacked_shape_errors() -> None:

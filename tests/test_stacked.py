@@ -362,3 +362,45 @@ def test_stacked_schedule_and_clipping_match_torch_schedulers(batch_size: int) -
             data = pyg_batch(x[val_idx[i]], y[val_idx[i]], edge_index)
             pred = model(data.x, data.edge_index).argmax(1)
         assert history.val_pos_rate[-1, i].item() == pytest.approx(pred.double().mean().item())
+
+
+def test_manual_and_autograd_backward_train_the_same_models() -> None:
+    # The hand-written backward (the default) against autograd through the model's forward, in
+    # float64 with per-member scaling, a head activation, clipping and a cosine schedule.
+    dtype = torch.float64
+    x, y = toy_problem(90)
+    x = x.to(dtype)
+    train_idx, val_idx = split(90, [60, 61], seed=4)
+    adj = normalized_adjacency(ring_graph(), NUM_NODES, dtype=dtype)
+    gen = torch.Generator().manual_seed(9)
+    scale = (
+        torch.randn(2, 1, 1, 3, generator=gen, dtype=dtype),
+        torch.rand(2, 1, 1, 3, generator=gen, dtype=dtype) + 0.5,
+    )
+    results = {}
+    for backward in ("manual", "autograd"):
+        model = StackedDenseGCN(2, widths=(8, 16), head_activation="relu").to(dtype)
+        model.reset_parameters(generator=torch.Generator().manual_seed(3))
+        history = train_stacked(
+            model, x, y, train_idx, val_idx, adj,
+            epochs=3, batch_size=16, lr=5e-3, weight_decay=1e-3,
+            generator=torch.Generator().manual_seed(8), scale=scale,
+            lr_schedule="cosine", grad_clip=1.0, backward=backward,
+        )  # fmt: skip
+        results[backward] = (model.state_dict(), history)
+    (manual, h_manual), (auto, h_auto) = results["manual"], results["autograd"]
+    for key, value in auto.items():
+        torch.testing.assert_close(manual[key], value, atol=1e-11, rtol=0, msg=key)
+    torch.testing.assert_close(h_manual.train_loss, h_auto.train_loss, atol=1e-12, rtol=0)
+    assert torch.equal(h_manual.val_acc, h_auto.val_acc)
+    assert (h_manual.train_loss[-1] < h_manual.train_loss[0]).all()  # it did train
+
+
+def test_train_stacked_rejects_an_unknown_backward() -> None:
+    x, y = toy_problem(10)
+    with pytest.raises(ValueError, match="backward: expected one of"):
+        train_stacked(
+            StackedDenseGCN(1, widths=(4,)), x, y, [torch.arange(5)], [torch.arange(5, 10)],
+            torch.eye(NUM_NODES), epochs=1, batch_size=4, lr=1e-3, weight_decay=0.0,
+            generator=torch.Generator(), backward="numeric",
+        )  # fmt: skip

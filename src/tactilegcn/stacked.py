@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from tactilegcn.models import StackedDenseGCN
+from tactilegcn.models import StackedBackprop, StackedDenseGCN
 
 log = logging.getLogger(__name__)
 
@@ -145,6 +145,7 @@ def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tenso
 
 
 SCHEDULES = ("constant", "cosine")
+BACKWARDS = ("manual", "autograd")
 
 
 def lr_factor(step: int, total_steps: int, schedule: str, warmup_steps: int = 0) -> float:
@@ -248,6 +249,23 @@ class Checkpoint:
         self.path.unlink(missing_ok=True)
 
 
+#: Member-samples per validation forward pass on a CPU. At 50 members, chunks of 128 samples
+#: (6,400 member-samples) validate in 0.11 s against 0.27 s for chunks of 2048, whose activations
+#: (up to [50, 24, 2048, 32] floats) spill the caches.
+CPU_EVAL_MEMBER_SAMPLES = 6400
+
+
+def eval_batch_size_for(members: int, device: torch.device) -> int:
+    """Validation samples per member per forward pass that :func:`train_stacked` uses by default.
+
+    On a CPU about :data:`CPU_EVAL_MEMBER_SAMPLES` member-samples per pass (at least 16 samples);
+    elsewhere (a GPU, which wants large launches) 2048.
+    """
+    if device.type != "cpu":
+        return 2048
+    return max(16, CPU_EVAL_MEMBER_SAMPLES // max(int(members), 1))
+
+
 @torch.no_grad()
 def _member_accuracy(
     model: StackedDenseGCN,
@@ -285,11 +303,12 @@ def train_stacked(
     generator: torch.Generator,
     scale: tuple[Tensor, Tensor] | None = None,
     on_epoch: Callable[[int, Tensor, Tensor], None] | None = None,
-    eval_batch_size: int = 2048,
+    eval_batch_size: int | None = None,
     lr_schedule: str = "constant",
     warmup_epochs: float = 0.0,
     grad_clip: float | None = None,
     checkpoint: Checkpoint | None = None,
+    backward: str = "manual",
 ) -> StackedHistory:
     """Train all members of ``model`` together with one Adam, each on its own folds.
 
@@ -320,17 +339,23 @@ def train_stacked(
             are materialised once.
         on_epoch: called as ``on_epoch(epoch, train_loss, val_acc)`` after each epoch, with the
             0-based epoch and [S] tensors on the model's device (reading them synchronises).
-        eval_batch_size: validation samples per member per forward pass.
+        eval_batch_size: validation samples per member per forward pass; None:
+            :func:`eval_batch_size_for` the model's members and device.
         lr_schedule: ``constant`` or ``cosine`` (see :func:`lr_factor`), stepped per batch.
         warmup_epochs: length of the linear learning-rate warm-up, in epochs (may be fractional).
         grad_clip: if set, each member's gradient is clipped to this L2 norm before each step
             (:func:`clip_member_grad_norms_`).
         checkpoint: if set, state is saved every ``checkpoint.every`` epochs and training
             resumes from the file when it exists (:class:`Checkpoint`).
+        backward: ``manual`` (:class:`~tactilegcn.models.StackedBackprop`: the gradient written
+            out by hand into preallocated buffers, the fast path) or ``autograd`` (the model's
+            forward and ``loss.backward()``, the reference); equal up to rounding.
 
     Returns:
         The per-epoch history, on the CPU.
     """
+    if backward not in BACKWARDS:
+        raise ValueError(f"backward: expected one of {BACKWARDS}, got {backward!r}")
     s = model.num_members
     if len(train_idx) != s or len(val_idx) != s:
         raise ValueError(
@@ -343,6 +368,8 @@ def train_stacked(
     y = y.to(device=device, dtype=torch.long)
     adj = adj.to(device=device, dtype=dtype)
     num_samples = x.size(0)
+    if eval_batch_size is None:
+        eval_batch_size = eval_batch_size_for(s, device)
 
     # Members index one flat [S*N, nodes, C] table of their own scaled copies; without scaling
     # they share x and need no offsets.
@@ -374,6 +401,7 @@ def train_stacked(
     fused = True if device.type in ("cpu", "cuda") else None
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
     params = list(model.parameters())
+    backprop = StackedBackprop(model) if backward == "manual" else None
     steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
     total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
     lr_factor(0, total_steps, lr_schedule, warmup_steps)  # validates the schedule's name
@@ -405,14 +433,19 @@ def train_stacked(
         counts = sched.counts.to(device=device, dtype=dtype)
         # Per-slot weights turn a masked sum into each member's mean over its valid samples.
         weights = sched.mask.to(device=device, dtype=dtype) / counts[..., None]
-        xb_all, yb_all = source[rows(index)], y[index].unsqueeze(-1)
+        xb_all, yb_all = source[rows(index)], y[index]  # [steps, S, L, nodes, C], [steps, S, L]
+        if backprop is not None:  # its layout: [steps, S, nodes, L, C], one copy per epoch
+            xb_all = xb_all.transpose(2, 3).contiguous()
         loss_sum = train_loss[epoch]
         for step in range(sched.num_steps):
-            logp = model(xb_all[step], adj)  # [S, L, classes]
-            nll = -logp.gather(-1, yb_all[step]).squeeze(-1)
-            member_loss = (nll * weights[step]).sum(dim=1)
-            optimizer.zero_grad(set_to_none=True)
-            member_loss.sum().backward()
+            if backprop is not None:
+                member_loss = backprop(xb_all[step], yb_all[step], weights[step], adj)
+            else:
+                logp = model(xb_all[step], adj)  # [S, L, classes]
+                nll = -logp.gather(-1, yb_all[step].unsqueeze(-1)).squeeze(-1)
+                member_loss = (nll * weights[step]).sum(dim=1)
+                optimizer.zero_grad(set_to_none=True)
+                member_loss.sum().backward()
             if grad_clip is not None:
                 clip_member_grad_norms_(params, grad_clip)
             if varying_lr:
