@@ -375,8 +375,8 @@ class StackedBackprop:
 
     * every activation, every gradient and every ``.grad`` lives in a buffer allocated once (for a
       given batch length), so a step allocates nothing: no allocator work and no page faults on
-      fresh memory, which at tens of members and more is a large part of an autograd step on a
-      CPU;
+      fresh memory (at 650 members those were measured as a large part of an autograd step on a
+      CPU, see benchmarks/README.md);
     * ReLU's gradient is applied in place to the incoming gradient, and the inputs arrive already
       in the internal ``[S, nodes, B, C]`` layout (see :meth:`StackedDenseGCN.forward`), saving the
       temporaries and layout copies autograd makes.
@@ -461,7 +461,7 @@ class StackedBackprop:
         torch.bmm(act.transpose(1, 2), d_logits, out=m.lin2_weight.grad)
         torch.sum(d_logits, dim=1, out=m.lin2_bias.grad)
         d_act = torch.bmm(d_logits, m.lin2_weight.transpose(1, 2), out=self.d_act)
-        d_pre = self._activate_backward(d_act, pre, act)
+        d_pre = self._activate_backward(d_act, act)
         torch.bmm(flat.transpose(1, 2), d_pre, out=m.lin1_weight.grad)
         torch.sum(d_pre, dim=1, out=m.lin1_bias.grad)
         d_flat = torch.bmm(d_pre, m.lin1_weight.transpose(1, 2), out=self.d_flat)
@@ -491,7 +491,8 @@ class StackedBackprop:
             return torch.ops.aten.elu.out(pre, 1.0, 1.0, 1.0, out=self.act)
         return torch.tanh(pre, out=self.act)
 
-    def _activate_backward(self, d_act: Tensor, pre: Tensor, act: Tensor) -> Tensor:
+    def _activate_backward(self, d_act: Tensor, act: Tensor) -> Tensor:
+        # In place on d_act; every supported activation's derivative is a function of its output.
         name = self.model.head_activation
         if name is None:
             return d_act
