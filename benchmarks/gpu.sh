@@ -4,13 +4,17 @@
 #      ceiling, in interleaved rounds (medians);
 #   2. one `paper`-profile configuration (50 fold-models, depth 5, k 0) for a fixed number of
 #      epochs through train.py, into a throw-away MLflow store, timed;
-# then prints ONE JSON object (last line) with both.
+#   3. one epoch of the authors' connectivity sweep (batch size 1, 13 k, 50 fold-models each)
+#      through train.py twice: the basic launcher (13 stacks of 50) and hydra/launcher=stacked
+#      (one stack of 650), timed, with the largest difference between their accuracies;
+# then prints ONE JSON object (last line) with all three.
 #
 #   bash benchmarks/gpu.sh                      # on CUDA
 #   bash benchmarks/gpu.sh --device cpu --quick # the same script on the CPU, small (the tests)
 #
 # Environment: PYTHON (default .venv/bin/python, else python), GRAPH_ROOT (data/graphs; build the
-# caches first with `dvc repro graphs`), EPOCHS (paper-profile epochs, 16; --quick: 1).
+# caches first with `dvc repro graphs`), EPOCHS (paper-profile epochs, 16; --quick: 1), STACK_KS
+# (step 3's k values: the connectivity sweep's 13; --quick: 0,3 on the ci profile).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -39,29 +43,48 @@ if [ "$quick" = 1 ]; then
   bench=(--members 5 --epochs 1 --rounds 2 --pyg-b32-steps 20 --pyg-b1-steps 20
          --matmul-size 256 --stacked-b1-epochs 1)
   epochs="${EPOCHS:-1}"
+  stack_ks="${STACK_KS:-0,3}"
+  stack_profile=(train=ci train.epochs=1)
 else
   bench=(--rounds 3)
   epochs="${EPOCHS:-16}"
+  stack_ks="${STACK_KS:-0,1,3,5,7,9,11,13,15,17,19,21,23}"
+  stack_profile=(train=authors train.epochs=1)
 fi
 
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 
-echo "# 1/2 throughput benchmark on $device" >&2
+failed() {  # $1: log file, $2: what failed
+  tail -30 "$1" >&2
+  echo "gpu.sh: $2 failed" >&2
+  exit 1
+}
+
+echo "# 1/3 throughput benchmark on $device" >&2
 "$py" benchmarks/throughput.py --device "$device" --graph-root "$graph_root" "${bench[@]}" \
   | tee "$work/throughput.log" >&2
 
-echo "# 2/2 one paper-profile configuration, $epochs epochs, on $device" >&2
+echo "# 2/3 one paper-profile configuration, $epochs epochs, on $device" >&2
 start=$(date +%s.%N)
 CI=true "$py" train.py train=paper train.epochs="$epochs" train.device="$device" \
   train.checkpoint_every=0 graph.root="$graph_root" \
   tracking.uri="sqlite:///$work/mlflow.db" tracking.artifact_root="$work/mlruns" \
-  hydra.run.dir="$work/run" >"$work/train.log" 2>&1 || {
-  tail -30 "$work/train.log" >&2
-  echo "gpu.sh: the paper-profile configuration failed" >&2
-  exit 1
-}
+  hydra.run.dir="$work/run" >"$work/train.log" 2>&1 \
+  || failed "$work/train.log" "the paper-profile configuration"
 end=$(date +%s.%N)
+
+for launcher in basic stacked; do
+  echo "# 3/3 ${stack_profile[*]} k=$stack_ks, hydra/launcher=$launcher, on $device" >&2
+  t0=$(date +%s.%N)
+  CI=true "$py" train.py -m hydra/launcher="$launcher" "${stack_profile[@]}" graph.k="$stack_ks" \
+    train.device="$device" train.checkpoint_every=0 graph.root="$graph_root" \
+    tracking.uri="sqlite:///$work/$launcher.db" tracking.artifact_root="$work/mlruns-$launcher" \
+    hydra.sweep.dir="$work/multirun-$launcher" >"$work/$launcher.log" 2>&1 \
+    || failed "$work/$launcher.log" "the $launcher-launcher sweep"
+  t1=$(date +%s.%N)
+  echo "$t0 $t1" >"$work/$launcher.time"
+done
 
 "$py" - "$work" "$start" "$end" "$epochs" "$device" <<'EOF'
 import json
@@ -76,6 +99,18 @@ client = mlflow.MlflowClient(f"sqlite:///{work}/mlflow.db")
 (run,) = client.search_runs(["1"], filter_string="tags.`tactilegcn.kind` = 'configuration'")
 m = run.data.metrics
 train_s = m["time/train_s"]
+
+
+def sweep(launcher):
+    c = mlflow.MlflowClient(f"sqlite:///{work}/{launcher}.db")
+    runs = c.search_runs(["1"], filter_string="tags.`tactilegcn.kind` = 'configuration'")
+    t0, t1 = map(float, Path(work, f"{launcher}.time").read_text().split())
+    acc = {int(r.data.metrics["graph.k"]): r.data.metrics["val/acc_final"] for r in runs}
+    train = sum(r.data.metrics["time/train_s"] for r in runs)
+    return acc, train, t1 - t0
+
+
+(acc_b, train_b, wall_b), (acc_s, train_s_stacked, wall_s) = sweep("basic"), sweep("stacked")
 print(
     json.dumps(
         {
@@ -90,6 +125,16 @@ print(
                 "extrapolated_512_epochs_s": train_s / int(epochs) * 512,
                 "val_acc_final": m["val/acc_final"],
                 "status": run.info.status,
+            },
+            "stacked_launcher": {
+                "ks": sorted(acc_b),
+                "basic_train_seconds": train_b,
+                "stacked_train_seconds": train_s_stacked,
+                "speedup_train": train_b / train_s_stacked,
+                "basic_wall_seconds": wall_b,
+                "stacked_wall_seconds": wall_s,
+                "max_abs_diff_val_acc_final": max(abs(acc_b[k] - acc_s[k]) for k in acc_b),
+                "same_configurations": sorted(acc_b) == sorted(acc_s),
             },
         }
     )

@@ -76,6 +76,10 @@ def test_gpu_script_runs_on_the_cpu(repo_root, graph_root):
     assert paper["status"] == "FINISHED"
     assert paper["members"] == 50 and paper["epochs"] == 1  # the paper profile: 10 x 5 folds
     assert paper["extrapolated_512_epochs_s"] == paper["seconds_per_epoch"] * 512
+    stack = out["stacked_launcher"]  # the connectivity sweep, basic vs stacked launcher
+    assert stack["ks"] == [0, 3] and stack["same_configurations"]
+    assert stack["max_abs_diff_val_acc_final"] < 1e-3  # the same numbers, up to rounding
+    assert stack["speedup_train"] == stack["basic_train_seconds"] / stack["stacked_train_seconds"]
 
 
 def test_gpu_script_refuses_bad_arguments(repo_root):

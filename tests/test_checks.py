@@ -31,7 +31,7 @@ BAD = [
     ("train.folds=1", "train.folds=1: expected an integer >= 2"),
     ("train.checkpoint_every=-1", "train.checkpoint_every=-1: expected an integer >= 0"),
     ("train.lr=0", "train.lr=0: expected a positive number"),
-    ("hydra/launcher=stacked", "hydra/launcher=stacked: expected one of basic, joblib, slurm"),
+    ("hydra/launcher=ray", "hydra/launcher=ray: expected one of basic, joblib, slurm"),
     (
         "model.depth=5..1",
         "model.depth=5..1: empty range '5..1': the end must not be below the start",
@@ -64,6 +64,7 @@ def test_good_overrides_pass_with_ranges_expanded():
 def test_launchers_are_hydra_s_its_plugins_and_the_project_s(repo_root):
     found = launchers(repo_root / "conf")
     assert set(LAUNCHERS) <= set(found)  # basic (Hydra), joblib (plugin), slurm (conf/)
+    assert "stacked" in found  # conf/hydra/launcher/stacked.yaml (tactilegcn's own plugin)
     try:
         import hydra_plugins.hydra_submitit_launcher  # noqa: F401
     except ImportError:
@@ -98,7 +99,7 @@ def test_composed_config_is_checked_with_its_caches(graph_root, tmp_path):
     ("args", "message"),
     [
         (["-m", "model.depth=1..11"], "model.depth=11: expected an integer in 1..10"),
-        (["-m", "hydra/launcher=stacked"], "hydra/launcher=stacked: expected one of basic"),
+        (["-m", "hydra/launcher=ray"], "hydra/launcher=ray: expected one of basic"),
         (["-m", "graph.k=0,5", "graph.cache_ks=[0,3]"], "graph.k=5: expected one of graph.cache"),
         (["graph.k=3", "graph.root=missing"], "graph.k=3: no graph cache at missing/k3"),
     ],

@@ -132,6 +132,41 @@ def batch_schedule(
     )
 
 
+def block_schedule(
+    train_idx: Sequence[Tensor],
+    batch_size: int,
+    generators: Sequence[torch.Generator],
+    blocks: Sequence[int],
+) -> BatchSchedule:
+    """:func:`batch_schedule` drawn separately for consecutive blocks of members, joined.
+
+    Block ``j`` holds the next ``blocks[j]`` members and shuffles with ``generators[j]`` alone,
+    so its batches are those it would get trained on its own (several configurations stacked in
+    one model each keep the batches of their own run). The blocks must take the same number of
+    steps with the same padded length, which they do when their training sets have equal sizes.
+    """
+    if len(generators) != len(blocks) or sum(blocks) != len(train_idx) or min(blocks) < 1:
+        raise ValueError(
+            f"blocks {list(blocks)} must be positive, one per generator ({len(generators)}), "
+            f"and sum to the number of members ({len(train_idx)})"
+        )
+    parts, start = [], 0
+    for gen, size in zip(generators, blocks, strict=True):
+        parts.append(batch_schedule(train_idx[start : start + size], batch_size, gen))
+        start += size
+    shapes = {(p.index.size(0), p.index.size(2)) for p in parts}
+    if len(shapes) != 1:
+        raise ValueError(
+            "member blocks take different (steps, padded batch) per epoch "
+            f"{sorted(shapes)}: stacked blocks need training sets of equal sizes"
+        )
+    return BatchSchedule(
+        index=torch.cat([p.index for p in parts], dim=1),
+        mask=torch.cat([p.mask for p in parts], dim=1),
+        counts=torch.cat([p.counts for p in parts], dim=1),
+    )
+
+
 def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tensor, Tensor]:
     # [S, L] ids padded with 0 (any valid id will do; padded slots are masked out) and the mask.
     sizes = [int(t.numel()) for t in indices]
@@ -300,7 +335,7 @@ def train_stacked(
     batch_size: int,
     lr: float,
     weight_decay: float,
-    generator: torch.Generator,
+    generator: torch.Generator | Sequence[torch.Generator],
     scale: tuple[Tensor, Tensor] | None = None,
     on_epoch: Callable[[int, Tensor, Tensor], None] | None = None,
     eval_batch_size: int | None = None,
@@ -309,6 +344,7 @@ def train_stacked(
     grad_clip: float | None = None,
     checkpoint: Checkpoint | None = None,
     backward: str = "manual",
+    blocks: Sequence[int] | None = None,
 ) -> StackedHistory:
     """Train all members of ``model`` together with one Adam, each on its own folds.
 
@@ -333,7 +369,8 @@ def train_stacked(
         batch_size: nominal batch size (of the member with the most training samples).
         lr: Adam learning rate.
         weight_decay: Adam weight decay (L2).
-        generator: RNG for the per-epoch shuffles.
+        generator: RNG for the per-epoch shuffles; or one per block of members (``blocks``),
+            each shuffling its block alone (:func:`block_schedule`).
         scale: optional per-member feature scaling ``(shift, factor)``, both [S, 1, 1, C]; member
             ``i`` sees ``(x - shift[i]) * factor[i]``. The scaled copies of ``x`` (S x N samples)
             are materialised once.
@@ -350,6 +387,8 @@ def train_stacked(
         backward: ``manual`` (:class:`~tactilegcn.models.StackedBackprop`: the gradient written
             out by hand into preallocated buffers, the fast path) or ``autograd`` (the model's
             forward and ``loss.backward()``, the reference); equal up to rounding.
+        blocks: sizes of consecutive member blocks, one per generator, when ``generator`` is a
+            sequence (e.g. several configurations trained in one stack).
 
     Returns:
         The per-epoch history, on the CPU.
@@ -362,6 +401,16 @@ def train_stacked(
             f"need one train and one val index tensor per member ({s}), "
             f"got {len(train_idx)} and {len(val_idx)}"
         )
+    if isinstance(generator, torch.Generator):
+        generators, blocks = [generator], [s]
+    else:
+        generators = list(generator)
+        if blocks is None or len(blocks) != len(generators) or sum(blocks) != s:
+            raise ValueError(
+                f"{len(generators)} generators need blocks: one size per generator, "
+                f"summing to the {s} members, got {blocks}"
+            )
+        blocks = [int(b) for b in blocks]
     param = next(model.parameters())
     device, dtype = param.device, param.dtype
     x = x.to(device=device, dtype=dtype)
@@ -391,7 +440,12 @@ def train_stacked(
         return index if offsets is None else index + offsets[:, None]
 
     # Shuffling happens on the generator's device; move the ids there once, not every epoch.
-    train_idx = [t.to(device=generator.device, dtype=torch.long) for t in train_idx]
+    train_idx = [t.to(device=generators[0].device, dtype=torch.long) for t in train_idx]
+
+    def draw() -> BatchSchedule:
+        if len(generators) == 1:
+            return batch_schedule(train_idx, batch_size, generators[0])
+        return block_schedule(train_idx, batch_size, generators, blocks)
 
     val_index, val_mask = _pad_indices(val_idx, device)
     x_val, y_val = source[rows(val_index)], y[val_index]
@@ -416,7 +470,11 @@ def train_stacked(
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
-        generator.set_state(state["generator"])
+        gen_states = state["generator"]  # one state, or one per block
+        if len(generators) == 1:
+            gen_states = [gen_states]
+        for gen, gen_state in zip(generators, gen_states, strict=True):
+            gen.set_state(gen_state)
         first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
         prior_seconds = float(state["seconds"])
         for saved, into in ((state["train_loss"], train_loss), (state["val_acc"], val_acc)):
@@ -428,7 +486,7 @@ def train_stacked(
 
     for epoch in range(first_epoch, epochs):
         model.train()
-        sched = batch_schedule(train_idx, batch_size, generator)
+        sched = draw()
         index = sched.index.to(device)
         counts = sched.counts.to(device=device, dtype=dtype)
         # Per-slot weights turn a masked sum into each member's mean over its valid samples.
@@ -474,7 +532,9 @@ def train_stacked(
                     "seconds": prior_seconds + time.perf_counter() - start,
                     "model": model.state_dict(),
                     "optimizer": optimizer.state_dict(),
-                    "generator": generator.get_state(),
+                    "generator": generators[0].get_state()
+                    if len(generators) == 1
+                    else [gen.get_state() for gen in generators],
                     "train_loss": train_loss[:done].cpu(),
                     "val_acc": val_acc[:done].cpu(),
                     "val_pos_rate": val_pos[:done].cpu(),

@@ -124,6 +124,16 @@ class FittedMembers:
         return self.log_proba(readings).argmax(-1)
 
 
+@dataclass
+class MemberBlock:
+    """Members of one configuration inside a stack: its graphs, its folds' indices, its seed."""
+
+    graphs: TactileGraphs
+    train_idx: list[torch.Tensor]
+    val_idx: list[torch.Tensor]
+    seed: int
+
+
 def fit_members(
     graphs: TactileGraphs,
     train_idx: list[torch.Tensor],
@@ -139,28 +149,68 @@ def fit_members(
     With ``checkpoint``, training saves its state every ``checkpoint.every`` epochs and resumes
     from the file if it exists; the returned ``seconds`` then include the restored epochs' time.
     """
+    block = MemberBlock(graphs, train_idx, val_idx, int(train_cfg["seed"]))
+    return fit_blocks([block], model_cfg, train_cfg, device, progress, checkpoint)[0]
+
+
+def fit_blocks(
+    blocks: list[MemberBlock],
+    model_cfg: Mapping[str, Any],
+    train_cfg: Mapping[str, Any],
+    device: torch.device,
+    progress: bool = False,
+    checkpoint: Checkpoint | None = None,
+    desc: str = "epochs",
+) -> list[FittedMembers]:
+    """Train the members of several blocks (configurations) as one stack; one result per block.
+
+    Each block is initialised, scaled and shuffled exactly as :func:`fit_members` would do for it
+    alone (its own seed, generators and normalised adjacency), so its members compute what they
+    would in a run of their own, up to floating point rounding; only the time is shared (each
+    block's ``seconds`` is its share of the stack's time, by members). The blocks must hold the
+    same grasps (graphs of one split, differing in their edges) and equally many members with
+    training sets of equal sizes.
+    """
     from tqdm import tqdm
 
-    model = StackedDenseGCN(
-        len(train_idx),
-        in_channels=graphs.readings.shape[-1],
-        widths=model_widths(model_cfg),
-        num_nodes=graphs.readings.shape[1],
-        hidden_channels=int(model_cfg["hidden_channels"]),
-        head_activation=model_cfg.get("head_activation"),
-    )
-    model.reset_parameters(
-        torch.Generator().manual_seed(int(train_cfg["seed"])),
-        init=str(train_cfg.get("init", "glorot")),
-    )
-    model.to(device)
-    adj = normalized_adjacency(graphs.edge_index, graphs.readings.shape[1])
-    # scaling statistics come from each member's training part only
+    ref = blocks[0].graphs
+    for j, block in enumerate(blocks[1:], 1):
+        if not (
+            torch.equal(block.graphs.readings, ref.readings)
+            and torch.equal(block.graphs.labels, ref.labels)
+        ):
+            raise ValueError(f"block {j} holds other grasps than block 0: cannot share one stack")
+    nodes = ref.readings.shape[1]
     scaling = str(train_cfg["scaling"])
-    features = grasp_features(graphs.readings, scaling)
-    scale = fit_stacked_scalers(features, train_idx, scaling)
+    features = grasp_features(ref.readings, scaling)
+    models, adjs, scales, generators = [], [], [], []
+    for block in blocks:
+        model = StackedDenseGCN(
+            len(block.train_idx),
+            in_channels=ref.readings.shape[-1],
+            widths=model_widths(model_cfg),
+            num_nodes=nodes,
+            hidden_channels=int(model_cfg["hidden_channels"]),
+            head_activation=model_cfg.get("head_activation"),
+        )
+        model.reset_parameters(
+            torch.Generator().manual_seed(block.seed), init=str(train_cfg.get("init", "glorot"))
+        )
+        models.append(model)
+        adjs.append(normalized_adjacency(block.graphs.edge_index, nodes))
+        # scaling statistics come from each member's training part only
+        scales.append(fit_stacked_scalers(features, block.train_idx, scaling))
+        generators.append(torch.Generator().manual_seed(block.seed + 1))
+    sizes = [m.num_members for m in models]
+    if len(blocks) == 1:
+        stack, adj, scale = models[0], adjs[0], scales[0]
+    else:
+        stack = concat_members(models)
+        adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
+        scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
+    stack.to(device)
     epochs = int(train_cfg["epochs"])
-    bar = tqdm(total=epochs, desc="epochs", unit="ep", disable=not progress, leave=False)
+    bar = tqdm(total=epochs, desc=desc, unit="ep", disable=not progress, leave=False)
 
     def on_epoch(epoch: int, loss: torch.Tensor, acc: torch.Tensor) -> None:
         if progress:
@@ -174,26 +224,59 @@ def fit_members(
     start = time.perf_counter()
     with bar:
         history = train_stacked(
-            model,
+            stack,
             features,
-            graphs.labels,
-            train_idx,
-            val_idx,
+            ref.labels,
+            [t for block in blocks for t in block.train_idx],
+            [t for block in blocks for t in block.val_idx],
             adj,
             epochs=epochs,
             batch_size=int(train_cfg["batch_size"]),
             lr=float(train_cfg["lr"]),
             weight_decay=float(train_cfg["weight_decay"]),
-            generator=torch.Generator().manual_seed(int(train_cfg["seed"]) + 1),
+            generator=generators[0] if len(blocks) == 1 else generators,
             scale=scale,
             on_epoch=on_epoch,
             lr_schedule=str(train_cfg.get("lr_schedule", "constant")),
             warmup_epochs=float(train_cfg.get("warmup_epochs", 0) or 0),
             grad_clip=None if train_cfg.get("grad_clip") is None else float(train_cfg["grad_clip"]),
             checkpoint=checkpoint,
+            blocks=None if len(blocks) == 1 else sizes,
         )
     seconds = time.perf_counter() - start + (checkpoint.prior_seconds if checkpoint else 0.0)
-    return FittedMembers(model, history, adj, scale, seconds, scaling)
+    if len(blocks) == 1:
+        return [FittedMembers(stack, history, adj, scale, seconds, scaling)]
+    out, first = [], 0
+    for model, block_adj, block_scale, n in zip(models, adjs, scales, sizes, strict=True):
+        part = slice(first, first + n)
+        with torch.no_grad():  # the block's trained weights, back in a model of its own
+            for mine, stacked in zip(model.parameters(), stack.parameters(), strict=True):
+                mine.copy_(stacked[part])
+        block_history = StackedHistory(
+            history.train_loss[:, part], history.val_acc[:, part], history.val_pos_rate[:, part]
+        )
+        share = seconds * n / sum(sizes)
+        out.append(FittedMembers(model, block_history, block_adj, block_scale, share, scaling))
+        first += n
+    return out
+
+
+def concat_members(models: list[StackedDenseGCN]) -> StackedDenseGCN:
+    """One stack holding the members of ``models`` (one architecture) in order, weights copied."""
+    ref = models[0]
+    out = StackedDenseGCN(
+        sum(m.num_members for m in models),
+        in_channels=ref.in_channels,
+        widths=ref.widths,
+        num_nodes=ref.num_nodes,
+        hidden_channels=ref.hidden_channels,
+        num_classes=ref.num_classes,
+        head_activation=ref.head_activation,
+    )
+    with torch.no_grad():
+        for name, param in out.named_parameters():
+            param.copy_(torch.cat([dict(m.named_parameters())[name] for m in models]))
+    return out
 
 
 def cross_validate(
@@ -205,27 +288,46 @@ def cross_validate(
     checkpoint: Checkpoint | None = None,
 ) -> CVResult:
     """Train every fold-model of ``rounds x folds`` CV on ``graphs`` together."""
-    labels = graphs.labels.numpy()
-    folds = cv_folds(
-        labels,
-        int(train_cfg["rounds"]),
-        int(train_cfg["folds"]),
-        int(train_cfg["seed"]),
-        method=str(train_cfg.get("cv", "random")),
-        groups=graphs.objects,
-    )
-    fitted = fit_members(
-        graphs,
-        [torch.from_numpy(f.train_idx) for f in folds],
-        [torch.from_numpy(f.val_idx) for f in folds],
-        model_cfg,
-        train_cfg,
-        device,
-        progress,
-        checkpoint,
-    )
-    majority = np.array([majority_rate(labels[f.val_idx]) for f in folds])
-    return CVResult(folds, fitted.history, fitted.seconds, majority)
+    return cross_validate_group([graphs], model_cfg, train_cfg, device, progress, checkpoint)[0]
+
+
+def cross_validate_group(
+    graphs: list[TactileGraphs],
+    model_cfg: Mapping[str, Any],
+    train_cfg: Mapping[str, Any],
+    device: torch.device,
+    progress: bool = False,
+    checkpoint: Checkpoint | None = None,
+    desc: str = "epochs",
+) -> list[CVResult]:
+    """:func:`cross_validate` of one configuration per entry of ``graphs`` (e.g. several k),
+    all their fold-models trained as one stack (:func:`fit_blocks`); one result per entry."""
+    blocks, fold_lists, majorities = [], [], []
+    for g in graphs:
+        labels = g.labels.numpy()
+        folds = cv_folds(
+            labels,
+            int(train_cfg["rounds"]),
+            int(train_cfg["folds"]),
+            int(train_cfg["seed"]),
+            method=str(train_cfg.get("cv", "random")),
+            groups=g.objects,
+        )
+        blocks.append(
+            MemberBlock(
+                g,
+                [torch.from_numpy(f.train_idx) for f in folds],
+                [torch.from_numpy(f.val_idx) for f in folds],
+                int(train_cfg["seed"]),
+            )
+        )
+        fold_lists.append(folds)
+        majorities.append(np.array([majority_rate(labels[f.val_idx]) for f in folds]))
+    fitted = fit_blocks(blocks, model_cfg, train_cfg, device, progress, checkpoint, desc)
+    return [
+        CVResult(folds, fit.history, fit.seconds, majority)
+        for folds, fit, majority in zip(fold_lists, fitted, majorities, strict=True)
+    ]
 
 
 CONFIG_KEY_TAG = "tactilegcn.config_key"  # sha256 of resolved config, code and data
@@ -291,6 +393,24 @@ def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
+STACK_TAG = "tactilegcn.stacked_with"  # trained in one stack with other configurations
+#: Results of configurations trained together by the stacked launcher
+#: (:mod:`tactilegcn.stack_groups`), by config key, with the tags their runs get; :func:`train`
+#: logs one of these instead of training when its configuration's key is here.
+STACKED_RESULTS: dict[str, tuple[CVResult, dict[str, str]]] = {}
+
+
+def finished_run(client: Any, experiment_id: str, key: str) -> Any | None:
+    """The latest FINISHED run with config key ``key`` in the experiment, or None."""
+    found = client.search_runs(
+        [experiment_id],
+        filter_string=f"tags.`{CONFIG_KEY_TAG}` = '{key}' and attributes.status = 'FINISHED'",
+        order_by=["attributes.start_time DESC"],
+        max_results=1,
+    )
+    return found[0] if found else None
+
+
 def reuse_finished_run(
     client: Any, experiment_id: str, name: str, tags: Mapping[str, str]
 ) -> dict[str, float] | None:
@@ -303,16 +423,9 @@ def reuse_finished_run(
     from .archive import copy_run
     from .results import SUMMARY
 
-    key = tags[CONFIG_KEY_TAG]
-    found = client.search_runs(
-        [experiment_id],
-        filter_string=f"tags.`{CONFIG_KEY_TAG}` = '{key}' and attributes.status = 'FINISHED'",
-        order_by=["attributes.start_time DESC"],
-        max_results=1,
-    )
-    if not found:
+    source = finished_run(client, experiment_id, tags[CONFIG_KEY_TAG])
+    if source is None:
         return None
-    source = found[0]
     origin = source.data.tags.get(REUSED_TAG, source.info.run_id)
     new_id = copy_run(client, source, experiment_id, {**tags, REUSED_TAG: origin})
     log.info("%s: reused FINISHED run %s (same config, code and data) as %s", name, origin, new_id)
@@ -390,13 +503,20 @@ def _train(conf: dict[str, Any]) -> dict[str, float]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
             return reused
-    checkpoint = run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
+    stacked = STACKED_RESULTS.get(tags[CONFIG_KEY_TAG])
+    checkpoint = None if stacked else run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
+    if stacked is not None:
+        log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])
     with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
         try:
             mlflow.log_params(run_params(conf))
-            result = cross_validate(
-                graphs, mcfg, tcfg, device, not os.environ.get("CI"), checkpoint
-            )
+            if stacked is not None:  # trained already, in one stack with other configurations
+                result, stack_tags = stacked
+                mlflow.set_tags(stack_tags)
+            else:
+                result = cross_validate(
+                    graphs, mcfg, tcfg, device, not os.environ.get("CI"), checkpoint
+                )
             if checkpoint is not None and checkpoint.resumed_epoch:
                 mlflow.set_tag(RESUMED_TAG, str(checkpoint.resumed_epoch))
             summary = result.summary(int(tcfg["rounds"]))

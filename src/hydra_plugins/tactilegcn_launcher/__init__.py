@@ -1,0 +1,1 @@
+"""Hydra launcher plugins of tactilegcn (``hydra/launcher=stacked``)."""

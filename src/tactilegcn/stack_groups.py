@@ -1,0 +1,138 @@
+"""Several configurations of one sweep trained as one stack (``hydra/launcher=stacked``).
+
+A configuration already trains its ``rounds x folds`` fold-models as one stacked network. The
+configurations of a connectivity sweep (``graph.k=0,1,3,...`` at one depth) share everything but
+their graph, so their fold-models can share one stack too, each block with its own normalised
+adjacency (:func:`tactilegcn.training.fit_blocks`): at the authors' batch size 1 a step then
+carries ``configurations x rounds x folds`` samples instead of ``rounds x folds``, which is
+what a GPU (bound by kernel launches at small steps) wants. Each configuration is still its
+own MLflow run with its own metrics, equal to those of a run of its own up to floating point
+rounding; only ``time/train_s`` is a share (by members) of the stack's time.
+
+The launcher (``hydra_plugins.tactilegcn_launcher``) plans the stacks with :func:`plan_groups`,
+trains each with :func:`train_group` and then runs the stack's jobs as Hydra's basic launcher
+would; they find their results trained and only log them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: The only field in which configurations of one stack may differ.
+VARYING = "graph.k"
+
+
+def group_key(conf: Mapping[str, Any]) -> str:
+    """What configurations must share to train in one stack: every parameter but ``graph.k``."""
+    from .training import run_params
+
+    params = run_params(conf)
+    params.pop(VARYING, None)
+    return json.dumps(params, sort_keys=True)
+
+
+def members_of(conf: Mapping[str, Any]) -> int:
+    return int(conf["train"]["rounds"]) * int(conf["train"]["folds"])
+
+
+def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[list[int]]:
+    """Job indices grouped into stacks, in the sweep's order of first appearance.
+
+    Jobs with equal :func:`group_key` share a stack of at most ``max_members`` fold-models (a
+    configuration larger than that still gets a stack of its own). A group of one trains as
+    usual.
+    """
+    if int(max_members) < 1:
+        raise ValueError(f"hydra.launcher.max_members must be >= 1, got {max_members}")
+    by_key: dict[str, list[int]] = {}
+    for i, conf in enumerate(confs):
+        by_key.setdefault(group_key(conf), []).append(i)
+    groups = []
+    for jobs in by_key.values():
+        per_stack = max(1, int(max_members) // members_of(confs[jobs[0]]))
+        groups.extend(jobs[j : j + per_stack] for j in range(0, len(jobs), per_stack))
+    return groups
+
+
+def train_group(confs: Sequence[Mapping[str, Any]]) -> Any:
+    """Train the configurations ``confs`` (resolved, one :func:`group_key`) as one stack.
+
+    Their results go to :data:`tactilegcn.training.STACKED_RESULTS` under their config keys,
+    where :func:`tactilegcn.training.train` (the jobs, run next) finds and logs them. With
+    ``sweep.reuse`` a configuration that already has a FINISHED run is left out (its job copies
+    that run). Returns the group's checkpoint (None without), to be removed once the jobs have
+    logged their runs.
+    """
+    import mlflow
+
+    from .checks import check_config
+    from .graphs import load_graphs
+    from .tracking import setup_experiment
+    from .training import (
+        RESUMED_TAG,
+        STACK_TAG,
+        STACKED_RESULTS,
+        config_key,
+        cross_validate_group,
+        finished_run,
+        prepare,
+        resolve_device,
+        run_checkpoint,
+    )
+
+    confs = [prepare(c) for c in confs]
+    for conf in confs:
+        check_config(conf)
+    graphs = [load_graphs(int(c["graph"]["k"]), "train", c["graph"]["root"]) for c in confs]
+    keys = [config_key(c, g.meta["sources"]) for c, g in zip(confs, graphs, strict=True)]
+    chosen = list(range(len(confs)))
+    if (confs[0].get("sweep") or {}).get("reuse"):
+        experiment_id = setup_experiment(confs[0]["tracking"])
+        client = mlflow.MlflowClient()
+        chosen = [i for i in chosen if finished_run(client, experiment_id, keys[i]) is None]
+    chosen = [i for i in chosen if keys[i] not in keys[:i]]  # a configuration listed twice
+    if len(chosen) < 2:
+        return None  # nothing to stack: the jobs train (or reuse) one by one
+    conf = confs[chosen[0]]
+    ks = ",".join(str(confs[i]["graph"]["k"]) for i in chosen)
+    members = sum(members_of(confs[i]) for i in chosen)
+    group_id = hashlib.sha256(" ".join(keys[i] for i in chosen).encode()).hexdigest()
+    checkpoint = run_checkpoint(conf["train"], f"stack-{group_id}")
+    name = f"depth{conf['model']['depth']} k={ks}"
+    log.info("%s: %d configurations in one stack of %d fold-models", name, len(chosen), members)
+    results = cross_validate_group(
+        [graphs[i] for i in chosen],
+        conf["model"],
+        conf["train"],
+        resolve_device(str(conf["train"]["device"])),
+        progress=not os.environ.get("CI"),
+        checkpoint=checkpoint,
+        desc=f"stack {name}",
+    )
+    seconds = sum(r.seconds for r in results)
+    tags = {STACK_TAG: f"{name}: {len(chosen)} configurations, {members} members, {seconds:.1f} s"}
+    if checkpoint is not None and checkpoint.resumed_epoch:
+        tags[RESUMED_TAG] = str(checkpoint.resumed_epoch)
+    for i, result in zip(chosen, results, strict=True):
+        STACKED_RESULTS[keys[i]] = (result, tags)
+    log.info("%s: trained in %.1f s; logging its runs", name, seconds)
+    return checkpoint
+
+
+@contextlib.contextmanager
+def stacked_results() -> Iterator[None]:
+    """Results deposited by :func:`train_group` live until the block ends (the group's jobs)."""
+    from .training import STACKED_RESULTS
+
+    try:
+        yield
+    finally:
+        STACKED_RESULTS.clear()
