@@ -8,7 +8,7 @@ import copy
 import mlflow
 import pytest
 import torch
-from test_multirun import run_train
+from test_multirun import run_train, sweep_runs
 from test_stacked import ring_graph, split, toy_problem
 
 from tactilegcn.graphs import TactileGraphs, load_graphs
@@ -247,6 +247,9 @@ def test_a_sweep_gives_the_same_numbers_with_the_stacked_launcher(repo_root, gra
     assert "2 configurations in one stack of 10 fold-models" in out
     basic, stacked = (configuration_runs(tmp_path, n) for n in ("basic", "stacked"))
     assert sorted(basic) == sorted(stacked) == [(1, 0), (1, 3), (2, 0), (2, 3)]
+    parent, children = sweep_runs(tmp_path / "stacked")  # one parent, the 4 runs nested under it
+    assert parent.info.status == "FINISHED" and len(children) == 4
+    assert {r.data.tags["mlflow.parentRunId"] for r in children} == {parent.info.run_id}
     for point, (run, history) in stacked.items():
         alone, alone_history = basic[point]
         assert run.info.status == "FINISHED"

@@ -477,9 +477,12 @@ def train_stacked(
             gen.set_state(gen_state)
         first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
         prior_seconds = float(state["seconds"])
-        for saved, into in ((state["train_loss"], train_loss), (state["val_acc"], val_acc)):
-            into[:first_epoch] = saved.to(device=device, dtype=dtype)
-        val_pos[:first_epoch] = state["val_pos_rate"].to(device=device, dtype=dtype)
+        for key, into in (
+            ("train_loss", train_loss),
+            ("val_acc", val_acc),
+            ("val_pos_rate", val_pos),
+        ):
+            into[:first_epoch] = state[key].to(device=device, dtype=dtype)
         checkpoint.resumed_epoch, checkpoint.prior_seconds = first_epoch, prior_seconds
         log.info("resumed from %s after epoch %d of %d", checkpoint.path, first_epoch, epochs)
     start = time.perf_counter()

@@ -487,15 +487,6 @@ def _train(conf: dict[str, Any]) -> dict[str, float]:
     graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
     name = f"depth{mcfg['depth']}-k{gcfg['k']}"
     experiment_id = setup_experiment(conf["tracking"])
-    log.info(
-        "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
-        name,
-        tcfg["rounds"],
-        tcfg["folds"],
-        tcfg["epochs"],
-        "-".join(map(str, model_widths(mcfg))),
-        device,
-    )
     client = mlflow.MlflowClient()
     reap_dead_runs(client, experiment_id)
     tags = run_tags(conf, graphs, "configuration")
@@ -507,6 +498,16 @@ def _train(conf: dict[str, Any]) -> dict[str, float]:
     checkpoint = None if stacked else run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
     if stacked is not None:
         log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])
+    else:
+        log.info(
+            "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
+            name,
+            tcfg["rounds"],
+            tcfg["folds"],
+            tcfg["epochs"],
+            "-".join(map(str, model_widths(mcfg))),
+            device,
+        )
     with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
         try:
             mlflow.log_params(run_params(conf))
