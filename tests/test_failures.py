@@ -124,10 +124,18 @@ def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signu
     proc = start_train(repo_root, graph_root, tmp_path, "-m", "model.depth=1,2", "graph.k=0")
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     run = wait_for_training(uri, proc)
+    sent = time.time()
     proc.send_signal(signum)
-    assert proc.wait(timeout=120) == 130, proc.stderr.read()[-3000:]
+    code = proc.wait(timeout=120)
     client = mlflow.MlflowClient(uri)
     runs = {r.info.run_name: r for r in client.search_runs(["1"])}
+    # Seen once: exit 0 with an empty stderr. Say how long after the signal and in which state
+    # the runs were, to tell an ignored signal (the sweep ran on to its end) from anything else.
+    assert code == 130, (
+        f"exit {code} {time.time() - sent:.1f} s after {signum.name} (sent while "
+        f"{run.info.run_name} trained); runs: { {n: r.info.status for n, r in runs.items()} }; "
+        f"stderr: {proc.stderr.read()[-3000:]}"
+    )
     assert runs[run.info.run_name].info.status == "KILLED"
     assert runs["sweep"].info.status == "KILLED"
     assert "depth2-k0" not in runs  # the sweep stopped at its first configuration
