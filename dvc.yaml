@@ -23,7 +23,7 @@ stages:
       - src/tactilegcn/graphs.py
       - src/tactilegcn/schema.py
       - src/tactilegcn/sensor.py
-      - src/tactilegcn/resources
+      - src/tactilegcn/data/resources
     params:
       - data.files
       - graph.manual_symmetric
@@ -134,7 +134,7 @@ stages:
           cache: false
 
   # Classical models, the GCN and two graph ablations on the same folds and scalings;
-  # hyper-parameters chosen by object-grouped CV on the training objects (tactilegcn.baselines).
+  # hyper-parameters chosen by object-grouped CV on the training objects (tactilegcn.evaluation.baselines).
   baselines:
     cmd: python -m pipeline.baselines
     deps:

@@ -13,9 +13,9 @@ from pathlib import Path
 import hydra
 import torch
 
-from tactilegcn.checks import check_overrides, launchers
-from tactilegcn.config import ConfigError
-from tactilegcn.tracking import end_open_sweeps
+from tactilegcn.config.checks import check_overrides, launchers
+from tactilegcn.config.views import ConfigError
+from tactilegcn.tracking.store import end_open_sweeps
 
 
 def fail(exc: Exception) -> None:
@@ -26,9 +26,9 @@ def fail(exc: Exception) -> None:
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg) -> float:
-    from tactilegcn.graphs import CacheError
-    from tactilegcn.tracking import TrackingUnavailable
-    from tactilegcn.training import train
+    from tactilegcn.data.graphs import CacheError
+    from tactilegcn.tracking.store import TrackingUnavailable
+    from tactilegcn.training.cv import train
 
     try:
         return train(cfg)["val/acc_final"]

@@ -99,7 +99,7 @@ def main() -> None:
     import pandas as pd
     import torch
 
-    from tactilegcn.serving import COLUMNS, Predictor, readings_from_frame
+    from tactilegcn.tracking.serving import COLUMNS, Predictor, readings_from_frame
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--model", default="models:/tactilegcn-stability@champion")

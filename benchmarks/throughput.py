@@ -33,17 +33,17 @@ from pathlib import Path  # noqa: E402
 
 import torch.nn.functional as F  # noqa: E402
 
-from tactilegcn.folds import cv_folds  # noqa: E402
-from tactilegcn.graphs import load_graphs  # noqa: E402
-from tactilegcn.models import (  # noqa: E402
+from tactilegcn.training.folds import cv_folds  # noqa: E402
+from tactilegcn.data.graphs import load_graphs  # noqa: E402
+from tactilegcn.models.gcn import (  # noqa: E402
     StackedBackprop,
     StackedDenseGCN,
     TactileGCN,
     normalized_adjacency,
     widths_for_depth,
 )
-from tactilegcn.scaling import fit_stacked_scalers  # noqa: E402
-from tactilegcn.stacked import (  # noqa: E402
+from tactilegcn.training.scaling import fit_stacked_scalers  # noqa: E402
+from tactilegcn.training.loop import (  # noqa: E402
     _member_accuracy,
     _pad_indices,
     batch_schedule,

@@ -16,7 +16,7 @@ echo "ci-pipeline: scripts/repro.sh on a fresh clone took $((SECONDS - start)) s
 check_restored() {
   python - "$@" <<'PY'
 import json, os, sys, mlflow, pandas as pd, subprocess
-from tactilegcn.archive import cited_run_ids
+from tactilegcn.tracking.archive import cited_run_ids
 client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
 cited = [(path, rid) for path, ids in cited_run_ids("results").items() for rid in ids]
 assert len(cited) >= 5, cited
@@ -110,7 +110,7 @@ from pathlib import Path
 from urllib.parse import urlparse
 
 import mlflow
-from tactilegcn.archive import find_archives, read_archive
+from tactilegcn.tracking.archive import find_archives, read_archive
 
 def files(run):
     root = Path(urlparse(run.info.artifact_uri).path)

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tactilegcn.config import data_config
-from tactilegcn.download import fetch_dataset
+from tactilegcn.config.views import data_config
+from tactilegcn.data.download import fetch_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -96,8 +96,8 @@ def raw_dir(tmp_path_factory, mirror_dir: Path, project_params: dict) -> Path:
 @pytest.fixture(scope="session")
 def graph_root(raw_dir: Path, tmp_path_factory, project_params: dict) -> Path:
     """Graph caches for k = 0 and k = 3 built once per session from the downloaded data."""
-    from tactilegcn.config import graph_config
-    from tactilegcn.graphs import build_graph_caches
+    from tactilegcn.config.views import graph_config
+    from tactilegcn.data.graphs import build_graph_caches
 
     params = copy.deepcopy(project_params)
     params["data"]["raw_dir"] = str(raw_dir)

@@ -15,14 +15,14 @@ import pytest
 from mlflow.entities import Metric
 
 from tactilegcn import archive
-from tactilegcn.archive import (
+from tactilegcn.tracking.archive import (
     ArchiveError,
     cited_run_ids,
     export_runs,
     read_archive,
     restore_archives,
 )
-from tactilegcn.tracking import PARENT_TAG, setup_experiment
+from tactilegcn.tracking.store import PARENT_TAG, setup_experiment
 
 
 def tracking(tmp_path, name):

@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from tactilegcn import baselines
-from tactilegcn.config import ConfigError
-from tactilegcn.graphs import load_graphs
-from tactilegcn.models import normalized_adjacency
+from tactilegcn.config.views import ConfigError
+from tactilegcn.data.graphs import load_graphs
+from tactilegcn.models.gcn import normalized_adjacency
 
 FINGERS = ("ff", "mf", "th")
 COLUMNS = [f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25)]
@@ -125,7 +125,7 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
 ):
     import mlflow
 
-    from tactilegcn.report import baselines_frame, baselines_section
+    from tactilegcn.report.build import baselines_frame, baselines_section
 
     params = copy.deepcopy(project_params)
     params["data"]["raw_dir"] = str(raw_dir)
@@ -176,7 +176,7 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
 def test_report_names_a_missing_baselines_run(tmp_path, project_params):
     import mlflow
 
-    from tactilegcn.results import MissingRunError, write_json
+    from tactilegcn.tracking.summaries import MissingRunError, write_json
 
     write_json(tmp_path / "baselines" / "runs.json", {"parent_run_id": "0" * 32, "run_ids": {}})
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from test_failures import start_train
 
-from tactilegcn.checks import check_config, check_overrides, check_sweep, launchers
-from tactilegcn.config import ConfigError
+from tactilegcn.config.checks import check_config, check_overrides, check_sweep, launchers
+from tactilegcn.config.views import ConfigError
 
 LAUNCHERS = ("basic", "joblib", "slurm")
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tactilegcn.collapse import collapsed, majority_rate
+from tactilegcn.training.collapse import collapsed, majority_rate
 
 
 def test_majority_rate_hand_counts():

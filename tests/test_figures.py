@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tactilegcn.figures import (
+from tactilegcn.report.figures import (
     COLLAPSED_LABEL,
     _undirected_pairs,
     plot_accuracy_vs_depth,
@@ -18,9 +18,9 @@ from tactilegcn.figures import (
     plot_tactile_graph_3d,
     plot_training_curves,
 )
-from tactilegcn.graphs import edge_index_for
-from tactilegcn.paper import CONNECTIVITY, DEPTH_WIDTH
-from tactilegcn.sensor import taxel_coordinates_in
+from tactilegcn.data.graphs import edge_index_for
+from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH
+from tactilegcn.data.sensor import taxel_coordinates_in
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 BEST = "ours, best epoch (paper protocol)"

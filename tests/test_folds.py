@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from tactilegcn.folds import cv_folds
-from tactilegcn.scaling import fit_scaler, fit_stacked_scalers, grasp_features
+from tactilegcn.training.folds import cv_folds
+from tactilegcn.training.scaling import fit_scaler, fit_stacked_scalers, grasp_features
 
 
 @pytest.fixture

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-import tactilegcn.generalization as generalization
-from tactilegcn.generalization import generalize, score
-from tactilegcn.hydra_conf import compose_config
+import tactilegcn.evaluation.generalization as generalization
+from tactilegcn.evaluation.generalization import generalize, score
+from tactilegcn.config.compose import compose_config
 
 
 def test_score_against_hand_counts():

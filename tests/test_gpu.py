@@ -3,9 +3,9 @@
 import pytest
 import torch
 
-from tactilegcn.models import StackedDenseGCN, normalized_adjacency
-from tactilegcn.stacked import train_stacked
-from tactilegcn.training import resolve_device
+from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency
+from tactilegcn.training.loop import train_stacked
+from tactilegcn.training.cv import resolve_device
 
 pytestmark = pytest.mark.gpu
 

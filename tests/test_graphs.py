@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from tactilegcn.cli import main
-from tactilegcn.graphs import build_knn_edges, edge_index_for, load_graphs, manual_edge_index
-from tactilegcn.sensor import taxel_coordinates_in
+from tactilegcn.data.graphs import build_knn_edges, edge_index_for, load_graphs, manual_edge_index
+from tactilegcn.data.sensor import taxel_coordinates_in
 
 
 def reference_edges(reference_dir) -> list[tuple[int, int]]:

@@ -5,7 +5,7 @@ import torch
 from torch_geometric.data import Batch, Data
 from torch_geometric.nn import GCNConv
 
-from tactilegcn.models import (
+from tactilegcn.models.gcn import (
     PAPER_WIDTHS,
     StackedBackprop,
     StackedDenseGCN,
@@ -127,7 +127,7 @@ def test_normalized_adjacency_rejects_bad_input() -> None:
 
 
 def graphs() -> dict[str, torch.Tensor]:
-    from tactilegcn.graphs import edge_index_for
+    from tactilegcn.data.graphs import edge_index_for
 
     gen = torch.Generator().manual_seed(1)
     return {
@@ -328,7 +328,7 @@ def test_kaiming_init_is_he_uniform_and_keeps_a_deep_relu_stack_alive() -> None:
     assert stacked.lin1_weight.abs().max() <= 1 / math.sqrt(NUM_NODES * 64)
     # the point of it: z-scored inputs through 10 ReLU layers on the tactile k = 0 graph keep
     # their scale with kaiming and fade by orders of magnitude with glorot
-    from tactilegcn.graphs import manual_edge_index
+    from tactilegcn.data.graphs import manual_edge_index
 
     adj = normalized_adjacency(manual_edge_index(), NUM_NODES)
     x = torch.randn(64, 32, NUM_NODES, 3, generator=torch.Generator().manual_seed(1))

@@ -1,4 +1,4 @@
-"""The paper's published numbers in ``tactilegcn.paper`` equal what its LaTeX source says."""
+"""The paper's published numbers in ``tactilegcn.report.paper`` equal what its LaTeX source says."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from tactilegcn.config import ORIENTATIONS
-from tactilegcn.paper import (
+from tactilegcn.config.views import ORIENTATIONS
+from tactilegcn.report.paper import (
     BEST_VALIDATION_ACC,
     CONNECTIVITY,
     DATASET,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from tactilegcn.frozen import load_search, recipe_mismatches
-from tactilegcn.hydra_conf import compose_config
-from tactilegcn.trials import RECIPE_KEYS
+from tactilegcn.report.frozen import load_search, recipe_mismatches
+from tactilegcn.config.compose import compose_config
+from tactilegcn.tracking.trials import RECIPE_KEYS
 
 
 def test_base_recipe_is_the_search_winner(repo_root):

@@ -8,8 +8,8 @@ import json
 import mlflow
 import pytest
 
-from tactilegcn.report import build_report
-from tactilegcn.results import MissingRunError, write_json, write_sweep_summary
+from tactilegcn.report.build import build_report
+from tactilegcn.tracking.summaries import MissingRunError, write_json, write_sweep_summary
 
 ACC = {1: 0.81, 2: 0.83, 5: 0.86}  # made-up accuracies for the store
 COLLAPSED = {(2, 0): 1}  # made-up: one of depth 2's five fold-models collapsed

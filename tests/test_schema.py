@@ -7,8 +7,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from tactilegcn.config import data_config
-from tactilegcn.schema import SchemaError, read_grasps
+from tactilegcn.config.views import data_config
+from tactilegcn.data.schema import SchemaError, read_grasps
 
 # The paper's dataset table (Table "Summary of the extended BioTacSp dataset"): stable, slippery.
 PAPER_TABLE = {

@@ -12,7 +12,7 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from tactilegcn.schema import COLUMNS, READING_COLUMNS, SchemaError, read_grasps  # noqa: E402
+from tactilegcn.data.schema import COLUMNS, READING_COLUMNS, SchemaError, read_grasps  # noqa: E402
 
 HEADER = ",".join(COLUMNS)
 
@@ -136,8 +136,8 @@ def test_a_damaged_graph_cache_is_refused_by_path_and_rebuilt(
 ):
     import shutil
 
-    from tactilegcn.config import data_config, graph_config
-    from tactilegcn.graphs import CacheError, build_graph_caches, cache_path, load_graphs
+    from tactilegcn.config.views import data_config, graph_config
+    from tactilegcn.data.graphs import CacheError, build_graph_caches, cache_path, load_graphs
 
     root = tmp_path / "graphs"
     shutil.copytree(graph_root, root)

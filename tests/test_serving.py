@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tactilegcn.hydra_conf import compose_config
-from tactilegcn.serving import COLUMNS, InputError, readings_from_frame
+from tactilegcn.config.compose import compose_config
+from tactilegcn.tracking.serving import COLUMNS, InputError, readings_from_frame
 
 
 def test_readings_are_the_csv_columns_by_finger(raw_dir):
@@ -57,7 +57,7 @@ def predict(repo_root, store, *args):
 def test_registered_champion_predicts_what_its_run_logged(
     repo_root, graph_root, raw_dir, tmp_path, monkeypatch
 ):
-    from tactilegcn.generalization import generalize
+    from tactilegcn.evaluation.generalization import generalize
 
     store = f"sqlite:///{tmp_path}/mlflow.db"
     monkeypatch.setenv("CI", "true")
@@ -124,7 +124,7 @@ def test_registered_champion_predicts_what_its_run_logged(
 
     # the stage's archive, restored into an empty store (a fresh clone): same run id, and the
     # champion there predicts exactly what the original predicted
-    from tactilegcn.archive import FILENAME, restore_archives
+    from tactilegcn.tracking.archive import FILENAME, restore_archives
 
     fresh = f"sqlite:///{tmp_path}/fresh.db"
     monkeypatch.delenv("MLFLOW_TRACKING_URI")
@@ -158,7 +158,7 @@ def test_mlflow_models_serve_answers_like_predict(
     import time
     import urllib.request
 
-    from tactilegcn.generalization import generalize
+    from tactilegcn.evaluation.generalization import generalize
 
     store = f"sqlite:///{tmp_path}/mlflow.db"
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}

@@ -11,12 +11,12 @@ import torch
 from test_multirun import run_train, sweep_runs
 from test_stacked import ring_graph, split, toy_problem
 
-from tactilegcn.graphs import TactileGraphs, load_graphs
-from tactilegcn.hydra_conf import compose_config
-from tactilegcn.models import StackedDenseGCN, normalized_adjacency
-from tactilegcn.stack_groups import plan_groups
-from tactilegcn.stacked import Checkpoint, batch_schedule, block_schedule, train_stacked
-from tactilegcn.training import (
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.config.compose import compose_config
+from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency
+from tactilegcn.tracking.stack_groups import plan_groups
+from tactilegcn.training.loop import Checkpoint, batch_schedule, block_schedule, train_stacked
+from tactilegcn.training.cv import (
     MemberBlock,
     cross_validate,
     cross_validate_group,

@@ -5,8 +5,8 @@ import torch
 import torch.nn.functional as F
 from torch_geometric.data import Batch, Data
 
-from tactilegcn.models import StackedDenseGCN, TactileGCN, normalized_adjacency
-from tactilegcn.stacked import (
+from tactilegcn.models.gcn import StackedDenseGCN, TactileGCN, normalized_adjacency
+from tactilegcn.training.loop import (
     StackedHistory,
     batch_schedule,
     clip_member_grad_norms_,

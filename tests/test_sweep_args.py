@@ -2,7 +2,7 @@
 
 import pytest
 
-from tactilegcn.sweep_args import expand_ranges
+from tactilegcn.config.overrides import expand_ranges
 
 
 def test_inclusive_range():

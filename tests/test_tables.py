@@ -2,8 +2,8 @@
 
 import pandas as pd
 
-from tactilegcn.config import data_config
-from tactilegcn.tables import (
+from tactilegcn.config.views import data_config
+from tactilegcn.report.tables import (
     connectivity_table,
     dataset_mismatches,
     dataset_table,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import mlflow
 import pytest
 
-from tactilegcn.hydra_conf import compose_config
-from tactilegcn.training import train
+from tactilegcn.config.compose import compose_config
+from tactilegcn.training.cv import train
 
 
 @pytest.fixture
@@ -91,7 +91,7 @@ def test_grouped_cv_runs_and_is_logged(ci_config, tmp_path, monkeypatch, graph_r
     assert run.data.params["train.cv"] == "grouped"
     import pandas as pd
 
-    from tactilegcn.graphs import load_graphs
+    from tactilegcn.data.graphs import load_graphs
 
     objects = pd.Series(load_graphs(0, "train", graph_root).objects)
     client = mlflow.MlflowClient()

@@ -10,8 +10,8 @@ import sys
 import mlflow
 import pytest
 
-from tactilegcn.results import MissingRunError
-from tactilegcn.trials import (
+from tactilegcn.tracking.summaries import MissingRunError
+from tactilegcn.tracking.trials import (
     RECIPE_KEYS,
     rank_recipes,
     read_trials,

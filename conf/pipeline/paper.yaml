@@ -21,7 +21,7 @@ report_dir: reports
 # numbers. On a GPU use jobs: 1, threads_per_job: 0 (torch's default).
 jobs: 2
 threads_per_job: 1
-# Baselines stage (tactilegcn.baselines): classical models on the 72 readings, the GCN and two
+# Baselines stage (tactilegcn.evaluation.baselines): classical models on the 72 readings, the GCN and two
 # graph ablations; hyper-parameters and scaling chosen by grouped CV on training objects only.
 baselines:
   methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]

@@ -11,10 +11,10 @@ import logging
 import sys
 from collections.abc import Callable, Sequence
 
-from .config import ConfigError, data_config, graph_config, load_params
-from .download import DownloadError, fetch_dataset, progress_enabled
-from .results import MissingRunError
-from .schema import SchemaError
+from tactilegcn.config.views import ConfigError, data_config, graph_config, load_params
+from tactilegcn.data.download import DownloadError, fetch_dataset, progress_enabled
+from tactilegcn.tracking.summaries import MissingRunError
+from tactilegcn.data.schema import SchemaError
 
 log = logging.getLogger("tactilegcn")
 
@@ -26,26 +26,26 @@ def _download(args: argparse.Namespace) -> None:
 
 
 def _graphs(args: argparse.Namespace) -> None:
-    from .graphs import build_graph_caches  # torch import only where needed
+    from tactilegcn.data.graphs import build_graph_caches  # torch import only where needed
 
     params = load_params(args.params)
     build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())
 
 
 def _generalize(args: argparse.Namespace) -> None:
-    from .generalization import generalize
+    from tactilegcn.evaluation.generalization import generalize
 
     generalize(load_params(args.params))
 
 
 def _baselines(args: argparse.Namespace) -> None:
-    from .baselines import run_baselines
+    from tactilegcn.evaluation.baselines import run_baselines
 
     run_baselines(load_params(args.params))
 
 
 def _predict(args: argparse.Namespace) -> None:
-    from .serving import predict_csv
+    from tactilegcn.tracking.serving import predict_csv
 
     result = predict_csv(args.model, args.input, args.output)
     where = args.output or "stdout"
@@ -58,8 +58,8 @@ def _predict(args: argparse.Namespace) -> None:
 def _restore_runs(args: argparse.Namespace) -> None:
     import os
 
-    from .archive import cited_run_ids, find_archives, restore_archives
-    from .tracking import tracking_uri
+    from tactilegcn.tracking.archive import cited_run_ids, find_archives, restore_archives
+    from tactilegcn.tracking.store import tracking_uri
 
     params = load_params(args.params)
     results_dir = args.results or str(params["pipeline"]["results_dir"])
@@ -93,13 +93,13 @@ def _restore_runs(args: argparse.Namespace) -> None:
 
 
 def _report(args: argparse.Namespace) -> None:
-    from .report import build_report
+    from tactilegcn.report.build import build_report
 
     build_report(load_params(args.params))
 
 
 def _recipe_winner(args: argparse.Namespace) -> None:
-    from .trials import RECIPE_KEYS, winner_overrides
+    from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
 
     keys = args.keys or list(RECIPE_KEYS)
     unknown = sorted(set(keys) - set(RECIPE_KEYS))
@@ -109,7 +109,7 @@ def _recipe_winner(args: argparse.Namespace) -> None:
 
 
 def _export_params(args: argparse.Namespace) -> None:
-    from .hydra_conf import write_params
+    from tactilegcn.config.compose import write_params
 
     write_params(args.config_dir, args.params, args.overrides)
     log.info("wrote %s from %s %s", args.params, args.config_dir, " ".join(args.overrides))
@@ -189,9 +189,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         from mlflow.exceptions import MlflowException
 
-        from .archive import ArchiveError
-        from .graphs import CacheError
-        from .serving import InputError
+        from tactilegcn.tracking.archive import ArchiveError
+        from tactilegcn.data.graphs import CacheError
+        from tactilegcn.tracking.serving import InputError
 
         if not isinstance(exc, (ArchiveError, CacheError, InputError, MlflowException)):
             raise

@@ -1,6 +1,6 @@
 """``hydra/launcher=stacked``: a multirun's configurations that differ only in ``graph.k`` train
 as one stack of fold-models, then each job logs its own MLflow run (see
-:mod:`tactilegcn.stack_groups`). Jobs run in this process, one stack after another::
+:mod:`tactilegcn.tracking.stack_groups`). Jobs run in this process, one stack after another::
 
     python train.py -m hydra/launcher=stacked train=authors graph.k=0,1,3,5,7,9,11,13,15,17,19,21,23
     python train.py -m hydra/launcher=stacked hydra.launcher.max_members=300 ...
@@ -65,9 +65,9 @@ class StackedLauncher(Launcher):
     def launch(
         self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
     ) -> Sequence[JobReturn]:
-        from tactilegcn.config import ConfigError
-        from tactilegcn.graphs import CacheError
-        from tactilegcn.stack_groups import plan_groups, stacked_results, train_group
+        from tactilegcn.config.views import ConfigError
+        from tactilegcn.data.graphs import CacheError
+        from tactilegcn.tracking.stack_groups import plan_groups, stacked_results, train_group
 
         setup_globals()
         assert self.config is not None and self.hydra_context is not None

@@ -321,8 +321,8 @@ class MlflowSweepCallback(Callback):
         import mlflow
         from omegaconf import OmegaConf
 
-        from .checks import check_sweep
-        from .config import ConfigError
+        from tactilegcn.config.checks import check_sweep
+        from tactilegcn.config.views import ConfigError
 
         tracking = config.tracking
         # the multirun's own overrides, sweep lists included (HydraConfig is not set up yet)
@@ -356,8 +356,8 @@ class MlflowSweepCallback(Callback):
     def _end(self, config: Any) -> None:
         import mlflow
 
-        from .results import write_sweep_summary
-        from .trials import write_trials_summary
+        from tactilegcn.tracking.summaries import write_sweep_summary
+        from tactilegcn.tracking.trials import write_trials_summary
 
         if self._run_id is None:
             return
@@ -383,7 +383,7 @@ class MlflowSweepCallback(Callback):
             os.environ.pop(PARENT_RUN_ENV, None)
             self._run_id = None
         if config.sweep.summary:
-            from .archive import FILENAME, export_runs
+            from tactilegcn.tracking.archive import FILENAME, export_runs
 
             # the finished parent and its configuration runs, restorable into a fresh clone's store
             export_runs(client, [run_id], Path(str(config.sweep.summary)) / FILENAME)

@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from tactilegcn.models import StackedBackprop, StackedDenseGCN
+from tactilegcn.models.gcn import StackedBackprop, StackedDenseGCN
 
 log = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """The frozen stages' results as the report reads them: the recipe search, the authors' protocol.
 
 Both stages are long measurements that ``dvc repro`` never reruns (``frozen: true``). When they
-ran, their sweeps wrote summaries from their MLflow runs (:mod:`tactilegcn.trials`) into
+ran, their sweeps wrote summaries from their MLflow runs (:mod:`tactilegcn.tracking.trials`) into
 ``results/``, which is committed; those files are the record the report renders, so it renders
 the same on a fresh clone whose MLflow store never saw the runs.
 """
@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .results import MissingRunError, read_json
-from .trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
+from tactilegcn.tracking.summaries import MissingRunError, read_json
+from tactilegcn.tracking.trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 
 SEARCH_STAGES = ("a", "a23", "b", "b23", "b1", "b1_23")  # results/recipe_search/<stage>
 SEARCH_DIR = "recipe_search"

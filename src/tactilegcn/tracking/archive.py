@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from .files import atomic_path
-from .tracking import PARENT_TAG
+from tactilegcn.tracking.store import PARENT_TAG
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +81,7 @@ def _models(client: Any, run_id: str) -> list[dict[str, Any]]:
     """Registered versions made from this run: name, aliases and the model's bundle file."""
     import mlflow
 
-    from .serving import BUNDLE
+    from tactilegcn.tracking.serving import BUNDLE
 
     out = []
     for found in client.search_model_versions(f"run_id = '{run_id}'"):
@@ -303,7 +303,7 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
 def _log_artifacts(client: Any, run: Mapping) -> None:
     from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
 
-    from .training import learning_curve_figure
+    from tactilegcn.training.cv import learning_curve_figure
 
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
     curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
@@ -327,7 +327,7 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
     """Log the archived bundle as the run's pyfunc model again and register it; its version."""
     import mlflow
 
-    from .serving import BUNDLE, log_bundle
+    from tactilegcn.tracking.serving import BUNDLE, log_bundle
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / BUNDLE
@@ -345,7 +345,7 @@ def restore_archives(paths: Sequence[str | Path], tracking: Mapping[str, Any]) -
     import mlflow
     from mlflow.exceptions import MlflowException
 
-    from .tracking import setup_experiment, tracking_uri
+    from tactilegcn.tracking.store import setup_experiment, tracking_uri
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     uri = tracking_uri(tracking)

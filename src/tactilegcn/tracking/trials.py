@@ -1,7 +1,7 @@
 """Sweeps summarised run by run ("trials"): the recipe search and the authors'-protocol runs.
 
 The depth and connectivity sweeps have one run per (depth, k) and are summarised as points
-(:mod:`tactilegcn.results`). A recipe search has many runs per (depth, k), one per training
+(:mod:`tactilegcn.tracking.summaries`). A recipe search has many runs per (depth, k), one per training
 recipe, so its summary keeps every run as a row of ``trials.csv`` with the recipe it used (read
 back from the run's MLflow params), and ranks the recipes: a recipe's score is its mean
 ``val/acc_final`` over the (depth, k) probes it was tried at, and a recipe with a collapsed
@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 from .files import atomic_path
-from .results import MissingRunError, child_runs, read_json, write_json
+from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, write_json
 
 #: The train.* keys that make up a training recipe (everything but the budget and the seed).
 RECIPE_KEYS = (

@@ -16,7 +16,7 @@ AXES = ("x", "y", "z")
 
 
 def _read_resource(name: str) -> list[dict[str, str]]:
-    with resources.files("tactilegcn").joinpath("resources", name).open(newline="") as fh:
+    with resources.files("tactilegcn.data").joinpath("resources", name).open(newline="") as fh:
         return list(csv.DictReader(fh))
 
 

@@ -18,10 +18,10 @@ import numpy as np
 import torch
 from torch_geometric.data import Data, Dataset
 
-from .config import DataConfig, GraphConfig
+from tactilegcn.config.views import DataConfig, GraphConfig
 from .files import atomic_path, sha256_file
-from .schema import read_grasps
-from .sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
+from tactilegcn.data.schema import read_grasps
+from tactilegcn.data.sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import DataFile
+from tactilegcn.config.views import DataFile
 
 FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node feature columns 0, 1, 2
 NUM_TAXELS = 24

@@ -32,7 +32,7 @@ VARYING = "graph.k"
 
 def group_key(conf: Mapping[str, Any]) -> str:
     """What configurations must share to train in one stack: every parameter but ``graph.k``."""
-    from .training import run_params
+    from tactilegcn.training.cv import run_params
 
     params = run_params(conf)
     params.pop(VARYING, None)
@@ -73,10 +73,10 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Any:
     """
     import mlflow
 
-    from .checks import check_config
-    from .graphs import load_graphs
-    from .tracking import setup_experiment
-    from .training import (
+    from tactilegcn.config.checks import check_config
+    from tactilegcn.data.graphs import load_graphs
+    from tactilegcn.tracking.store import setup_experiment
+    from tactilegcn.training.cv import (
         RESUMED_TAG,
         STACK_TAG,
         STACKED_RESULTS,
@@ -130,7 +130,7 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Any:
 @contextlib.contextmanager
 def stacked_results() -> Iterator[None]:
     """Results deposited by :func:`train_group` live until the block ends (the group's jobs)."""
-    from .training import STACKED_RESULTS
+    from tactilegcn.training.cv import STACKED_RESULTS
 
     try:
         yield

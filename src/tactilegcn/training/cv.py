@@ -19,12 +19,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from .collapse import collapsed, majority_rate
-from .folds import Fold, cv_folds
-from .graphs import TactileGraphs, load_graphs
-from .models import StackedDenseGCN, normalized_adjacency, widths_for_depth
-from .scaling import fit_stacked_scalers, grasp_features
-from .stacked import Checkpoint, StackedHistory, train_stacked
+from tactilegcn.training.collapse import collapsed, majority_rate
+from tactilegcn.training.folds import Fold, cv_folds
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency, widths_for_depth
+from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
+from tactilegcn.training.loop import Checkpoint, StackedHistory, train_stacked
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +51,7 @@ class CVResult:
 
     @property
     def collapsed(self) -> np.ndarray:
-        """[members] bool: fold-models that collapsed (:mod:`tactilegcn.collapse`)."""
+        """[members] bool: fold-models that collapsed (:mod:`tactilegcn.training.collapse`)."""
         return collapsed(
             self.history.val_acc[-1].numpy(), self.history.val_pos_rate[-1].numpy(), self.majority
         )
@@ -349,7 +349,7 @@ NOT_IN_KEY = (
 
 def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
     """Tags of a training run: what it is, the profile, the code and the data it used."""
-    from .tracking import PARENT_RUN_ENV, PARENT_TAG, git_commit, process_tags
+    from tactilegcn.tracking.store import PARENT_RUN_ENV, PARENT_TAG, git_commit, process_tags
 
     tags = {
         **process_tags(),
@@ -395,7 +395,7 @@ def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
 
 STACK_TAG = "tactilegcn.stacked_with"  # trained in one stack with other configurations
 #: Results of configurations trained together by the stacked launcher
-#: (:mod:`tactilegcn.stack_groups`), by config key, with the tags their runs get; :func:`train`
+#: (:mod:`tactilegcn.tracking.stack_groups`), by config key, with the tags their runs get; :func:`train`
 #: logs one of these instead of training when its configuration's key is here.
 STACKED_RESULTS: dict[str, tuple[CVResult, dict[str, str]]] = {}
 
@@ -420,8 +420,8 @@ def reuse_finished_run(
     with the original's params, metric histories and artifacts, so the sweep's summary lists it
     like a trained one and nothing is trained again.
     """
-    from .archive import copy_run
-    from .results import SUMMARY
+    from tactilegcn.tracking.archive import copy_run
+    from tactilegcn.tracking.summaries import SUMMARY
 
     source = finished_run(client, experiment_id, tags[CONFIG_KEY_TAG])
     if source is None:
@@ -448,7 +448,7 @@ def run_checkpoint(train_cfg: Mapping[str, Any], key: str) -> Checkpoint | None:
 
 def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
     """The resolved config, flattened, as MLflow params."""
-    from .tracking import flatten
+    from tactilegcn.tracking.store import flatten
 
     # data.files is identity (tagged as checksums); pipeline/sweep describe the caller, not the run
     params = flatten({k: v for k, v in conf.items() if k not in ("data", "pipeline", "sweep")})
@@ -468,8 +468,8 @@ def prepare(cfg: Any) -> dict[str, Any]:
 
 def train(cfg: Any) -> dict[str, float]:
     """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
-    from .checks import check_config
-    from .tracking import server_errors_named, tracking_uri
+    from tactilegcn.config.checks import check_config
+    from tactilegcn.tracking.store import server_errors_named, tracking_uri
 
     conf = prepare(cfg)
     check_config(conf)  # a bad value stops here: no run is created
@@ -480,7 +480,7 @@ def train(cfg: Any) -> dict[str, float]:
 def _train(conf: dict[str, Any]) -> dict[str, float]:
     import mlflow
 
-    from .tracking import reap_dead_runs, setup_experiment
+    from tactilegcn.tracking.store import reap_dead_runs, setup_experiment
 
     tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
     device = resolve_device(str(tcfg["device"]))
@@ -542,7 +542,7 @@ def _log_results(run_id: str, conf: dict, result: CVResult, summary: dict[str, f
     import mlflow
     import yaml
 
-    from .tracking import log_metric_series
+    from tactilegcn.tracking.store import log_metric_series
 
     client = mlflow.MlflowClient()
     acc, loss = result.history.val_acc.numpy(), result.history.train_loss.numpy()

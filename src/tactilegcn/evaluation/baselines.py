@@ -2,7 +2,7 @@
 
 Every method sees the same data the GCN sees (the 72 readings of a grasp: index finger
 electrodes 1..24, then middle, then thumb, as the CSV columns), the same folds and the same
-scaling options (:mod:`tactilegcn.scaling`, fitted on training parts only):
+scaling options (:mod:`tactilegcn.training.scaling`, fitted on training parts only):
 
 * classical (scikit-learn, on the 72 flattened, scaled readings): ``logreg``, ``svm_rbf``,
   ``random_forest``, ``hist_gb``, ``mlp``;
@@ -46,12 +46,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from .config import ORIENTATIONS, ConfigError
-from .folds import Fold, cv_folds
-from .generalization import POSITIVE_LABEL, score
-from .graphs import load_graphs
-from .results import write_json
-from .scaling import apply_scaler, check_method, fit_scaler, grasp_features
+from tactilegcn.config.views import ORIENTATIONS, ConfigError
+from tactilegcn.training.folds import Fold, cv_folds
+from tactilegcn.evaluation.generalization import POSITIVE_LABEL, score
+from tactilegcn.data.graphs import load_graphs
+from tactilegcn.tracking.summaries import write_json
+from tactilegcn.training.scaling import apply_scaler, check_method, fit_scaler, grasp_features
 
 log = logging.getLogger(__name__)
 
@@ -319,8 +319,8 @@ def gcn_edge_index(k: int | None, graph_root: str | Path) -> torch.Tensor:
 def _run_gcn(
     method: str, data: Data, cfg: Mapping[str, Any], device: torch.device
 ) -> dict[str, Any]:
-    from .collapse import collapsed, majority_rate
-    from .training import fit_members
+    from tactilegcn.training.collapse import collapsed, majority_rate
+    from tactilegcn.training.cv import fit_members
 
     b, tcfg = cfg["baselines"], dict(cfg["train"])
     seed, n_folds, rounds = int(tcfg["seed"]), int(tcfg["folds"]), int(b["rounds"])
@@ -462,8 +462,8 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
     import mlflow
 
-    from .tracking import PARENT_TAG, git_commit, log_metric_series, setup_experiment
-    from .training import resolve_device
+    from tactilegcn.tracking.store import PARENT_TAG, git_commit, log_metric_series, setup_experiment
+    from tactilegcn.training.cv import resolve_device
 
     cfg = dict(params)
     b = cfg["pipeline"]["baselines"]
@@ -541,7 +541,7 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
-    from .archive import FILENAME, export_runs
+    from tactilegcn.tracking.archive import FILENAME, export_runs
 
     export_runs(client, [pid], out_dir / FILENAME)
     return details
@@ -570,7 +570,7 @@ def load_results(client: Any, results_dir: str | Path) -> BaselineResults | None
     Raises:
         MissingRunError: a run (or its artifact) named there is not in the store.
     """
-    from .results import MissingRunError, read_json
+    from tactilegcn.tracking.summaries import MissingRunError, read_json
 
     path = Path(results_dir) / "baselines" / "runs.json"
     if not path.is_file():

@@ -20,9 +20,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .config import DataConfig, DataFile
+from tactilegcn.config.views import DataConfig, DataFile
 from .files import atomic_path, sha256_file
-from .schema import SchemaError, read_grasps
+from tactilegcn.data.schema import SchemaError, read_grasps
 
 log = logging.getLogger(__name__)
 

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError
+from tactilegcn.config.views import ConfigError
 
 K_MAX = 23  # 24 electrodes: k = 23 is the complete graph
 DEPTH_MAX = 10  # the width schedule's length (conf/model/gcn.yaml)
@@ -56,10 +56,10 @@ def _one_of(names: Sequence[str]) -> Callable[[Any], str | None]:
 
 def rules() -> dict[str, Callable[[Any], str | None]]:
     """Field -> check (None when the value is allowed, else what is allowed)."""
-    from .folds import CV_METHODS
-    from .models import INITS
-    from .scaling import METHODS
-    from .stacked import SCHEDULES
+    from tactilegcn.training.folds import CV_METHODS
+    from tactilegcn.models.gcn import INITS
+    from tactilegcn.training.scaling import METHODS
+    from tactilegcn.training.loop import SCHEDULES
 
     return {
         "model.depth": _int_in(1, DEPTH_MAX),
@@ -104,7 +104,7 @@ def check_overrides(argv: Iterable[str], launcher_names: Sequence[str]) -> list[
     Values that are Hydra functions (``range(…)``, ``choice(…)``) or interpolations pass through
     to Hydra; the composed config is checked again (:func:`check_config`).
     """
-    from .sweep_args import expand_ranges
+    from tactilegcn.config.overrides import expand_ranges
 
     checks = rules()
     out = []

@@ -101,7 +101,7 @@ class Predictor:
     def __init__(self, payload: Mapping[str, Any]):
         import torch
 
-        from .models import StackedDenseGCN
+        from tactilegcn.models.gcn import StackedDenseGCN
 
         self.model = StackedDenseGCN(**payload["arch"])
         self.model.load_state_dict(payload["state_dict"])
@@ -120,7 +120,7 @@ class Predictor:
     def p_slip(self, readings: np.ndarray) -> np.ndarray:
         """Ensemble slip probability for raw readings [N, 24, 3]."""
         torch = self._torch
-        from .scaling import grasp_features
+        from tactilegcn.training.scaling import grasp_features
 
         with torch.no_grad():
             feats = grasp_features(torch.as_tensor(readings), self.scaling)

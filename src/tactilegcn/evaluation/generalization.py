@@ -18,11 +18,11 @@ import numpy as np
 import torch
 from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_fscore_support
 
-from .config import ORIENTATIONS
-from .graphs import TactileGraphs, load_graphs
-from .results import write_json
-from .serving import log_and_register
-from .training import fit_members, prepare, resolve_device, run_params, run_tags
+from tactilegcn.config.views import ORIENTATIONS
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.tracking.summaries import write_json
+from tactilegcn.tracking.serving import log_and_register
+from tactilegcn.training.cv import fit_members, prepare, resolve_device, run_params, run_tags
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ def generalize(cfg: Any) -> dict[str, Any]:
     """
     import mlflow
 
-    from .tracking import log_metric_series, setup_experiment
+    from tactilegcn.tracking.store import log_metric_series, setup_experiment
 
     conf = prepare(cfg)
     gen = conf["pipeline"]["generalization"]
@@ -156,7 +156,7 @@ def generalize(cfg: Any) -> dict[str, Any]:
             client.log_artifacts(run.info.run_id, tmp)
     out = Path(conf["pipeline"]["results_dir"]) / "generalization" / "metrics.json"
     write_json(out, payload)
-    from .archive import FILENAME, export_runs
+    from tactilegcn.tracking.archive import FILENAME, export_runs
 
     export_runs(mlflow.MlflowClient(), [payload["run_id"]], out.parent / FILENAME)
     for group, entry in results.items():

@@ -16,12 +16,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from . import paper
-from .config import data_config, graph_config
+from tactilegcn.report.build import paper
+from tactilegcn.config.views import data_config, graph_config
 from .files import atomic_path
-from .frozen import AuthorsResults, SearchResults, load_authors, load_search, recipe_mismatches
-from .results import MissingRunError, child_runs, read_json, sweep_points, write_json
-from .tables import (
+from tactilegcn.report.frozen import AuthorsResults, SearchResults, load_authors, load_search, recipe_mismatches
+from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, sweep_points, write_json
+from tactilegcn.report.tables import (
     authors_table,
     connectivity_table,
     dataset_mismatches,
@@ -34,7 +34,7 @@ from .tables import (
     to_markdown,
     write_table,
 )
-from .trials import RECIPE_BUDGET_S
+from tactilegcn.tracking.trials import RECIPE_BUDGET_S
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
     """This pipeline run's results, read from MLflow."""
     import mlflow
 
-    from .tracking import tracking_uri
+    from tactilegcn.tracking.store import tracking_uri
 
     results = Path(params["pipeline"]["results_dir"])
     client = mlflow.MlflowClient(tracking_uri(params["tracking"]))
@@ -118,18 +118,18 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table and figure into ``pipeline.report_dir``; returns the headline metrics."""
     import mlflow
 
-    from .baselines import load_results as load_baselines
-    from .figures import (
+    from tactilegcn.evaluation.baselines import load_results as load_baselines
+    from tactilegcn.report.figures import (
         plot_accuracy_vs_depth,
         plot_accuracy_vs_k,
         plot_sample_graphs,
         plot_tactile_graph_3d,
         plot_training_curves,
     )
-    from .graphs import edge_index_for
-    from .schema import read_grasps
-    from .sensor import taxel_coordinates_in
-    from .tracking import git_commit, tracking_uri
+    from tactilegcn.data.graphs import edge_index_for
+    from tactilegcn.data.schema import read_grasps
+    from tactilegcn.data.sensor import taxel_coordinates_in
+    from tactilegcn.tracking.store import git_commit, tracking_uri
 
     found = collect(params)  # first: fail before writing anything
     results_dir = params["pipeline"]["results_dir"]
@@ -186,7 +186,7 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
 
     base_frame = None
     if baselines is not None:
-        from .figures import plot_baselines
+        from tactilegcn.report.figures import plot_baselines
 
         base_frame = baselines_frame(baselines)
         write_table(base_frame, tables / "baselines")
@@ -472,7 +472,7 @@ def baseline_drift(data: Any) -> dict[str, float]:
     The sensor's baseline (its mean reading) shifts between recording sessions; this is how far
     each orientation's test session sits from its training session, per finger.
     """
-    from .schema import read_grasps
+    from tactilegcn.data.schema import read_grasps
 
     means = {}
     for f in (*data.files_of("train"), *data.files_of("test")):
@@ -500,7 +500,7 @@ def baselines_frame(b: Any):
     """Method x (random CV, grouped CV, test per orientation, test all) from the MLflow runs."""
     import pandas as pd
 
-    from .baselines import TEST_GROUPS
+    from tactilegcn.evaluation.baselines import TEST_GROUPS
 
     rows = []
     for method in b.run_ids:
@@ -539,7 +539,7 @@ def baselines_test_frame(b: Any):
     the confusion matrix (tn, fp, fn, tp; slip is the positive class)."""
     import pandas as pd
 
-    from .baselines import TEST_GROUPS
+    from tactilegcn.evaluation.baselines import TEST_GROUPS
 
     rows = []
     for method in b.run_ids:
@@ -594,7 +594,7 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
     lines += [
         "Every method sees the 72 readings of a grasp (index, middle, thumb: 24 electrodes each), "
         "the same folds and the same scaling options, fitted on training parts only "
-        "(`baselines` stage, `tactilegcn.baselines`; parent run "
+        "(`baselines` stage, `tactilegcn.evaluation.baselines`; parent run "
         f"`{b.parent_run_id}`, one MLflow run per method, `tactilegcn.kind=baseline`). Each "
         "method's hyper-parameters and scaling (`zscore` or `per_grasp`) were chosen by "
         f"{cfg['train_folds']}-fold **object-grouped** CV on the training objects (seed "
