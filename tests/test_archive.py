@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from mlflow.entities import Metric
 
-from tactilegcn import archive
+from tactilegcn.tracking import archive
 from tactilegcn.tracking.archive import (
     ArchiveError,
     cited_run_ids,

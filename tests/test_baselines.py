@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import torch
 
-from tactilegcn import baselines
+from tactilegcn.evaluation import baselines
 from tactilegcn.config.views import ConfigError
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.models.gcn import normalized_adjacency

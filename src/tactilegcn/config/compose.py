@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 
 PARAMS_HEADER = (
     "# Generated from conf/ by `tactilegcn export-params`: edit conf/, then regenerate.\n"

@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from tactilegcn.config.views import DataConfig, DataFile
-from .files import atomic_path, sha256_file
+from tactilegcn.files import atomic_path, sha256_file
 from tactilegcn.data.schema import SchemaError, read_grasps
 
 log = logging.getLogger(__name__)

@@ -19,7 +19,7 @@ import torch
 from torch_geometric.data import Data, Dataset
 
 from tactilegcn.config.views import DataConfig, GraphConfig
-from .files import atomic_path, sha256_file
+from tactilegcn.files import atomic_path, sha256_file
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
 

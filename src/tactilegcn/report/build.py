@@ -16,9 +16,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.report.build import paper
+from tactilegcn.report import paper
 from tactilegcn.config.views import data_config, graph_config
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 from tactilegcn.report.frozen import AuthorsResults, SearchResults, load_authors, load_search, recipe_mismatches
 from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, sweep_points, write_json
 from tactilegcn.report.tables import (

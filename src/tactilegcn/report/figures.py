@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH, DepthWidthPoint
 
 FINGER_NAMES = ("index (ff)", "middle (mf)", "thumb (th)")  # reading columns 0, 1, 2

@@ -13,9 +13,9 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.report.build import paper
+from tactilegcn.report import paper
 from tactilegcn.config.views import ORIENTATIONS, DataConfig
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import taxel_coordinates_in
 

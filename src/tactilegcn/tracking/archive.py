@@ -24,7 +24,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 from tactilegcn.tracking.store import PARENT_TAG
 
 log = logging.getLogger(__name__)

@@ -217,7 +217,7 @@ def predict_csv(model_uri: str, input_path: str, output_path: str | None) -> dic
     import mlflow
     import pandas as pd
 
-    from .files import atomic_path
+    from tactilegcn.files import atomic_path
 
     source = "stdin" if input_path == "-" else input_path
     try:

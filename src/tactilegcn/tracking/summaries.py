@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 
 SUMMARY = {  # metric key in MLflow -> column in the points tables
     "val/acc_best_epoch": "acc_best_epoch",

@@ -18,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from .files import atomic_path
+from tactilegcn.files import atomic_path
 from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, write_json
 
 #: The train.* keys that make up a training recipe (everything but the budget and the seed).
