@@ -33,16 +33,11 @@ from pathlib import Path  # noqa: E402
 
 import torch.nn.functional as F  # noqa: E402
 
-from tactilegcn.training.folds import cv_folds  # noqa: E402
 from tactilegcn.data.graphs import load_graphs  # noqa: E402
-from tactilegcn.models.gcn import (  # noqa: E402
-    StackedBackprop,
-    StackedDenseGCN,
-    TactileGCN,
-    normalized_adjacency,
-    widths_for_depth,
-)
-from tactilegcn.training.scaling import fit_stacked_scalers  # noqa: E402
+from tactilegcn.models.backward import StackedBackprop
+from tactilegcn.models.gcn import TactileGCN, normalized_adjacency, widths_for_depth
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.folds import cv_folds  # noqa: E402
 from tactilegcn.training.loop import (  # noqa: E402
     _member_accuracy,
     _pad_indices,
@@ -50,6 +45,7 @@ from tactilegcn.training.loop import (  # noqa: E402
     eval_batch_size_for,
     train_stacked,
 )
+from tactilegcn.training.scaling import fit_stacked_scalers  # noqa: E402
 
 DEPTH = 5
 FOLDS = 5

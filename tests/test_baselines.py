@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 import torch
 
-from tactilegcn.evaluation import baselines
 from tactilegcn.config.views import ConfigError
 from tactilegcn.data.graphs import load_graphs
+from tactilegcn.evaluation import baselines
 from tactilegcn.models.gcn import normalized_adjacency
 
 FINGERS = ("ff", "mf", "th")

@@ -13,8 +13,10 @@ import torch
 from test_failures import runs_by, start_train
 from test_stacked import ring_graph, split, toy_problem
 
-from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency
-from tactilegcn.training.loop import Checkpoint, train_stacked
+from tactilegcn.models.gcn import normalized_adjacency
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.checkpoints import Checkpoint
+from tactilegcn.training.loop import train_stacked
 
 EPOCHS = 7
 

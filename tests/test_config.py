@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from tactilegcn.config.views import ConfigError, data_config, graph_config
 from tactilegcn.config.compose import compose_config
+from tactilegcn.config.views import ConfigError, data_config, graph_config
 
 
 def test_params_yaml_equals_composed_conf(repo_root, project_params):
@@ -48,10 +48,10 @@ def test_config_errors_name_the_key(project_params):
 
 @pytest.mark.parametrize("profile", ["laptop", "paper", "ci", "authors", "base"])
 def test_every_profile_composes_with_a_valid_recipe(repo_root, profile):
+    from tactilegcn.config.views import INITS
     from tactilegcn.training.folds import CV_METHODS
-    from tactilegcn.models.gcn import INITS
-    from tactilegcn.training.scaling import METHODS
     from tactilegcn.training.loop import SCHEDULES
+    from tactilegcn.training.scaling import METHODS
 
     train = compose_config(repo_root / "conf", [f"train={profile}"])["train"]
     assert train["scaling"] in METHODS and train["init"] in INITS

@@ -12,7 +12,6 @@ import time
 import mlflow
 import pytest
 
-from tactilegcn.tracking.summaries import MissingRunError, child_runs
 from tactilegcn.tracking.store import (
     FAILURE_TAG,
     HOST_TAG,
@@ -22,6 +21,7 @@ from tactilegcn.tracking.store import (
     reap_dead_runs,
     setup_experiment,
 )
+from tactilegcn.tracking.summaries import MissingRunError, child_runs
 
 
 @pytest.fixture

@@ -9,6 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tactilegcn.data.graphs import edge_index_for
+from tactilegcn.data.sensor import taxel_coordinates_in
 from tactilegcn.report.figures import (
     COLLAPSED_LABEL,
     _undirected_pairs,
@@ -18,9 +20,7 @@ from tactilegcn.report.figures import (
     plot_tactile_graph_3d,
     plot_training_curves,
 )
-from tactilegcn.data.graphs import edge_index_for
 from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH
-from tactilegcn.data.sensor import taxel_coordinates_in
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 BEST = "ours, best epoch (paper protocol)"

@@ -10,8 +10,8 @@ import pytest
 import torch
 
 import tactilegcn.evaluation.generalization as generalization
-from tactilegcn.evaluation.generalization import generalize, score
 from tactilegcn.config.compose import compose_config
+from tactilegcn.evaluation.generalization import generalize, score
 
 
 def test_score_against_hand_counts():

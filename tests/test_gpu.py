@@ -3,9 +3,10 @@
 import pytest
 import torch
 
-from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency
-from tactilegcn.training.loop import train_stacked
+from tactilegcn.models.gcn import normalized_adjacency
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.cv import resolve_device
+from tactilegcn.training.loop import train_stacked
 
 pytestmark = pytest.mark.gpu
 

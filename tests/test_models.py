@@ -5,14 +5,9 @@ import torch
 from torch_geometric.data import Batch, Data
 from torch_geometric.nn import GCNConv
 
-from tactilegcn.models.gcn import (
-    PAPER_WIDTHS,
-    StackedBackprop,
-    StackedDenseGCN,
-    TactileGCN,
-    normalized_adjacency,
-    widths_for_depth,
-)
+from tactilegcn.models.backward import StackedBackprop
+from tactilegcn.models.gcn import PAPER_WIDTHS, TactileGCN, normalized_adjacency, widths_for_depth
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
 NUM_NODES = 24
 

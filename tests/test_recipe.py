@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from tactilegcn.report.frozen import load_search, recipe_mismatches
 from tactilegcn.config.compose import compose_config
+from tactilegcn.report.frozen import load_search, recipe_mismatches
 from tactilegcn.tracking.trials import RECIPE_KEYS
 
 

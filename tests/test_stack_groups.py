@@ -11,11 +11,12 @@ import torch
 from test_multirun import run_train, sweep_runs
 from test_stacked import ring_graph, split, toy_problem
 
-from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.config.compose import compose_config
-from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.models.gcn import normalized_adjacency
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.tracking.stack_groups import plan_groups
-from tactilegcn.training.loop import Checkpoint, batch_schedule, block_schedule, train_stacked
+from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import (
     MemberBlock,
     cross_validate,
@@ -23,6 +24,7 @@ from tactilegcn.training.cv import (
     fit_blocks,
     fit_members,
 )
+from tactilegcn.training.loop import batch_schedule, block_schedule, train_stacked
 
 
 @pytest.fixture

@@ -5,7 +5,8 @@ import torch
 import torch.nn.functional as F
 from torch_geometric.data import Batch, Data
 
-from tactilegcn.models.gcn import StackedDenseGCN, TactileGCN, normalized_adjacency
+from tactilegcn.models.gcn import TactileGCN, normalized_adjacency
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.loop import (
     StackedHistory,
     batch_schedule,

@@ -13,8 +13,8 @@ from collections.abc import Callable, Sequence
 
 from tactilegcn.config.views import ConfigError, data_config, graph_config, load_params
 from tactilegcn.data.download import DownloadError, fetch_dataset, progress_enabled
-from tactilegcn.tracking.summaries import MissingRunError
 from tactilegcn.data.schema import SchemaError
+from tactilegcn.tracking.summaries import MissingRunError
 
 log = logging.getLogger("tactilegcn")
 
@@ -189,8 +189,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         from mlflow.exceptions import MlflowException
 
-        from tactilegcn.tracking.archive import ArchiveError
         from tactilegcn.data.graphs import CacheError
+        from tactilegcn.tracking.archive import ArchiveError
         from tactilegcn.tracking.serving import InputError
 
         if not isinstance(exc, (ArchiveError, CacheError, InputError, MlflowException)):

@@ -56,10 +56,10 @@ def _one_of(names: Sequence[str]) -> Callable[[Any], str | None]:
 
 def rules() -> dict[str, Callable[[Any], str | None]]:
     """Field -> check (None when the value is allowed, else what is allowed)."""
+    from tactilegcn.config.views import INITS
     from tactilegcn.training.folds import CV_METHODS
-    from tactilegcn.models.gcn import INITS
-    from tactilegcn.training.scaling import METHODS
     from tactilegcn.training.loop import SCHEDULES
+    from tactilegcn.training.scaling import METHODS
 
     return {
         "model.depth": _int_in(1, DEPTH_MAX),

@@ -23,6 +23,8 @@ SPLITS = ("train", "test")
 # training.loop, models.gcn's head).
 SCALINGS = ("minmax", "zscore", "none", "per_grasp")
 CV_METHODS = ("random", "grouped")
+# glorot: PyG's GCNConv default, the authors'; kaiming: He uniform, variance 2 / fan_in (the heads
+# always use torch.nn.Linear's default)
 INITS = ("glorot", "kaiming")
 LR_SCHEDULES = ("constant", "cosine")
 HEAD_ACTIVATIONS = ("relu", "elu", "tanh")

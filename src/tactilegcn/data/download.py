@@ -21,8 +21,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from tactilegcn.config.views import DataConfig, DataFile
-from tactilegcn.files import atomic_path, sha256_file
 from tactilegcn.data.schema import SchemaError, read_grasps
+from tactilegcn.files import atomic_path, sha256_file
 
 log = logging.getLogger(__name__)
 

@@ -19,9 +19,9 @@ import torch
 from torch_geometric.data import Data, Dataset
 
 from tactilegcn.config.views import DataConfig, GraphConfig
-from tactilegcn.files import atomic_path, sha256_file
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
+from tactilegcn.files import atomic_path, sha256_file
 
 log = logging.getLogger(__name__)
 

@@ -47,10 +47,10 @@ import numpy as np
 import torch
 
 from tactilegcn.config.views import ORIENTATIONS, ConfigError
-from tactilegcn.training.folds import Fold, cv_folds
-from tactilegcn.evaluation.generalization import POSITIVE_LABEL, score
 from tactilegcn.data.graphs import load_graphs
+from tactilegcn.evaluation.generalization import POSITIVE_LABEL, score
 from tactilegcn.tracking.summaries import write_json
+from tactilegcn.training.folds import Fold, cv_folds
 from tactilegcn.training.scaling import apply_scaler, check_method, fit_scaler, grasp_features
 
 log = logging.getLogger(__name__)
@@ -462,7 +462,12 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
     import mlflow
 
-    from tactilegcn.tracking.store import PARENT_TAG, git_commit, log_metric_series, setup_experiment
+    from tactilegcn.tracking.store import (
+        PARENT_TAG,
+        git_commit,
+        log_metric_series,
+        setup_experiment,
+    )
     from tactilegcn.training.cv import resolve_device
 
     cfg = dict(params)

@@ -20,8 +20,8 @@ from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_f
 
 from tactilegcn.config.views import ORIENTATIONS
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
-from tactilegcn.tracking.summaries import write_json
 from tactilegcn.tracking.serving import log_and_register
+from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.cv import fit_members, prepare, resolve_device, run_params, run_tags
 
 log = logging.getLogger(__name__)

@@ -16,11 +16,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.report import paper
 from tactilegcn.config.views import data_config, graph_config
 from tactilegcn.files import atomic_path
-from tactilegcn.report.frozen import AuthorsResults, SearchResults, load_authors, load_search, recipe_mismatches
-from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, sweep_points, write_json
+from tactilegcn.report import paper
+from tactilegcn.report.frozen import (
+    AuthorsResults,
+    SearchResults,
+    load_authors,
+    load_search,
+    recipe_mismatches,
+)
 from tactilegcn.report.tables import (
     authors_table,
     connectivity_table,
@@ -33,6 +38,13 @@ from tactilegcn.report.tables import (
     taxel_table,
     to_markdown,
     write_table,
+)
+from tactilegcn.tracking.summaries import (
+    MissingRunError,
+    child_runs,
+    read_json,
+    sweep_points,
+    write_json,
 )
 from tactilegcn.tracking.trials import RECIPE_BUDGET_S
 
@@ -118,6 +130,9 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table and figure into ``pipeline.report_dir``; returns the headline metrics."""
     import mlflow
 
+    from tactilegcn.data.graphs import edge_index_for
+    from tactilegcn.data.schema import read_grasps
+    from tactilegcn.data.sensor import taxel_coordinates_in
     from tactilegcn.evaluation.baselines import load_results as load_baselines
     from tactilegcn.report.figures import (
         plot_accuracy_vs_depth,
@@ -126,9 +141,6 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         plot_tactile_graph_3d,
         plot_training_curves,
     )
-    from tactilegcn.data.graphs import edge_index_for
-    from tactilegcn.data.schema import read_grasps
-    from tactilegcn.data.sensor import taxel_coordinates_in
     from tactilegcn.tracking.store import git_commit, tracking_uri
 
     found = collect(params)  # first: fail before writing anything

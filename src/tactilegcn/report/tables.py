@@ -13,11 +13,11 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.report import paper
 from tactilegcn.config.views import ORIENTATIONS, DataConfig
-from tactilegcn.files import atomic_path
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import taxel_coordinates_in
+from tactilegcn.files import atomic_path
+from tactilegcn.report import paper
 
 ORIENTATION_NAMES = {"palm_down": "Palm Down", "palm_side": "Palm Side", "palm_45": "Palm 45"}
 COUNT_COLUMNS = ("train_stable", "train_slip", "test_stable", "test_slip")

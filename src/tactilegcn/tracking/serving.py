@@ -101,7 +101,7 @@ class Predictor:
     def __init__(self, payload: Mapping[str, Any]):
         import torch
 
-        from tactilegcn.models.gcn import StackedDenseGCN
+        from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
         self.model = StackedDenseGCN(**payload["arch"])
         self.model.load_state_dict(payload["state_dict"])

@@ -19,12 +19,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.models.gcn import normalized_adjacency, widths_for_depth
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
-from tactilegcn.data.graphs import TactileGraphs, load_graphs
-from tactilegcn.models.gcn import StackedDenseGCN, normalized_adjacency, widths_for_depth
+from tactilegcn.training.loop import StackedHistory, train_stacked
 from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
-from tactilegcn.training.loop import Checkpoint, StackedHistory, train_stacked
 
 log = logging.getLogger(__name__)
 
