@@ -131,4 +131,4 @@ hydra:
     dir: multirun
   callbacks:
     mlflow_sweep:
-      _target_: tactilegcn.tracking.store.MlflowSweepCallback
+      _target_: tactilegcn.tracking.sweep.MlflowSweepCallback

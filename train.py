@@ -11,11 +11,11 @@ import sys
 from pathlib import Path
 
 import hydra
-import torch
 
 from tactilegcn.config.checks import check_overrides, launchers
 from tactilegcn.config.views import ConfigError
-from tactilegcn.tracking.store import end_open_sweeps
+from tactilegcn.tracking.sweep import end_open_sweeps
+from tactilegcn.training.runtime import flush_denormals
 
 
 def fail(exc: Exception) -> None:
@@ -26,9 +26,10 @@ def fail(exc: Exception) -> None:
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg) -> float:
+    # lazy: a bad override fails before torch_geometric and mlflow load
     from tactilegcn.data.graphs import CacheError
+    from tactilegcn.tracking.configuration import train
     from tactilegcn.tracking.store import TrackingUnavailable
-    from tactilegcn.training.cv import train
 
     try:
         return train(cfg)["val/acc_final"]
@@ -40,10 +41,7 @@ def main(cfg) -> float:
 
 
 if __name__ == "__main__":
-    # Flush denormal floats to zero before torch starts its thread pool: the flag is per thread
-    # and pool threads copy it only when they are created. Confident predictions push softmax
-    # terms below float32's normal range, and without this CPU epochs got ~10x slower after ~12.
-    torch.set_flush_denormal(True)
+    flush_denormals()  # first thing: before torch starts its thread pool
     try:  # a..b ranges expanded and every value of the known fields checked before Hydra
         sys.argv[1:] = check_overrides(sys.argv[1:], launchers(Path(__file__).parent / "conf"))
     except ConfigError as exc:

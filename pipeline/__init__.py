@@ -1,19 +1,23 @@
 """The DVC stages' entry points, one module per stage (``python -m pipeline.<stage>``).
 
-Each is a thin wrapper over the library in ``src/tactilegcn/`` (the same code the ``tactilegcn``
-console script runs), so ``dvc.yaml`` names the stage's own module. The global options pass
-through: ``python -m pipeline.report --params other.yaml``. The sweep stages run ``train.py``
+Each imports its stage function from the library in ``src/tactilegcn/`` (the same function the
+``tactilegcn`` console script runs) and runs it on ``params.yaml`` (``--params`` for another
+file). So the stage's code is that function's import closure, which ``dvc.yaml`` lists as the
+stage's dependencies (checked by ``tests/test_dvc_deps.py``). The sweep stages run ``train.py``
 (Hydra's entry point) directly.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from tactilegcn.runner import stage_main
 
 
-def run(command: str, argv: Sequence[str] | None = None) -> int:
-    """Run the ``tactilegcn`` subcommand ``command`` with the global options in ``argv``."""
-    from tactilegcn.cli import main
-
-    return main([*(sys.argv[1:] if argv is None else argv), command])
+def run(
+    name: str, stage: Callable[[Mapping[str, Any]], Any], argv: Sequence[str] | None = None
+) -> int:
+    """Run the stage function ``stage`` as command ``name`` with the options in ``argv``."""
+    return stage_main(name, stage, sys.argv[1:] if argv is None else argv)

@@ -6,6 +6,7 @@ Runs ``tactilegcn generalize``; ``python -m pipeline.generalization [--params FI
 import sys
 
 from pipeline import run
+from tactilegcn.evaluation.generalization import generalize
 
 if __name__ == "__main__":
-    sys.exit(run("generalize"))
+    sys.exit(run("generalize", generalize))

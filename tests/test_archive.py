@@ -22,7 +22,8 @@ from tactilegcn.tracking.archive import (
     read_archive,
     restore_archives,
 )
-from tactilegcn.tracking.store import PARENT_TAG, setup_experiment
+from tactilegcn.tracking.runs import PARENT_TAG
+from tactilegcn.tracking.store import setup_experiment
 
 
 def tracking(tmp_path, name):

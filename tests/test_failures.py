@@ -12,15 +12,8 @@ import time
 import mlflow
 import pytest
 
-from tactilegcn.tracking.store import (
-    FAILURE_TAG,
-    HOST_TAG,
-    PARENT_TAG,
-    PID_TAG,
-    process_tags,
-    reap_dead_runs,
-    setup_experiment,
-)
+from tactilegcn.tracking.runs import FAILURE_TAG, HOST_TAG, PARENT_TAG, PID_TAG, process_tags, reap_dead_runs
+from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import MissingRunError, child_runs
 
 
@@ -166,7 +159,7 @@ def runs_by(client, **where):
 
 def test_a_sigkilled_sweep_resumes_without_retraining(repo_root, graph_root, tmp_path):
     """Fault injection: SIGKILL after the first of 4 configurations, rerun the same command."""
-    from tactilegcn.training.cv import REUSED_TAG
+    from tactilegcn.tracking.identity import REUSED_TAG
 
     def sweep(folder, reuse):
         folder.mkdir(exist_ok=True)

@@ -5,7 +5,7 @@ import torch
 
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
-from tactilegcn.training.cv import resolve_device
+from tactilegcn.training.runtime import resolve_device
 from tactilegcn.training.loop import train_stacked
 
 pytestmark = pytest.mark.gpu

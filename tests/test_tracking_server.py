@@ -20,12 +20,8 @@ from test_failures import (
 )
 from test_serving import free_port
 
-from tactilegcn.tracking.store import (
-    PARENT_TAG,
-    TrackingUnavailable,
-    server_answers,
-    server_errors_named,
-)
+from tactilegcn.tracking.runs import PARENT_TAG
+from tactilegcn.tracking.store import TrackingUnavailable, server_answers, server_errors_named
 
 
 def start_server(
@@ -135,7 +131,7 @@ def test_a_server_gone_mid_sweep_is_one_error_after_bounded_retries(
     assert waited < 120, waited
 
     # the server back (same store), the same command with reuse: the sweep completes
-    from tactilegcn.training.cv import REUSED_TAG
+    from tactilegcn.tracking.identity import REUSED_TAG
 
     proc_server, _ = start_server(tmp_path, int(uri.rsplit(":", 1)[1]))
     try:

@@ -1,51 +1,59 @@
-"""``tactilegcn`` console script: one subcommand per pipeline stage (what ``dvc.yaml`` runs).
+"""``tactilegcn`` console script: one subcommand per pipeline stage, plus the tools around them.
 
-Each subcommand reads ``params.yaml`` (the composed configuration that DVC tracks) and calls the
-library; a failure prints one clear message and exits non-zero.
+The stage subcommands run the same functions as ``dvc.yaml``'s ``python -m pipeline.<stage>``
+on ``params.yaml`` (the composed configuration that DVC tracks). Each subcommand's module is
+imported only when it runs, so ``tactilegcn --help`` and ``tactilegcn download`` never load
+torch or mlflow. A failure prints one clear message and exits non-zero
+(:func:`tactilegcn.runner.run_command`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 from collections.abc import Callable, Sequence
 
-from tactilegcn.config.views import ConfigError, data_config, graph_config, load_params
-from tactilegcn.data.download import DownloadError, fetch_dataset, progress_enabled
-from tactilegcn.data.schema import SchemaError
-from tactilegcn.tracking.summaries import MissingRunError
+from tactilegcn.config.views import ConfigError, load_params, tracking_config
+from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
 
 log = logging.getLogger("tactilegcn")
 
+#: Stage subcommands: name -> (``module:function`` taking the params, help).
+STAGES: dict[str, tuple[str, str]] = {
+    "download": (
+        "tactilegcn.data.download:download_stage",
+        "fetch and verify the dataset CSVs into data.raw_dir",
+    ),
+    "graphs": (
+        "tactilegcn.data.graphs:graphs_stage",
+        "build the graph caches for every k in graph.cache_ks",
+    ),
+    "generalize": (
+        "tactilegcn.evaluation.generalization:generalize",
+        "train on all training grasps, score the three test sets",
+    ),
+    "baselines": (
+        "tactilegcn.evaluation.baselines:run_baselines",
+        "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
+    ),
+    "report": ("tactilegcn.report.build:build_report", "render reports/ from the runs in MLflow"),
+}
 
-def _download(args: argparse.Namespace) -> None:
-    results = fetch_dataset(data_config(load_params(args.params)))
-    fetched = sum(r.action == "downloaded" for r in results)
-    log.info("download: %d fetched, %d already verified", fetched, len(results) - fetched)
 
+def _stage(target: str) -> Callable[[argparse.Namespace], None]:
+    def run(args: argparse.Namespace) -> None:
+        module, function = target.split(":")
+        stage = getattr(importlib.import_module(module), function)
+        flush_denormals_if_torch()  # the stage's module may have loaded torch just now
+        stage(load_params(args.params))
 
-def _graphs(args: argparse.Namespace) -> None:
-    from tactilegcn.data.graphs import build_graph_caches  # torch import only where needed
-
-    params = load_params(args.params)
-    build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())
-
-
-def _generalize(args: argparse.Namespace) -> None:
-    from tactilegcn.evaluation.generalization import generalize
-
-    generalize(load_params(args.params))
-
-
-def _baselines(args: argparse.Namespace) -> None:
-    from tactilegcn.evaluation.baselines import run_baselines
-
-    run_baselines(load_params(args.params))
+    return run
 
 
 def _predict(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.serving import predict_csv
+    from tactilegcn.tracking.serving import predict_csv  # lazy: torch and mlflow
 
     result = predict_csv(args.model, args.input, args.output)
     where = args.output or "stdout"
@@ -56,50 +64,15 @@ def _predict(args: argparse.Namespace) -> None:
 
 
 def _restore_runs(args: argparse.Namespace) -> None:
-    import os
-
-    from tactilegcn.tracking.archive import cited_run_ids, find_archives, restore_archives
-    from tactilegcn.tracking.store import tracking_uri
+    from tactilegcn.tracking.archive import restore_results  # lazy: mlflow
 
     params = load_params(args.params)
     results_dir = args.results or str(params["pipeline"]["results_dir"])
-    archives = find_archives(results_dir)
-    counts = restore_archives(archives, params["tracking"])
-    log.info(
-        "restore-runs: %d archive(s), %d run(s) restored, %d already in %s, %d model version(s)",
-        len(archives),
-        counts["restored"],
-        counts["present"],
-        tracking_uri(params["tracking"]),
-        counts["models"],
-    )
-    import mlflow
-    from mlflow.exceptions import MlflowException
-
-    client = mlflow.MlflowClient(tracking_uri(params["tracking"]))
-    missing = []
-    for path, run_ids in cited_run_ids(results_dir).items():
-        for run_id in run_ids:
-            try:
-                client.get_run(run_id)
-            except MlflowException:
-                missing.append(f"{run_id} ({os.path.relpath(path)})")
-    if missing:
-        raise MissingRunError(
-            "the store lacks run(s) that results/ cites and no archive holds: "
-            + ", ".join(missing)
-            + "; rerun the stage that logged them (`dvc repro -f <stage>`)"
-        )
-
-
-def _report(args: argparse.Namespace) -> None:
-    from tactilegcn.report.build import build_report
-
-    build_report(load_params(args.params))
+    restore_results(results_dir, tracking_config(params["tracking"]))
 
 
 def _recipe_winner(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
+    from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides  # lazy: mlflow's client
 
     keys = args.keys or list(RECIPE_KEYS)
     unknown = sorted(set(keys) - set(RECIPE_KEYS))
@@ -109,21 +82,14 @@ def _recipe_winner(args: argparse.Namespace) -> None:
 
 
 def _export_params(args: argparse.Namespace) -> None:
-    from tactilegcn.config.compose import write_params
+    from tactilegcn.config.compose import write_params  # lazy: hydra
 
     write_params(args.config_dir, args.params, args.overrides)
     log.info("wrote %s from %s %s", args.params, args.config_dir, " ".join(args.overrides))
 
 
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
-    "download": (_download, "fetch and verify the dataset CSVs into data.raw_dir"),
-    "graphs": (_graphs, "build the graph caches for every k in graph.cache_ks"),
-    "generalize": (_generalize, "train on all training grasps, score the three test sets"),
-    "baselines": (
-        _baselines,
-        "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
-    ),
-    "report": (_report, "render reports/ from the runs in MLflow"),
+    **{name: (_stage(target), help_text) for name, (target, help_text) in STAGES.items()},
     "restore-runs": (
         _restore_runs,
         "recreate the runs that results/ cites (from results/**/runs.json.gz) in the MLflow store",
@@ -142,10 +108,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tactilegcn", description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--params", default="params.yaml", help="params file (default: %(default)s)"
-    )
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    add_global_options(parser)
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (func, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text)
@@ -171,33 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command in ("generalize", "baselines"):
-        import torch
-
-        # Before torch starts its thread pool (the flag is per thread; see train.py): denormal
-        # floats otherwise make CPU training several times slower.
-        torch.set_flush_denormal(True)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
-    try:
-        args.func(args)
-    except (ConfigError, DownloadError, SchemaError, FileNotFoundError, MissingRunError) as exc:
-        print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except Exception as exc:
-        from mlflow.exceptions import MlflowException
-
-        from tactilegcn.data.graphs import CacheError
-        from tactilegcn.tracking.archive import ArchiveError
-        from tactilegcn.tracking.serving import InputError
-
-        if not isinstance(exc, (ArchiveError, CacheError, InputError, MlflowException)):
-            raise
-        print(f"tactilegcn {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    return 0
+    return run_command(args.command, lambda: args.func(args), args.verbose)
 
 
 if __name__ == "__main__":

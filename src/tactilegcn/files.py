@@ -1,4 +1,7 @@
-"""File helpers: checksums and atomic writes (an interrupted write never leaves a final name)."""
+"""File helpers: checksums and atomic writes (an interrupted write never leaves a final name).
+
+Also :func:`progress_enabled`, the one rule for progress bars on long work.
+"""
 
 from __future__ import annotations
 
@@ -41,3 +44,8 @@ def atomic_path(final: str | os.PathLike) -> Iterator[Path]:
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def progress_enabled() -> bool:
+    """Progress bars on long work, unless running under CI (``$CI`` set)."""
+    return not os.environ.get("CI")

@@ -43,7 +43,7 @@ ConfigStore.instance().store(
 
 
 class StackedLauncher(Launcher):
-    """Groups the jobs (:func:`tactilegcn.stack_groups.plan_groups`), trains each group as one
+    """Groups the jobs (:func:`tactilegcn.tracking.stack_groups.plan_groups`), trains each group as one
     stack of at most ``max_members`` fold-models, then runs its jobs as the basic launcher does."""
 
     def __init__(self, max_members: int = 1000) -> None:
@@ -67,7 +67,8 @@ class StackedLauncher(Launcher):
     ) -> Sequence[JobReturn]:
         from tactilegcn.config.views import ConfigError
         from tactilegcn.data.graphs import CacheError
-        from tactilegcn.tracking.stack_groups import plan_groups, stacked_results, train_group
+        from tactilegcn.tracking.stack_groups import plan_groups, train_group
+        from tactilegcn.tracking.stacked_results import stacked_results
 
         setup_globals()
         assert self.config is not None and self.hydra_context is not None

@@ -8,12 +8,14 @@ composed configuration before a run or a sweep's parent run is created. A bad va
 
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.config.views import ConfigError
+from tactilegcn.config.overrides import expand_ranges
+from tactilegcn.config.views import CV_METHODS, INITS, LR_SCHEDULES, SCALINGS, ConfigError
 
 K_MAX = 23  # 24 electrodes: k = 23 is the complete graph
 DEPTH_MAX = 10  # the width schedule's length (conf/model/gcn.yaml)
@@ -56,11 +58,6 @@ def _one_of(names: Sequence[str]) -> Callable[[Any], str | None]:
 
 def rules() -> dict[str, Callable[[Any], str | None]]:
     """Field -> check (None when the value is allowed, else what is allowed)."""
-    from tactilegcn.config.views import INITS
-    from tactilegcn.training.folds import CV_METHODS
-    from tactilegcn.training.loop import SCHEDULES
-    from tactilegcn.training.scaling import METHODS
-
     return {
         "model.depth": _int_in(1, DEPTH_MAX),
         "graph.k": _int_in(0, K_MAX),
@@ -70,10 +67,10 @@ def rules() -> dict[str, Callable[[Any], str | None]]:
         "train.folds": _int_in(2, None),
         "train.checkpoint_every": _int_in(0, None),
         "train.lr": _positive_number,
-        "train.scaling": _one_of(METHODS),
+        "train.scaling": _one_of(SCALINGS),
         "train.cv": _one_of(CV_METHODS),
         "train.init": _one_of(INITS),
-        "train.lr_schedule": _one_of(SCHEDULES),
+        "train.lr_schedule": _one_of(LR_SCHEDULES),
     }
 
 
@@ -104,8 +101,6 @@ def check_overrides(argv: Iterable[str], launcher_names: Sequence[str]) -> list[
     Values that are Hydra functions (``range(…)``, ``choice(…)``) or interpolations pass through
     to Hydra; the composed config is checked again (:func:`check_config`).
     """
-    from tactilegcn.config.overrides import expand_ranges
-
     checks = rules()
     out = []
     for arg in argv:
@@ -131,8 +126,8 @@ def check_overrides(argv: Iterable[str], launcher_names: Sequence[str]) -> list[
     return out
 
 
-def check_config(conf: Mapping[str, Any], graphs_needed: bool = True) -> None:
-    """Check the composed config's fields; with ``graphs_needed``, that the k's cache exists."""
+def check_config(conf: Mapping[str, Any]) -> None:
+    """Check the composed config's fields, and that the graph cache of its k exists."""
     for key, check in rules().items():
         section, name = key.split(".")
         if name not in conf.get(section, {}):
@@ -146,7 +141,7 @@ def check_config(conf: Mapping[str, Any], graphs_needed: bool = True) -> None:
     if schedule is not None and depth is not None and int(depth) > len(schedule):
         raise _fail("model.depth", depth, f"at most len(model.width_schedule) = {len(schedule)}")
     graph = conf.get("graph", {})
-    if graphs_needed and "k" in graph and "root" in graph:
+    if "k" in graph and "root" in graph:
         k = int(graph["k"])
         cached = [int(v) for v in graph.get("cache_ks", [])]
         if cached and k not in cached:
@@ -160,8 +155,6 @@ def check_config(conf: Mapping[str, Any], graphs_needed: bool = True) -> None:
 
 def check_sweep(conf: Mapping[str, Any], overrides: Iterable[str]) -> None:
     """:func:`check_config` for the base config and for every value a sweep override lists."""
-    import copy
-
     check_config(conf)
     checked = rules()
     for arg in overrides:

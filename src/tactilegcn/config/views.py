@@ -18,6 +18,8 @@ from typing import Any
 
 import yaml
 
+from tactilegcn.errors import ProjectError
+
 SPLITS = ("train", "test")
 # Choice fields (the modules implementing them: training.scaling, training.folds, models.gcn,
 # training.loop, models.gcn's head).
@@ -32,7 +34,7 @@ ORIENTATIONS = ("palm_down", "palm_side", "palm_45")
 KNN_AXES = ("x", "y", "z")
 
 
-class ConfigError(ValueError):
+class ConfigError(ProjectError, ValueError):
     """A configuration value is missing or has the wrong type or value."""
 
 
@@ -322,4 +324,38 @@ def tracking_config(section: Mapping[str, Any], where: str = "tracking") -> Trac
         http_retries=_get(section, "http_retries", where, int),
         http_backoff_factor=_number(section, "http_backoff_factor", where),
         http_timeout_s=_number(section, "http_timeout_s", where),
+    )
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A composed, resolved configuration: the plain mapping (logged as params, hashed into the
+    config key) and the typed views of what training reads, parsed from it once."""
+
+    conf: dict[str, Any]
+    train: TrainConfig
+    model: ModelConfig
+    graph: GraphConfig
+    tracking: TrackingConfig
+
+
+def resolve(cfg: Any) -> dict[str, Any]:
+    """A Hydra/OmegaConf config (or a mapping) as plain, resolved Python data (a copy)."""
+    import copy
+
+    from omegaconf import OmegaConf  # lazy: only callers that hold a Hydra config pay for it
+
+    if OmegaConf.is_config(cfg):
+        return OmegaConf.to_container(cfg, resolve=True)
+    return copy.deepcopy(dict(cfg))
+
+
+def run_config(conf: Mapping[str, Any]) -> RunConfig:
+    """Parse the train, model, graph and tracking sections of a resolved config."""
+    return RunConfig(
+        conf=dict(conf),
+        train=train_config(_get(conf, "train", "params", Mapping)),
+        model=model_config(_get(conf, "model", "params", Mapping)),
+        graph=graph_config(conf),
+        tracking=tracking_config(_get(conf, "tracking", "params", Mapping)),
     )

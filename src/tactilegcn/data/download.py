@@ -15,14 +15,17 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
-from tactilegcn.config.views import DataConfig, DataFile
+from tactilegcn.config.views import DataConfig, DataFile, data_config
 from tactilegcn.data.schema import SchemaError, read_grasps
-from tactilegcn.files import atomic_path, sha256_file
+from tactilegcn.errors import ProjectError
+from tactilegcn.files import atomic_path, progress_enabled, sha256_file
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +33,7 @@ SOURCE_ENV = "TACTILEGCN_DATA_URL"
 _CHUNK = 1 << 16
 
 
-class DownloadError(RuntimeError):
+class DownloadError(ProjectError, RuntimeError):
     """A file could not be fetched or did not verify."""
 
 
@@ -47,11 +50,6 @@ class FetchResult:
 def resolve_source(configured: str) -> str:
     """The base URL or directory to fetch from: ``$TACTILEGCN_DATA_URL`` if set, else config."""
     return os.environ.get(SOURCE_ENV) or configured
-
-
-def progress_enabled() -> bool:
-    """Progress bars unless running under CI."""
-    return not os.environ.get("CI")
 
 
 def fetch_dataset(cfg: DataConfig, source: str | None = None) -> list[FetchResult]:
@@ -162,3 +160,11 @@ def _http_get(url: str, dest: Path, timeout_s: float) -> None:
         raise DownloadError(f"{fname}: HTTP {exc.code} {exc.reason} at {url}") from None
     except (urllib.error.URLError, http.client.HTTPException, ConnectionError, TimeoutError) as exc:
         raise _Transient(f"{type(exc).__name__}: {exc}") from None
+
+
+def download_stage(params: Mapping[str, Any]) -> list[FetchResult]:
+    """The ``download`` stage: fetch and verify every CSV of ``data.files`` into ``data.raw_dir``."""
+    results = fetch_dataset(data_config(params))
+    fetched = sum(r.action == "downloaded" for r in results)
+    log.info("download: %d fetched, %d already verified", fetched, len(results) - fetched)
+    return results

@@ -10,7 +10,7 @@ from __future__ import annotations
 import io
 import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +18,11 @@ import numpy as np
 import torch
 from torch_geometric.data import Data, Dataset
 
-from tactilegcn.config.views import DataConfig, GraphConfig
+from tactilegcn.config.views import DataConfig, GraphConfig, data_config, graph_config
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
-from tactilegcn.files import atomic_path, sha256_file
+from tactilegcn.errors import ProjectError
+from tactilegcn.files import atomic_path, progress_enabled, sha256_file
 
 log = logging.getLogger(__name__)
 
@@ -181,7 +182,7 @@ def _serialise(payload: dict[str, Any]) -> bytes:
     return buf.getvalue()
 
 
-class CacheError(ValueError):
+class CacheError(ProjectError, ValueError):
     """A graph cache file that cannot be read (truncated, overwritten, not a cache, modified)."""
 
 
@@ -280,3 +281,8 @@ def load_graphs(k: int, split: str, root: str | os.PathLike = "data/graphs") -> 
             f"no graph cache at {path}: build it with `dvc repro graphs` (or `tactilegcn graphs`)"
         )
     return TactileGraphs(_read_cache(path))
+
+
+def graphs_stage(params: Mapping[str, Any]) -> list[Path]:
+    """The ``graphs`` stage: the caches of every k in ``graph.cache_ks``, from ``data.raw_dir``."""
+    return build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from tactilegcn.config.views import DataFile
+from tactilegcn.errors import ProjectError
 
 FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node feature columns 0, 1, 2
 NUM_TAXELS = 24
@@ -26,7 +27,7 @@ COLUMNS = ("object", "slipped", *READING_COLUMNS)
 _INTEGER = re.compile(r"[+-]?[0-9]+")
 
 
-class SchemaError(ValueError):
+class SchemaError(ProjectError, ValueError):
     """A CSV does not match the dataset's schema or the expected counts."""
 
 

@@ -37,26 +37,25 @@ from __future__ import annotations
 import json
 import logging
 import tempfile
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import torch
-
-from tactilegcn.config.views import ORIENTATIONS, ConfigError
-from tactilegcn.data.graphs import load_graphs
-from tactilegcn.evaluation.generalization import POSITIVE_LABEL, score
+from tactilegcn.config.views import ConfigError, run_config
+from tactilegcn.evaluation.baseline_data import load_data
+from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
+from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn
+from tactilegcn.evaluation.scoring import TEST_GROUPS
+from tactilegcn.tracking.archive import FILENAME, export_runs
+from tactilegcn.tracking.runs import PARENT_TAG, git_commit, log_metric_series
+from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_json
-from tactilegcn.training.folds import Fold, cv_folds
-from tactilegcn.training.scaling import apply_scaler, check_method, fit_scaler, grasp_features
+from tactilegcn.training.runtime import resolve_device
+from tactilegcn.training.scaling import check_method
 
 log = logging.getLogger(__name__)
 
-CLASSICAL = ("logreg", "svm_rbf", "random_forest", "hist_gb", "mlp")
-GCN_GRAPHS: Mapping[str, int | None] = {"gcn_no_edges": None, "gcn_complete": 23, "gcn": 0}
 METHODS = CLASSICAL + tuple(GCN_GRAPHS)
 METRIC_KEYS = (
     "cv_random",
@@ -66,351 +65,6 @@ METRIC_KEYS = (
     "test_palm_side",
     "test_all",
 )
-# Small hyper-parameter grids (each point also crossed with every baselines.scalings entry).
-GRIDS: Mapping[str, tuple[dict[str, Any], ...]] = {
-    "logreg": tuple({"C": c} for c in (0.001, 0.01, 0.1, 1.0, 10.0)),
-    "svm_rbf": tuple({"C": c} for c in (0.1, 1.0, 10.0)),
-    "random_forest": tuple({"min_samples_leaf": m} for m in (1, 5)),
-    "hist_gb": tuple({"max_leaf_nodes": n} for n in (15, 31)),
-    "mlp": tuple({"alpha": a} for a in (1e-4, 1e-2)),
-}
-TEST_GROUPS = ORIENTATIONS + ("all",)
-
-
-def make_estimator(method: str, params: Mapping[str, Any], seed: int) -> Any:
-    """A fresh scikit-learn estimator of ``method`` with the grid point ``params``."""
-    from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.neural_network import MLPClassifier
-    from sklearn.svm import SVC
-
-    if method == "logreg":
-        return LogisticRegression(C=float(params["C"]), max_iter=5000)
-    if method == "svm_rbf":
-        return SVC(C=float(params["C"]), kernel="rbf", gamma="scale")
-    if method == "random_forest":
-        return RandomForestClassifier(
-            n_estimators=200,
-            min_samples_leaf=int(params["min_samples_leaf"]),
-            n_jobs=1,
-            random_state=seed,
-        )
-    if method == "hist_gb":
-        return HistGradientBoostingClassifier(
-            max_leaf_nodes=int(params["max_leaf_nodes"]), max_iter=200, random_state=seed
-        )
-    if method == "mlp":
-        return MLPClassifier(
-            hidden_layer_sizes=(128,),
-            alpha=float(params["alpha"]),
-            max_iter=300,
-            early_stopping=True,  # its validation split is taken from the training part
-            random_state=seed,
-        )
-    raise ConfigError(f"baselines: unknown classical method {method!r}; expected {CLASSICAL}")
-
-
-def flat_features(
-    train_readings: torch.Tensor, eval_readings: torch.Tensor, scaling: str
-) -> tuple[np.ndarray, np.ndarray]:
-    """Scale with statistics of ``train_readings`` only; both as [N, 72] (ff 1..24, mf, th)."""
-    check_method(scaling)
-    train_f = grasp_features(train_readings, scaling)
-    scaler = fit_scaler(train_f, scaling)
-    eval_f = grasp_features(eval_readings, scaling)
-
-    def flat(x: torch.Tensor) -> np.ndarray:
-        return apply_scaler(x, scaler).permute(0, 2, 1).reshape(len(x), -1).double().numpy()
-
-    return flat(train_f), flat(eval_f)
-
-
-def _fit_predict(
-    method: str,
-    params: Mapping[str, Any],
-    scaling: str,
-    seed: int,
-    train_readings: torch.Tensor,
-    train_labels: np.ndarray,
-    eval_readings: torch.Tensor,
-) -> np.ndarray:
-    """Train a classical model on the training part, predict the evaluation part."""
-    x_train, x_eval = flat_features(train_readings, eval_readings, scaling)
-    model = make_estimator(method, params, seed)
-    model.fit(x_train, train_labels)
-    return np.asarray(model.predict(x_eval), dtype=np.int64)
-
-
-def bootstrap_ci(
-    y_true: np.ndarray, y_pred: np.ndarray, n_boot: int, seed: int
-) -> dict[str, list[float]]:
-    """95 % percentile-bootstrap intervals of accuracy, precision, recall, F1 (slip positive)."""
-    y_true, y_pred = np.asarray(y_true), np.asarray(y_pred)
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, len(y_true), size=(n_boot, len(y_true)))
-    t, p = y_true[idx] == POSITIVE_LABEL, y_pred[idx] == POSITIVE_LABEL
-    tp = (t & p).sum(1)
-    fp = (~t & p).sum(1)
-    fn = (t & ~p).sum(1)
-    acc = (t == p).mean(1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        precision = np.where(tp + fp > 0, tp / np.maximum(tp + fp, 1), 0.0)
-        recall = np.where(tp + fn > 0, tp / np.maximum(tp + fn, 1), 0.0)
-        f1 = np.where(precision + recall > 0, 2 * precision * recall / (precision + recall), 0.0)
-    out = {}
-    for name, values in (("acc", acc), ("precision", precision), ("recall", recall), ("f1", f1)):
-        lo, hi = np.percentile(values, [2.5, 97.5])
-        out[name] = [float(lo), float(hi)]
-    return out
-
-
-def group_mask(orientations: np.ndarray, group: str) -> np.ndarray:
-    """The test grasps of one orientation, or all of them for ``all``."""
-    return np.ones(len(orientations), bool) if group == "all" else orientations == group
-
-
-def test_scores(
-    y_true: np.ndarray, y_pred: np.ndarray, orientations: np.ndarray, n_boot: int, seed: int
-) -> dict[str, dict[str, Any]]:
-    """Per test orientation and over all grasps: metrics, confusion matrix, bootstrap CIs."""
-    out = {}
-    for group in TEST_GROUPS:
-        mask = group_mask(orientations, group)
-        entry: dict[str, Any] = {"n": int(mask.sum()), **score(y_true[mask], y_pred[mask])}
-        entry["ci95"] = bootstrap_ci(y_true[mask], y_pred[mask], n_boot, seed)
-        out[group] = entry
-    return out
-
-
-@dataclass
-class Data:
-    """What every method is trained and tested on (from the graph caches)."""
-
-    train_readings: torch.Tensor  # [N, 24, 3] raw
-    train_labels: np.ndarray
-    train_objects: np.ndarray
-    train_orientations: np.ndarray
-    test_readings: torch.Tensor
-    test_labels: np.ndarray
-    test_orientations: np.ndarray
-
-
-def load_data(graph_root: str | Path) -> Data:
-    train, test = load_graphs(0, "train", graph_root), load_graphs(0, "test", graph_root)
-    return Data(
-        train.readings,
-        train.labels.numpy(),
-        np.asarray(train.objects),
-        np.asarray(train.orientations),
-        test.readings,
-        test.labels.numpy(),
-        np.asarray(test.orientations),
-    )
-
-
-def _folds(data: Data, rounds: int, folds: int, seed: int, method: str) -> list[Fold]:
-    return cv_folds(
-        data.train_labels, rounds, folds, seed, method=method, groups=data.train_objects
-    )
-
-
-def _cross_splits(data: Data) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """(held-out orientation, its training-grasp complement, its test grasps) per orientation."""
-    return [
-        (
-            o,
-            np.flatnonzero(data.train_orientations != o),
-            np.flatnonzero(data.test_orientations == o),
-        )
-        for o in ORIENTATIONS
-    ]
-
-
-def _run_classical(method: str, data: Data, cfg: Mapping[str, Any], jobs: int) -> dict[str, Any]:
-    from joblib import Parallel, delayed
-
-    b, seed, n_folds = cfg["baselines"], int(cfg["train"]["seed"]), int(cfg["train"]["folds"])
-    readings, labels = data.train_readings, data.train_labels
-    start = time.perf_counter()
-    selection = _folds(data, 1, n_folds, int(b["selection_seed"]), "grouped")
-    grid = [(s, p) for s in b["scalings"] for p in GRIDS[method]]
-    tasks = [
-        delayed(_fit_predict)(
-            method, p, s, seed, readings[f.train_idx], labels[f.train_idx], readings[f.val_idx]
-        )
-        for s, p in grid
-        for f in selection
-    ]
-    preds = Parallel(n_jobs=jobs)(tasks)
-    scores = []
-    for i, (s, p) in enumerate(grid):
-        accs = [
-            float((preds[i * len(selection) + j] == labels[f.val_idx]).mean())
-            for j, f in enumerate(selection)
-        ]
-        scores.append({"scaling": s, **p, "selection_acc": float(np.mean(accs))})
-    best = max(range(len(grid)), key=lambda i: (scores[i]["selection_acc"], -i))
-    scaling, params = grid[best]
-    # the reported folds and the test fit, with the choice fixed
-    rounds = int(b["rounds"])
-    reported = {
-        "cv_random": _folds(data, rounds, n_folds, seed, "random"),
-        "cv_grouped": _folds(data, rounds, n_folds, seed, "grouped"),
-    }
-    cross = _cross_splits(data) if method in b["cross_orientation"] else []
-    tasks = [
-        delayed(_fit_predict)(
-            method,
-            params,
-            scaling,
-            seed,
-            readings[f.train_idx],
-            labels[f.train_idx],
-            readings[f.val_idx],
-        )
-        for folds in reported.values()
-        for f in folds
-    ]
-    tasks.append(
-        delayed(_fit_predict)(method, params, scaling, seed, readings, labels, data.test_readings)
-    )
-    tasks += [
-        delayed(_fit_predict)(
-            method, params, scaling, seed, readings[tr], labels[tr], data.test_readings[te]
-        )
-        for _, tr, te in cross
-    ]
-    preds = Parallel(n_jobs=jobs)(tasks)
-    out: dict[str, Any] = {"scaling": scaling, "params": dict(params), "selection": scores}
-    i = 0
-    for name, folds in reported.items():
-        accs = [float((preds[i + j] == labels[f.val_idx]).mean()) for j, f in enumerate(folds)]
-        out[name] = float(np.mean(accs))
-        out[f"{name}_folds"] = accs
-        i += len(folds)
-    test_pred = preds[i]
-    out["test"] = test_scores(
-        data.test_labels, test_pred, data.test_orientations, int(b["bootstrap"]), seed
-    )
-    out["cross_orientation"] = {
-        o: float((preds[i + 1 + j] == data.test_labels[te]).mean())
-        for j, (o, _, te) in enumerate(cross)
-    }
-    out["seconds"] = time.perf_counter() - start
-    return out
-
-
-@dataclass
-class _Graph:
-    """The arrays :func:`tactilegcn.training.fit_members` trains on."""
-
-    readings: torch.Tensor
-    labels: torch.Tensor
-    edge_index: torch.Tensor
-
-
-def gcn_edge_index(k: int | None, graph_root: str | Path) -> torch.Tensor:
-    """The graph of a GCN variant: k's cache topology, or no edges (self loops only)."""
-    if k is None:
-        return torch.empty(2, 0, dtype=torch.long)
-    return load_graphs(k, "train", graph_root).edge_index
-
-
-def _run_gcn(
-    method: str, data: Data, cfg: Mapping[str, Any], device: torch.device
-) -> dict[str, Any]:
-    from tactilegcn.training.collapse import collapsed, majority_rate
-    from tactilegcn.training.cv import fit_members
-
-    b, tcfg = cfg["baselines"], dict(cfg["train"])
-    seed, n_folds, rounds = int(tcfg["seed"]), int(tcfg["folds"]), int(b["rounds"])
-    model_cfg = {**cfg["model"], "depth": int(b["gcn_depth"])}
-    k = GCN_GRAPHS[method]
-    graph = _Graph(
-        data.train_readings,
-        torch.from_numpy(data.train_labels),
-        gcn_edge_index(k, cfg["graph"]["root"]),
-    )
-    start = time.perf_counter()
-    labels = data.train_labels
-
-    def idx(a: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.asarray(a, dtype=np.int64))
-
-    selection = _folds(data, 1, n_folds, int(b["selection_seed"]), "grouped")
-    scores = []
-    for scaling in b["scalings"]:
-        fitted = fit_members(
-            graph,
-            [idx(f.train_idx) for f in selection],
-            [idx(f.val_idx) for f in selection],
-            model_cfg,
-            {**tcfg, "scaling": scaling},
-            device,
-        )
-        final = fitted.history.val_acc[-1].double().numpy()
-        scores.append({"scaling": scaling, "selection_acc": float(final.mean())})
-    best = max(range(len(scores)), key=lambda i: (scores[i]["selection_acc"], -i))
-    scaling = scores[best]["scaling"]
-    # one stack: the reported folds, the test models (one per seed) and the cross-orientation
-    # models, all with the chosen recipe
-    reported = {
-        "cv_random": _folds(data, rounds, n_folds, seed, "random"),
-        "cv_grouped": _folds(data, rounds, n_folds, seed, "grouped"),
-    }
-    everything = np.arange(len(labels))
-    n_test = int(tcfg["rounds"])
-    cross = _cross_splits(data) if method in b["cross_orientation"] else []
-    train_idx = [f.train_idx for folds in reported.values() for f in folds]
-    val_idx = [f.val_idx for folds in reported.values() for f in folds]
-    train_idx += [everything] * n_test + [tr for _, tr, _ in cross for _ in range(n_test)]
-    val_idx += [everything] * n_test + [tr for _, tr, _ in cross for _ in range(n_test)]
-    fitted = fit_members(
-        graph,
-        [idx(a) for a in train_idx],
-        [idx(a) for a in val_idx],
-        model_cfg,
-        {**tcfg, "scaling": scaling},
-        device,
-    )
-    final_acc = fitted.history.val_acc[-1].double().numpy()
-    pos_rate = fitted.history.val_pos_rate[-1].numpy()
-    out: dict[str, Any] = {"scaling": scaling, "params": {}, "selection": scores}
-    m = 0
-    for name, folds in reported.items():
-        n = len(folds)
-        majority = np.array([majority_rate(labels[f.val_idx]) for f in folds])
-        out[name] = float(final_acc[m : m + n].mean())
-        out[f"{name}_folds"] = [float(a) for a in final_acc[m : m + n]]
-        out[f"{name}_collapsed"] = int(
-            collapsed(final_acc[m : m + n], pos_rate[m : m + n], majority).sum()
-        )
-        m += n
-    proba = fitted.log_proba(data.test_readings).exp().numpy()  # [S, N_test, 2]
-    test_members = proba[m : m + n_test]
-    seed_preds = test_members.argmax(-1)
-    ensemble = test_members.mean(0).argmax(-1)
-    n_boot = int(b["bootstrap"])
-    out["test"] = test_scores(data.test_labels, ensemble, data.test_orientations, n_boot, seed)
-    out["test_per_model"] = {
-        g: [
-            float((p[mask] == data.test_labels[mask]).mean())
-            for p in seed_preds
-            for mask in [group_mask(data.test_orientations, g)]
-        ]
-        for g in TEST_GROUPS
-    }
-    out["cross_orientation"] = {}
-    for j, (o, _, te) in enumerate(cross):
-        members = proba[m + n_test * (1 + j) : m + n_test * (2 + j), te]
-        out["cross_orientation"][o] = float(
-            (members.mean(0).argmax(-1) == data.test_labels[te]).mean()
-        )
-    out["members"] = len(train_idx)
-    out["epochs"] = int(tcfg["epochs"])
-    out["k"] = "none" if k is None else k
-    out["seconds"] = time.perf_counter() - start
-    return out
 
 
 def summary_metrics(results: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
@@ -460,24 +114,16 @@ def _run_metrics(r: Mapping[str, Any]) -> dict[str, float]:
 
 def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
-    import mlflow
-
-    from tactilegcn.tracking.store import (
-        PARENT_TAG,
-        git_commit,
-        log_metric_series,
-        setup_experiment,
-    )
-    from tactilegcn.training.cv import resolve_device
+    import mlflow  # lazy: mlflow only when the stage runs
 
     cfg = dict(params)
     b = cfg["pipeline"]["baselines"]
-    cfg["baselines"] = b
     check_config(b)
-    jobs = int(cfg["pipeline"].get("jobs") or 1)
-    device = resolve_device(str(cfg["train"]["device"]))
-    data = load_data(cfg["graph"]["root"])
-    experiment_id = setup_experiment(cfg["tracking"])
+    setup = run_config(cfg)
+    jobs = int(cfg["pipeline"]["jobs"])
+    device = resolve_device(setup.train.device)
+    data = load_data(setup.graph.root)
+    experiment_id = setup_experiment(setup.tracking)
     client = mlflow.MlflowClient()
     common_tags = {
         "tactilegcn.profile": str(cfg["train"]["profile"]),
@@ -493,9 +139,9 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
         for method in b["methods"]:
             log.info("baselines: %s ...", method)
             if method in CLASSICAL:
-                r = _run_classical(method, data, cfg, jobs)
+                r = run_classical(method, data, b, setup.train, jobs)
             else:
-                r = _run_gcn(method, data, cfg, device)
+                r = run_gcn(method, data, b, setup.train, setup.model, setup.graph.root, device)
             results[method] = r
             log.info(
                 "baselines: %s (%s %s): cv random %.3f, grouped %.3f; test all %.3f (%.0f s)",
@@ -546,8 +192,6 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
-    from tactilegcn.tracking.archive import FILENAME, export_runs
-
     export_runs(client, [pid], out_dir / FILENAME)
     return details
 

@@ -9,60 +9,27 @@ positive class being slip (label 1), and a confusion matrix; mean and std over t
 from __future__ import annotations
 
 import logging
-import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
-from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_fscore_support
 
-from tactilegcn.config.views import ORIENTATIONS
-from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.config.views import resolve
+from tactilegcn.data.graphs import load_graphs
+from tactilegcn.evaluation.scoring import METRICS, evaluate
+from tactilegcn.files import progress_enabled
+from tactilegcn.tracking.archive import FILENAME, export_runs
+from tactilegcn.tracking.configuration import prepare
+from tactilegcn.tracking.identity import run_params, run_tags
+from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
+from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_json
-from tactilegcn.training.cv import fit_members, prepare, resolve_device, run_params, run_tags
+from tactilegcn.training.cv import fit_members
+from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)
-
-POSITIVE_LABEL = 1  # slip: a missed slip is the costly error for a robot
-METRICS = ("acc", "precision", "recall", "f1")
-
-
-def score(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, Any]:
-    """Accuracy, precision, recall, F1 (positive class: slip) and the confusion matrix."""
-    p, r, f1, _ = precision_recall_fscore_support(
-        y_true, y_pred, pos_label=POSITIVE_LABEL, average="binary", zero_division=0
-    )
-    cm = confusion_matrix(y_true, y_pred, labels=[0, 1])  # rows: true stable/slip
-    return {
-        "acc": float(accuracy_score(y_true, y_pred)),
-        "precision": float(p),
-        "recall": float(r),
-        "f1": float(f1),
-        "confusion": cm.tolist(),
-    }
-
-
-def evaluate(predictions: torch.Tensor, test: TactileGraphs) -> dict[str, dict[str, Any]]:
-    """Per test orientation (and all together): metrics of every member, their mean and std."""
-    labels = test.labels.numpy()
-    orient = np.asarray(test.orientations)
-    groups = {o: orient == o for o in ORIENTATIONS if (orient == o).any()}
-    groups["all"] = np.ones(len(labels), dtype=bool)
-    out = {}
-    for name, mask in groups.items():
-        per_member = [score(labels[mask], pred[mask]) for pred in predictions.numpy()]
-        entry: dict[str, Any] = {"n": int(mask.sum())}
-        for key in METRICS:
-            values = np.array([m[key] for m in per_member])
-            entry[key] = float(values.mean())
-            entry[f"{key}_std"] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
-        entry["confusion"] = np.mean([m["confusion"] for m in per_member], axis=0).tolist()
-        entry["confusion_per_model"] = [m["confusion"] for m in per_member]
-        out[name] = entry
-    return out
 
 
 def generalize(cfg: Any) -> dict[str, Any]:
@@ -70,31 +37,32 @@ def generalize(cfg: Any) -> dict[str, Any]:
 
     Writes ``{results_dir}/generalization/metrics.json`` naming the run. Returns its payload.
     """
-    import mlflow
+    import mlflow  # lazy: mlflow only when the stage runs
 
-    from tactilegcn.tracking.store import log_metric_series, setup_experiment
-
-    conf = prepare(cfg)
+    conf = resolve(cfg)
     gen = conf["pipeline"]["generalization"]
     conf["model"] = {**conf["model"], "depth": int(gen["depth"])}
     conf["graph"] = {**conf["graph"], "k": int(gen["k"])}
-    tcfg, gcfg = conf["train"], conf["graph"]
-    device = resolve_device(str(tcfg["device"]))
-    train_set = load_graphs(gcfg["k"], "train", gcfg["root"])
-    test_set = load_graphs(gcfg["k"], "test", gcfg["root"])
-    members = int(tcfg["rounds"])
+    setup = prepare(conf)
+    tcfg = setup.train
+    device = resolve_device(tcfg.device)
+    train_set = load_graphs(setup.graph.k, "train", setup.graph.root)
+    test_set = load_graphs(setup.graph.k, "test", setup.graph.root)
+    members = tcfg.rounds
     everything = torch.arange(len(train_set))
     name = f"generalization-depth{gen['depth']}-k{gen['k']}"
-    experiment_id = setup_experiment(conf["tracking"])
+    experiment_id = setup_experiment(setup.tracking)
     log.info(
         "%s: %d model(s) on all %d training grasps, %d epochs",
         name,
         members,
         len(train_set),
-        tcfg["epochs"],
+        tcfg.epochs,
     )
     with mlflow.start_run(
-        experiment_id=experiment_id, run_name=name, tags=run_tags(conf, train_set, "generalization")
+        experiment_id=experiment_id,
+        run_name=name,
+        tags=run_tags(conf, setup.model.widths, train_set.meta["sources"], "generalization"),
     ) as run:
         mlflow.log_params(run_params(conf))
         # the per-epoch "validation" here is accuracy on the training grasps themselves
@@ -102,10 +70,10 @@ def generalize(cfg: Any) -> dict[str, Any]:
             train_set,
             [everything] * members,
             [everything] * members,
-            conf["model"],
+            setup.model,
             tcfg,
             device,
-            progress=not os.environ.get("CI"),
+            progress=progress_enabled(),
         )
         results = evaluate(fitted.predict(test_set.readings), test_set)
         # the registered model is the ensemble of the round models (mean slip probability)
@@ -129,9 +97,9 @@ def generalize(cfg: Any) -> dict[str, Any]:
         client = mlflow.MlflowClient()
         log_metric_series(client, run.info.run_id, series())
         model = None
-        if gen.get("register_model", True):
+        if gen["register_model"]:
             with tempfile.TemporaryDirectory() as tmp:
-                model = log_and_register(fitted, conf["model"], tmp)
+                model = log_and_register(fitted, setup.model, tmp)
             log.info(
                 "%s: logged as %s, registered as %s version %s (%s)",
                 name,
@@ -142,9 +110,9 @@ def generalize(cfg: Any) -> dict[str, Any]:
             )
         payload = {
             "run_id": run.info.run_id,
-            "profile": str(tcfg["profile"]),
+            "profile": tcfg.profile,
             "models": members,
-            "epochs": int(tcfg["epochs"]),
+            "epochs": tcfg.epochs,
             "depth": int(gen["depth"]),
             "k": int(gen["k"]),
             "positive_class": "slip (1)",
@@ -156,8 +124,6 @@ def generalize(cfg: Any) -> dict[str, Any]:
             client.log_artifacts(run.info.run_id, tmp)
     out = Path(conf["pipeline"]["results_dir"]) / "generalization" / "metrics.json"
     write_json(out, payload)
-    from tactilegcn.tracking.archive import FILENAME, export_runs
-
     export_runs(mlflow.MlflowClient(), [payload["run_id"]], out.parent / FILENAME)
     for group, entry in results.items():
         log.info(

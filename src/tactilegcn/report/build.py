@@ -141,7 +141,8 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         plot_tactile_graph_3d,
         plot_training_curves,
     )
-    from tactilegcn.tracking.store import git_commit, tracking_uri
+    from tactilegcn.tracking.runs import git_commit
+    from tactilegcn.tracking.store import tracking_uri
 
     found = collect(params)  # first: fail before writing anything
     results_dir = params["pipeline"]["results_dir"]

@@ -17,15 +17,25 @@ from __future__ import annotations
 
 import base64
 import gzip
+import io
 import json
 import logging
+import os
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from tactilegcn.config.views import TrackingConfig
+from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
-from tactilegcn.tracking.store import PARENT_TAG
+from tactilegcn.tracking.curves import learning_curve_figure
+from tactilegcn.tracking.runs import PARENT_TAG
+from tactilegcn.tracking.serving import BUNDLE, log_bundle
+from tactilegcn.tracking.store import setup_experiment, tracking_uri
+from tactilegcn.tracking.summaries import MissingRunError
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +46,7 @@ RENDERED = "learning_curve.png"  # re-drawn from the archived curves, never arch
 MAX_ARTIFACT_BYTES = 2_000_000  # a larger artifact is a bug in what a run logs
 
 
-class ArchiveError(ValueError):
+class ArchiveError(ProjectError, ValueError):
     """An archive that cannot be read or restored (names the file and the reason)."""
 
 
@@ -79,9 +89,7 @@ def _artifacts(client: Any, run_id: str) -> dict[str, str]:
 
 def _models(client: Any, run_id: str) -> list[dict[str, Any]]:
     """Registered versions made from this run: name, aliases and the model's bundle file."""
-    import mlflow
-
-    from tactilegcn.tracking.serving import BUNDLE
+    import mlflow  # lazy: mlflow only when runs are exported or restored
 
     out = []
     for found in client.search_model_versions(f"run_id = '{run_id}'"):
@@ -129,8 +137,6 @@ def export_runs(client: Any, run_ids: Sequence[str], path: str | Path) -> dict[s
 
     The bytes depend only on what the runs hold (sorted keys, gzip without a timestamp).
     """
-    import os
-
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     runs: list[Any] = []
     experiment = None
@@ -214,18 +220,21 @@ def cited_run_ids(results_dir: str | Path) -> dict[str, list[str]]:
     return out
 
 
-def _sql_store(tracking_uri: str, artifact_root: str | None, check_only: bool = False) -> Any:
-    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
-
-    if tracking_uri.startswith(("http:", "https:", "databricks", "file:")) or "://" not in (
-        tracking_uri
-    ):
+def _require_sql_store(uri: str) -> None:
+    """Run ids can be chosen only in a SQL store; anything else is refused before any write."""
+    if uri.startswith(("http:", "https:", "databricks", "file:")) or "://" not in uri:
         raise ArchiveError(
             f"restoring runs by id needs a SQL tracking store (sqlite:///… or a database URI); "
-            f"{tracking_uri!r} is not one. Restore into the local store, or rerun the stages "
+            f"{uri!r} is not one. Restore into the local store, or rerun the stages "
             "(`dvc repro -f`) against this one"
         )
-    return None if check_only else SqlAlchemyStore(tracking_uri, artifact_root)
+
+
+def _sql_store(uri: str, artifact_root: str) -> Any:
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore  # lazy: as above
+
+    _require_sql_store(uri)
+    return SqlAlchemyStore(uri, artifact_root)
 
 
 def _insert_run(store: Any, experiment_id: str, artifact_location: str, run: Mapping) -> None:
@@ -281,10 +290,7 @@ def _log_data(client: Any, run: Mapping) -> None:
 
 def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
     """(val acc, train loss) as [epochs, members] for the learning-curve figure, if any."""
-    import io
-
-    import numpy as np
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only for a restored run's curves
 
     if "fold_curves.csv" in files:
         table = pd.read_csv(io.BytesIO(files["fold_curves.csv"]))
@@ -302,8 +308,6 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
 
 def _log_artifacts(client: Any, run: Mapping) -> None:
     from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
-
-    from tactilegcn.training.cv import learning_curve_figure
 
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
     curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
@@ -325,9 +329,7 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
     """Log the archived bundle as the run's pyfunc model again and register it; its version."""
-    import mlflow
-
-    from tactilegcn.tracking.serving import BUNDLE, log_bundle
+    import mlflow  # lazy: as in _models
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / BUNDLE
@@ -340,28 +342,26 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
     return version
 
 
-def restore_archives(paths: Sequence[str | Path], tracking: Mapping[str, Any]) -> dict[str, int]:
+def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
     """Recreate every archived run the store lacks, with its id; counts restored and present."""
-    import mlflow
+    import mlflow  # lazy: as in _models
     from mlflow.exceptions import MlflowException
-
-    from tactilegcn.tracking.store import setup_experiment, tracking_uri
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     uri = tracking_uri(tracking)
-    _sql_store(uri, None, check_only=True)  # before creating anything
+    _require_sql_store(uri)  # before creating anything
     experiment_id = setup_experiment(tracking)
     client = mlflow.MlflowClient(uri)
     artifact_location = client.get_experiment(experiment_id).artifact_location
     store = _sql_store(uri, artifact_location)
     counts = {"restored": 0, "present": 0, "models": 0}
     for path, payload in archives:
-        if payload.get("experiment") and payload["experiment"] != tracking["experiment"]:
+        if payload.get("experiment") and payload["experiment"] != tracking.experiment:
             log.info(
                 "%s: runs of experiment %r restored into %r",
                 path,
                 payload["experiment"],
-                tracking["experiment"],
+                tracking.experiment,
             )
         restored = 0
         for run in payload["runs"]:
@@ -411,3 +411,38 @@ def copy_run(client: Any, source: Any, experiment_id: str, tags: Mapping[str, st
         raise
     client.set_terminated(run.info.run_id, "FINISHED")
     return run.info.run_id
+
+
+def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[str, int]:
+    """Restore every archive under ``results_dir``, then check that the store holds every run
+    that the results files cite (:class:`MissingRunError` listing those it lacks)."""
+    from mlflow.exceptions import MlflowException  # lazy: as in _models
+
+    archives = find_archives(results_dir)
+    counts = restore_archives(archives, tracking)
+    uri = tracking_uri(tracking)
+    log.info(
+        "restore-runs: %d archive(s), %d run(s) restored, %d already in %s, %d model version(s)",
+        len(archives),
+        counts["restored"],
+        counts["present"],
+        uri,
+        counts["models"],
+    )
+    import mlflow  # lazy: as in _models
+
+    client = mlflow.MlflowClient(uri)
+    missing = []
+    for path, run_ids in cited_run_ids(results_dir).items():
+        for run_id in run_ids:
+            try:
+                client.get_run(run_id)
+            except MlflowException:
+                missing.append(f"{run_id} ({os.path.relpath(path)})")
+    if missing:
+        raise MissingRunError(
+            "the store lacks run(s) that results/ cites and no archive holds: "
+            + ", ".join(missing)
+            + "; rerun the stage that logged them (`dvc repro -f <stage>`)"
+        )
+    return counts

@@ -20,6 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from tactilegcn.config.views import ModelConfig
+from tactilegcn.errors import ProjectError
+
 FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node features 0, 1, 2
 COLUMNS = tuple(f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25))
 READING_MAX = 4095
@@ -28,7 +31,7 @@ ALIAS = "champion"
 BUNDLE = "tactilegcn_model.pt"
 
 
-class InputError(ValueError):
+class InputError(ProjectError, ValueError):
     """A prediction input that is not a table of valid readings (names the row and column)."""
 
 
@@ -71,7 +74,7 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
     return out.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
 
 
-def bundle_payload(fitted: Any, model_cfg: Mapping[str, Any]) -> dict[str, Any]:
+def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
     """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack."""
     model = fitted.model
     shift, factor = fitted.scale  # [S, 1, 1, 3] each
@@ -91,7 +94,7 @@ def bundle_payload(fitted: Any, model_cfg: Mapping[str, Any]) -> dict[str, Any]:
         "shift": shift.detach().cpu(),
         "factor": factor.detach().cpu(),
         "scaling": fitted.scaling,
-        "depth": int(model_cfg["depth"]),
+        "depth": model_cfg.depth,
     }
 
 
@@ -185,7 +188,7 @@ def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
 
 
 def log_and_register(
-    fitted: Any, model_cfg: Mapping[str, Any], tmp_dir: str | Path, name: str = MODEL_NAME
+    fitted: Any, model_cfg: ModelConfig, tmp_dir: str | Path, name: str = MODEL_NAME
 ) -> dict[str, Any]:
     """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``.
 

@@ -3,7 +3,7 @@
 A configuration already trains its ``rounds x folds`` fold-models as one stacked network. The
 configurations of a connectivity sweep (``graph.k=0,1,3,...`` at one depth) share everything but
 their graph, so their fold-models can share one stack too, each block with its own normalised
-adjacency (:func:`tactilegcn.training.fit_blocks`): at the authors' batch size 1 a step then
+adjacency (:func:`tactilegcn.training.cv.fit_blocks`): at the authors' batch size 1 a step then
 carries ``configurations x rounds x folds`` samples instead of ``rounds x folds``, which is
 what a GPU (bound by kernel launches at small steps) wants. Each configuration is still its
 own MLflow run with its own metrics, equal to those of a run of its own up to floating point
@@ -16,13 +16,28 @@ would; they find their results trained and only log them.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import logging
-import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
+
+from tactilegcn.data.graphs import load_graphs
+from tactilegcn.files import progress_enabled
+from tactilegcn.tracking.configuration import prepare
+from tactilegcn.tracking.identity import (
+    RESUMED_TAG,
+    STACK_TAG,
+    config_key,
+    finished_run,
+    run_checkpoint,
+    run_params,
+)
+from tactilegcn.tracking.stacked_results import STACKED_RESULTS
+from tactilegcn.tracking.store import setup_experiment
+from tactilegcn.training.checkpoints import Checkpoint
+from tactilegcn.training.cv import cross_validate_group
+from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +47,6 @@ VARYING = "graph.k"
 
 def group_key(conf: Mapping[str, Any]) -> str:
     """What configurations must share to train in one stack: every parameter but ``graph.k``."""
-    from tactilegcn.training.cv import run_params
-
     params = run_params(conf)
     params.pop(VARYING, None)
     return json.dumps(params, sort_keys=True)
@@ -62,58 +75,41 @@ def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[li
     return groups
 
 
-def train_group(confs: Sequence[Mapping[str, Any]]) -> Any:
+def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     """Train the configurations ``confs`` (resolved, one :func:`group_key`) as one stack.
 
-    Their results go to :data:`tactilegcn.training.STACKED_RESULTS` under their config keys,
-    where :func:`tactilegcn.training.train` (the jobs, run next) finds and logs them. With
+    Their results go to :data:`tactilegcn.tracking.stacked_results.STACKED_RESULTS` under their config keys,
+    where :func:`tactilegcn.tracking.configuration.train` (the jobs, run next) finds and logs them. With
     ``sweep.reuse`` a configuration that already has a FINISHED run is left out (its job copies
     that run). Returns the group's checkpoint (None without), to be removed once the jobs have
     logged their runs.
     """
-    import mlflow
+    import mlflow  # lazy: the launcher plans groups before anything trains
 
-    from tactilegcn.config.checks import check_config
-    from tactilegcn.data.graphs import load_graphs
-    from tactilegcn.tracking.store import setup_experiment
-    from tactilegcn.training.cv import (
-        RESUMED_TAG,
-        STACK_TAG,
-        STACKED_RESULTS,
-        config_key,
-        cross_validate_group,
-        finished_run,
-        prepare,
-        resolve_device,
-        run_checkpoint,
-    )
-
-    confs = [prepare(c) for c in confs]
-    for conf in confs:
-        check_config(conf)
-    graphs = [load_graphs(int(c["graph"]["k"]), "train", c["graph"]["root"]) for c in confs]
-    keys = [config_key(c, g.meta["sources"]) for c, g in zip(confs, graphs, strict=True)]
-    chosen = list(range(len(confs)))
-    if (confs[0].get("sweep") or {}).get("reuse"):
-        experiment_id = setup_experiment(confs[0]["tracking"])
+    runs = [prepare(c) for c in confs]
+    graphs = [load_graphs(r.graph.k, "train", r.graph.root) for r in runs]
+    keys = [config_key(r.conf, g.meta["sources"]) for r, g in zip(runs, graphs, strict=True)]
+    chosen = list(range(len(runs)))
+    if runs[0].conf["sweep"]["reuse"]:
+        experiment_id = setup_experiment(runs[0].tracking)
         client = mlflow.MlflowClient()
         chosen = [i for i in chosen if finished_run(client, experiment_id, keys[i]) is None]
     chosen = [i for i in chosen if keys[i] not in keys[:i]]  # a configuration listed twice
     if len(chosen) < 2:
         return None  # nothing to stack: the jobs train (or reuse) one by one
-    conf = confs[chosen[0]]
-    ks = ",".join(str(confs[i]["graph"]["k"]) for i in chosen)
-    members = sum(members_of(confs[i]) for i in chosen)
+    run = runs[chosen[0]]
+    ks = ",".join(str(runs[i].graph.k) for i in chosen)
+    members = sum(members_of(runs[i].conf) for i in chosen)
     group_id = hashlib.sha256(" ".join(keys[i] for i in chosen).encode()).hexdigest()
-    checkpoint = run_checkpoint(conf["train"], f"stack-{group_id}")
-    name = f"depth{conf['model']['depth']} k={ks}"
+    checkpoint = run_checkpoint(run.train, f"stack-{group_id}")
+    name = f"depth{run.model.depth} k={ks}"
     log.info("%s: %d configurations in one stack of %d fold-models", name, len(chosen), members)
     results = cross_validate_group(
         [graphs[i] for i in chosen],
-        conf["model"],
-        conf["train"],
-        resolve_device(str(conf["train"]["device"])),
-        progress=not os.environ.get("CI"),
+        run.model,
+        run.train,
+        resolve_device(run.train.device),
+        progress=progress_enabled(),
         checkpoint=checkpoint,
         desc=f"stack {name}",
     )
@@ -125,14 +121,3 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Any:
         STACKED_RESULTS[keys[i]] = (result, tags)
     log.info("%s: trained in %.1f s; logging its runs", name, seconds)
     return checkpoint
-
-
-@contextlib.contextmanager
-def stacked_results() -> Iterator[None]:
-    """Results deposited by :func:`train_group` live until the block ends (the group's jobs)."""
-    from tactilegcn.training.cv import STACKED_RESULTS
-
-    try:
-        yield
-    finally:
-        STACKED_RESULTS.clear()

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 
 SUMMARY = {  # metric key in MLflow -> column in the points tables
@@ -26,8 +27,17 @@ SUMMARY = {  # metric key in MLflow -> column in the points tables
 COUNTS = ("collapsed", "members")  # columns that hold whole numbers
 
 
-class MissingRunError(LookupError):
+class MissingRunError(ProjectError, LookupError):
     """MLflow lacks a run (or a metric) that a results file refers to."""
+
+
+def missing_run(client: Any, run_id: str, what: str = "", stage: str = "<stage>") -> MissingRunError:
+    """The error for a run that the store lacks: which store, which run, and what to do."""
+    return MissingRunError(
+        f"MLflow store {client.tracking_uri!r} has no {what + ' ' if what else ''}run {run_id}: "
+        f"rerun the stage that logged it (`dvc repro -f {stage}`) or point MLFLOW_TRACKING_URI "
+        "at its store"
+    )
 
 
 def write_json(path: str | Path, payload: Mapping[str, Any]) -> None:
@@ -53,10 +63,7 @@ def child_runs(client: Any, parent_run_id: str, require_finished: bool = False) 
     try:
         parent = client.get_run(parent_run_id)
     except Exception as exc:  # MlflowException: RESOURCE_DOES_NOT_EXIST
-        raise MissingRunError(
-            f"MLflow store {client.tracking_uri!r} has no run {parent_run_id}: rerun the stage "
-            f"that logged it (`dvc repro -f <stage>`) or point MLFLOW_TRACKING_URI at its store"
-        ) from exc
+        raise missing_run(client, parent_run_id) from exc
     runs = list(
         client.search_runs(
             [parent.info.experiment_id],
@@ -124,7 +131,7 @@ def write_sweep_summary(
             f"depth{r['depth']}_k{r['k']}": {
                 key: value
                 for key, value in r.items()
-                if key not in ("depth", "k", "run_id", "width") and not _nan(value)
+                if key not in ("depth", "k", "run_id", "width") and not is_nan(value)
             }
             for r in points
         },
@@ -136,5 +143,6 @@ def write_sweep_summary(
     return payload
 
 
-def _nan(value: Any) -> bool:
+def is_nan(value: Any) -> bool:
+    """A float NaN (an empty cell, a metric a run did not log)."""
     return isinstance(value, float) and math.isnan(value)

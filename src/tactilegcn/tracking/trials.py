@@ -11,7 +11,6 @@ validation accuracy and training loss, for figures.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,7 @@ from typing import Any
 import yaml
 
 from tactilegcn.files import atomic_path
-from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, write_json
+from tactilegcn.tracking.summaries import MissingRunError, child_runs, is_nan, write_json
 
 #: The train.* keys that make up a training recipe (everything but the budget and the seed).
 RECIPE_KEYS = (
@@ -208,7 +207,7 @@ def read_trials(dirs: Sequence[str | Path]) -> list[dict[str, Any]]:
             raise MissingRunError(f"{path}: trials not found; run the sweep that writes them")
         frame = pd.read_csv(path, keep_default_na=False, na_values=[""])
         for rec in frame.to_dict("records"):
-            rows.append({k: (None if _nan(v) or v == "None" else v) for k, v in rec.items()})
+            rows.append({k: (None if is_nan(v) or v == "None" else v) for k, v in rec.items()})
     return rows
 
 
@@ -232,16 +231,3 @@ def winner_overrides(dirs: Sequence[str | Path], keys: Sequence[str] = RECIPE_KE
     """Hydra overrides (``train.lr=0.003`` ...) that set ``keys`` to the winner's values."""
     best = winner(dirs)
     return [f"train.{k}={'null' if best[k] is None else best[k]}" for k in keys]
-
-
-def search_metrics(dirs: Sequence[str | Path]) -> dict[str, Any]:
-    """Payloads (``metrics.json``) of the summaries in ``dirs``, by sweep name."""
-    out = {}
-    for d in dirs:
-        meta = read_json(Path(d) / "metrics.json", "recipe_search")
-        out[meta["sweep"]] = meta
-    return out
-
-
-def _nan(value: Any) -> bool:
-    return isinstance(value, float) and math.isnan(value)

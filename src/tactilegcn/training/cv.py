@@ -1,45 +1,57 @@
-"""Cross-validated training of one configuration, logged as one MLflow run.
+"""Cross-validated training of one configuration: every fold-model at once, in one stack.
 
-``train(cfg)`` is the testable entry point behind ``train.py``: it trains all
-``rounds x folds`` fold-models of the configuration at once (one stacked network, one Adam),
-summarises them under the paper's protocol and a selection-free one, and logs everything.
+:func:`cross_validate` trains all ``rounds x folds`` fold-models of a configuration together
+(one stacked network, one Adam) and returns their per-epoch histories, summarised under the
+paper's protocol and a selection-free one (:meth:`CVResult.summary`). :func:`fit_members` trains
+members on any index sets (the generalization models, the baselines' GCNs); :func:`fit_blocks`
+stacks several configurations that differ only in their graph. Logging the result is
+:mod:`tactilegcn.tracking.configuration`'s job.
 """
 
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
-from tactilegcn.data.graphs import TactileGraphs, load_graphs
-from tactilegcn.models.gcn import normalized_adjacency, widths_for_depth
+from tactilegcn.config.views import ModelConfig, TrainConfig
+from tactilegcn.data.graphs import TactileGraphs
+from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
 from tactilegcn.training.loop import StackedHistory, train_stacked
+from tactilegcn.training.runtime import flush_denormals
 from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
 
 log = logging.getLogger(__name__)
 
 
-def resolve_device(name: str) -> torch.device:
-    """``auto`` picks CUDA when present, else the CPU; anything else is passed to torch."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+class GraphArrays(Protocol):
+    """What training reads of a graph dataset: raw readings, labels and the shared edges.
+
+    :class:`~tactilegcn.data.graphs.TactileGraphs` is one; :class:`Arrays` holds them directly
+    (e.g. one split's readings with another graph's edges, as the baselines' ablations do).
+    """
+
+    readings: torch.Tensor  # [N, nodes, 3] raw readings
+    labels: torch.Tensor  # [N] long
+    edge_index: torch.Tensor  # [2, E], shared by every graph
 
 
-def model_widths(model: Mapping[str, Any]) -> tuple[int, ...]:
-    return widths_for_depth(int(model["depth"]), tuple(model["width_schedule"]))
+@dataclass
+class Arrays:
+    """A :class:`GraphArrays` made of plain tensors."""
+
+    readings: torch.Tensor
+    labels: torch.Tensor
+    edge_index: torch.Tensor
 
 
 @dataclass
@@ -130,18 +142,18 @@ class FittedMembers:
 class MemberBlock:
     """Members of one configuration inside a stack: its graphs, its folds' indices, its seed."""
 
-    graphs: TactileGraphs
+    graphs: GraphArrays
     train_idx: list[torch.Tensor]
     val_idx: list[torch.Tensor]
     seed: int
 
 
 def fit_members(
-    graphs: TactileGraphs,
+    graphs: GraphArrays,
     train_idx: list[torch.Tensor],
     val_idx: list[torch.Tensor],
-    model_cfg: Mapping[str, Any],
-    train_cfg: Mapping[str, Any],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
     device: torch.device,
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
@@ -151,14 +163,14 @@ def fit_members(
     With ``checkpoint``, training saves its state every ``checkpoint.every`` epochs and resumes
     from the file if it exists; the returned ``seconds`` then include the restored epochs' time.
     """
-    block = MemberBlock(graphs, train_idx, val_idx, int(train_cfg["seed"]))
+    block = MemberBlock(graphs, train_idx, val_idx, train_cfg.seed)
     return fit_blocks([block], model_cfg, train_cfg, device, progress, checkpoint)[0]
 
 
 def fit_blocks(
     blocks: list[MemberBlock],
-    model_cfg: Mapping[str, Any],
-    train_cfg: Mapping[str, Any],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
     device: torch.device,
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
@@ -173,8 +185,6 @@ def fit_blocks(
     same grasps (graphs of one split, differing in their edges) and equally many members with
     training sets of equal sizes.
     """
-    from tqdm import tqdm
-
     ref = blocks[0].graphs
     for j, block in enumerate(blocks[1:], 1):
         if not (
@@ -183,21 +193,19 @@ def fit_blocks(
         ):
             raise ValueError(f"block {j} holds other grasps than block 0: cannot share one stack")
     nodes = ref.readings.shape[1]
-    scaling = str(train_cfg["scaling"])
+    scaling = train_cfg.scaling
     features = grasp_features(ref.readings, scaling)
     models, adjs, scales, generators = [], [], [], []
     for block in blocks:
         model = StackedDenseGCN(
             len(block.train_idx),
             in_channels=ref.readings.shape[-1],
-            widths=model_widths(model_cfg),
+            widths=model_cfg.widths,
             num_nodes=nodes,
-            hidden_channels=int(model_cfg["hidden_channels"]),
-            head_activation=model_cfg.get("head_activation"),
+            hidden_channels=model_cfg.hidden_channels,
+            head_activation=model_cfg.head_activation,
         )
-        model.reset_parameters(
-            torch.Generator().manual_seed(block.seed), init=str(train_cfg.get("init", "glorot"))
-        )
+        model.reset_parameters(torch.Generator().manual_seed(block.seed), init=train_cfg.init)
         models.append(model)
         adjs.append(normalized_adjacency(block.graphs.edge_index, nodes))
         # scaling statistics come from each member's training part only
@@ -211,7 +219,7 @@ def fit_blocks(
         adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
         scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
     stack.to(device)
-    epochs = int(train_cfg["epochs"])
+    epochs = train_cfg.epochs
     bar = tqdm(total=epochs, desc=desc, unit="ep", disable=not progress, leave=False)
 
     def on_epoch(epoch: int, loss: torch.Tensor, acc: torch.Tensor) -> None:
@@ -219,10 +227,7 @@ def fit_blocks(
             bar.set_postfix(loss=f"{float(loss.mean()):.4f}", val_acc=f"{float(acc.mean()):.4f}")
         bar.update(1)
 
-    # Denormal floats (softmax terms of confident predictions) made CPU epochs ~10x slower.
-    # The flag is per thread: this covers the calling thread, and torch's pool threads only if
-    # they start after it (train.py sets it first thing for that reason).
-    torch.set_flush_denormal(True)
+    flush_denormals()
     start = time.perf_counter()
     with bar:
         history = train_stacked(
@@ -233,15 +238,15 @@ def fit_blocks(
             [t for block in blocks for t in block.val_idx],
             adj,
             epochs=epochs,
-            batch_size=int(train_cfg["batch_size"]),
-            lr=float(train_cfg["lr"]),
-            weight_decay=float(train_cfg["weight_decay"]),
+            batch_size=train_cfg.batch_size,
+            lr=train_cfg.lr,
+            weight_decay=train_cfg.weight_decay,
             generator=generators[0] if len(blocks) == 1 else generators,
             scale=scale,
             on_epoch=on_epoch,
-            lr_schedule=str(train_cfg.get("lr_schedule", "constant")),
-            warmup_epochs=float(train_cfg.get("warmup_epochs", 0) or 0),
-            grad_clip=None if train_cfg.get("grad_clip") is None else float(train_cfg["grad_clip"]),
+            lr_schedule=train_cfg.lr_schedule,
+            warmup_epochs=train_cfg.warmup_epochs,
+            grad_clip=train_cfg.grad_clip,
             checkpoint=checkpoint,
             blocks=None if len(blocks) == 1 else sizes,
         )
@@ -283,8 +288,8 @@ def concat_members(models: list[StackedDenseGCN]) -> StackedDenseGCN:
 
 def cross_validate(
     graphs: TactileGraphs,
-    model_cfg: Mapping[str, Any],
-    train_cfg: Mapping[str, Any],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
     device: torch.device,
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
@@ -295,8 +300,8 @@ def cross_validate(
 
 def cross_validate_group(
     graphs: list[TactileGraphs],
-    model_cfg: Mapping[str, Any],
-    train_cfg: Mapping[str, Any],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
     device: torch.device,
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
@@ -309,10 +314,10 @@ def cross_validate_group(
         labels = g.labels.numpy()
         folds = cv_folds(
             labels,
-            int(train_cfg["rounds"]),
-            int(train_cfg["folds"]),
-            int(train_cfg["seed"]),
-            method=str(train_cfg.get("cv", "random")),
+            train_cfg.rounds,
+            train_cfg.folds,
+            train_cfg.seed,
+            method=train_cfg.cv,
             groups=g.objects,
         )
         blocks.append(
@@ -320,7 +325,7 @@ def cross_validate_group(
                 g,
                 [torch.from_numpy(f.train_idx) for f in folds],
                 [torch.from_numpy(f.val_idx) for f in folds],
-                int(train_cfg["seed"]),
+                train_cfg.seed,
             )
         )
         fold_lists.append(folds)
@@ -330,293 +335,3 @@ def cross_validate_group(
         CVResult(folds, fit.history, fit.seconds, majority)
         for folds, fit, majority in zip(fold_lists, fitted, majorities, strict=True)
     ]
-
-
-CONFIG_KEY_TAG = "tactilegcn.config_key"  # sha256 of resolved config, code and data
-REUSED_TAG = "tactilegcn.reused_from"  # a copy of this FINISHED run (sweep.reuse)
-RESUMED_TAG = "tactilegcn.resumed_from_epoch"  # continued from a checkpoint after this epoch
-# Parameters that never change what a CPU run computes: left out of the config key.
-NOT_IN_KEY = (
-    "train.device",
-    "train.threads",
-    "train.checkpoint_every",
-    "train.checkpoint_dir",
-    "tracking.uri",
-    "tracking.artifact_root",
-    "tracking.http_retries",
-    "tracking.http_backoff_factor",
-    "tracking.http_timeout_s",
-)
-
-
-def run_tags(conf: Mapping[str, Any], graphs: TactileGraphs, kind: str) -> dict[str, str]:
-    """Tags of a training run: what it is, the profile, the code and the data it used."""
-    from tactilegcn.tracking.store import PARENT_RUN_ENV, PARENT_TAG, git_commit, process_tags
-
-    tags = {
-        **process_tags(),
-        "tactilegcn.kind": kind,
-        "tactilegcn.profile": str(conf["train"]["profile"]),
-        "tactilegcn.cv": str(conf["train"].get("cv", "random")),
-        "git.commit": git_commit(),
-        "model.widths": "-".join(map(str, model_widths(conf["model"]))),
-        **{f"data.sha256.{k}": v for k, v in graphs.meta["sources"].items()},
-    }
-    if os.environ.get(PARENT_RUN_ENV):
-        tags[PARENT_TAG] = os.environ[PARENT_RUN_ENV]
-    tags[CONFIG_KEY_TAG] = config_key(conf, graphs.meta["sources"])
-    return tags
-
-
-def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
-    """What makes two configuration runs the same: resolved config, code and data (sha256).
-
-    The code is the bytes of this package and of train.py (not the git commit, which a dirty
-    tree leaves ambiguous); device, thread count, checkpointing and the store are left out
-    (:data:`NOT_IN_KEY`), as they do not change what a CPU run computes (the sweeps' joblib
-    workers and a run by hand give the same numbers; a resumed run equals an uninterrupted one).
-    """
-    import hashlib
-    import json
-
-    params = run_params(conf)
-    for key in NOT_IN_KEY:
-        params.pop(key, None)
-    code = hashlib.sha256()
-    root = Path(__file__).resolve().parent
-    for path in sorted([*root.rglob("*.py"), root.parents[1] / "train.py"]):
-        if path.is_file():
-            code.update(path.name.encode() + b"\0" + path.read_bytes())
-    payload = {
-        "params": params,
-        "code": code.hexdigest(),
-        "data": dict(sorted(data_sha256.items())),
-    }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
-
-
-STACK_TAG = "tactilegcn.stacked_with"  # trained in one stack with other configurations
-#: Results of configurations trained together by the stacked launcher
-#: (:mod:`tactilegcn.tracking.stack_groups`), by config key, with the tags their runs get; :func:`train`
-#: logs one of these instead of training when its configuration's key is here.
-STACKED_RESULTS: dict[str, tuple[CVResult, dict[str, str]]] = {}
-
-
-def finished_run(client: Any, experiment_id: str, key: str) -> Any | None:
-    """The latest FINISHED run with config key ``key`` in the experiment, or None."""
-    found = client.search_runs(
-        [experiment_id],
-        filter_string=f"tags.`{CONFIG_KEY_TAG}` = '{key}' and attributes.status = 'FINISHED'",
-        order_by=["attributes.start_time DESC"],
-        max_results=1,
-    )
-    return found[0] if found else None
-
-
-def reuse_finished_run(
-    client: Any, experiment_id: str, name: str, tags: Mapping[str, str]
-) -> dict[str, float] | None:
-    """A FINISHED run with the same config key, copied under this sweep; its summary, or None.
-
-    The copy is a new run (nested under the current parent, tagged ``tactilegcn.reused_from``)
-    with the original's params, metric histories and artifacts, so the sweep's summary lists it
-    like a trained one and nothing is trained again.
-    """
-    from tactilegcn.tracking.archive import copy_run
-    from tactilegcn.tracking.summaries import SUMMARY
-
-    source = finished_run(client, experiment_id, tags[CONFIG_KEY_TAG])
-    if source is None:
-        return None
-    origin = source.data.tags.get(REUSED_TAG, source.info.run_id)
-    new_id = copy_run(client, source, experiment_id, {**tags, REUSED_TAG: origin})
-    log.info("%s: reused FINISHED run %s (same config, code and data) as %s", name, origin, new_id)
-    metrics = client.get_run(new_id).data.metrics
-    return {k: metrics[k] for k in SUMMARY if k in metrics}
-
-
-def run_checkpoint(train_cfg: Mapping[str, Any], key: str) -> Checkpoint | None:
-    """The configuration's checkpoint (``<train.checkpoint_dir>/<config key>.pt``), or None.
-
-    ``train.checkpoint_every: 0`` turns checkpoints off. The file is named by the config key, so
-    a rerun of the same configuration, code and data (and only that) resumes from it.
-    """
-    every = int(train_cfg.get("checkpoint_every") or 0)
-    if every <= 0:
-        return None
-    directory = Path(str(train_cfg.get("checkpoint_dir") or "checkpoints"))
-    return Checkpoint(directory / f"{key}.pt", every, key)
-
-
-def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
-    """The resolved config, flattened, as MLflow params."""
-    from tactilegcn.tracking.store import flatten
-
-    # data.files is identity (tagged as checksums); pipeline/sweep describe the caller, not the run
-    params = flatten({k: v for k, v in conf.items() if k not in ("data", "pipeline", "sweep")})
-    params["data.raw_dir"] = str(conf["data"]["raw_dir"])
-    return params
-
-
-def prepare(cfg: Any) -> dict[str, Any]:
-    """Resolved config as plain data, with the process set up as it asks (threads)."""
-    from omegaconf import OmegaConf
-
-    conf = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
-    if int(conf["train"].get("threads") or 0) > 0:
-        torch.set_num_threads(int(conf["train"]["threads"]))
-    return conf
-
-
-def train(cfg: Any) -> dict[str, float]:
-    """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
-    from tactilegcn.config.checks import check_config
-    from tactilegcn.tracking.store import server_errors_named, tracking_uri
-
-    conf = prepare(cfg)
-    check_config(conf)  # a bad value stops here: no run is created
-    with server_errors_named(tracking_uri(conf["tracking"])):  # a server gone: one named error
-        return _train(conf)
-
-
-def _train(conf: dict[str, Any]) -> dict[str, float]:
-    import mlflow
-
-    from tactilegcn.tracking.store import reap_dead_runs, setup_experiment
-
-    tcfg, mcfg, gcfg = conf["train"], conf["model"], conf["graph"]
-    device = resolve_device(str(tcfg["device"]))
-    graphs = load_graphs(int(gcfg["k"]), "train", gcfg["root"])
-    name = f"depth{mcfg['depth']}-k{gcfg['k']}"
-    experiment_id = setup_experiment(conf["tracking"])
-    client = mlflow.MlflowClient()
-    reap_dead_runs(client, experiment_id)
-    tags = run_tags(conf, graphs, "configuration")
-    if (conf.get("sweep") or {}).get("reuse"):
-        reused = reuse_finished_run(client, experiment_id, name, tags)
-        if reused is not None:
-            return reused
-    stacked = STACKED_RESULTS.get(tags[CONFIG_KEY_TAG])
-    checkpoint = None if stacked else run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
-    if stacked is not None:
-        log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])
-    else:
-        log.info(
-            "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
-            name,
-            tcfg["rounds"],
-            tcfg["folds"],
-            tcfg["epochs"],
-            "-".join(map(str, model_widths(mcfg))),
-            device,
-        )
-    with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as run:
-        try:
-            mlflow.log_params(run_params(conf))
-            if stacked is not None:  # trained already, in one stack with other configurations
-                result, stack_tags = stacked
-                mlflow.set_tags(stack_tags)
-            else:
-                result = cross_validate(
-                    graphs, mcfg, tcfg, device, not os.environ.get("CI"), checkpoint
-                )
-            if checkpoint is not None and checkpoint.resumed_epoch:
-                mlflow.set_tag(RESUMED_TAG, str(checkpoint.resumed_epoch))
-            summary = result.summary(int(tcfg["rounds"]))
-            _log_results(run.info.run_id, conf, result, summary)
-        except KeyboardInterrupt:  # SIGINT, or SIGTERM (train.py turns it into this)
-            mlflow.end_run("KILLED")  # not FAILED, which MLflow would set
-            log.warning("%s: interrupted, run %s ended KILLED", name, run.info.run_id)
-            raise
-    if checkpoint is not None:
-        checkpoint.remove()  # the run is FINISHED and logged: a rerun is a new run
-    log.info(
-        "%s: val/acc_best_epoch %.4f, val/acc_final %.4f (%.1f s)",
-        name,
-        summary["val/acc_best_epoch"],
-        summary["val/acc_final"],
-        result.seconds,
-    )
-    return summary
-
-
-def _log_results(run_id: str, conf: dict, result: CVResult, summary: dict[str, float]) -> None:
-    import mlflow
-    import yaml
-
-    from tactilegcn.tracking.store import log_metric_series
-
-    client = mlflow.MlflowClient()
-    acc, loss = result.history.val_acc.numpy(), result.history.train_loss.numpy()
-
-    def series():
-        yield "model.depth", conf["model"]["depth"], 0
-        yield "graph.k", conf["graph"]["k"], 0
-        for key, value in summary.items():
-            yield key, value, 0
-        for epoch in range(acc.shape[0]):
-            yield "val/acc", acc[epoch].mean(), epoch + 1
-            yield "train/loss", loss[epoch].mean(), epoch + 1
-
-    log_metric_series(client, run_id, series())
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        (tmp / "config.yaml").write_text(yaml.safe_dump(conf, sort_keys=False))
-        import pandas as pd
-
-        pd.DataFrame(result.fold_table()).to_csv(tmp / "folds.csv", index=False)
-        if conf["tracking"].get("log_fold_curves", True):
-            # per-fold curves as a table, not as metrics: the UI's metric charts then start with
-            # the fold means (train/, val/) instead of 2 charts per fold-model
-            fold_curves(result, acc, loss).to_csv(tmp / "fold_curves.csv", index=False)
-        learning_curve_figure(acc, loss, tmp / "learning_curve.png")
-        client.log_artifacts(run_id, str(tmp))
-
-
-def fold_curves(result: CVResult, acc: np.ndarray, loss: np.ndarray) -> Any:
-    """One row per fold-model and epoch: member, round, fold, epoch, val_acc, train_loss."""
-    import pandas as pd
-
-    epochs = np.arange(1, acc.shape[0] + 1)
-    return pd.concat(
-        [
-            pd.DataFrame(
-                {
-                    "member": m,
-                    "round": f.round,
-                    "fold": f.fold,
-                    "epoch": epochs,
-                    "val_acc": acc[:, m],
-                    "train_loss": loss[:, m],
-                }
-            )
-            for m, f in enumerate(result.folds)
-        ],
-        ignore_index=True,
-    )
-
-
-def learning_curve_figure(acc: np.ndarray, loss: np.ndarray, path: Path) -> None:
-    """Fold-mean validation accuracy (± std) and training loss per epoch; acc, loss [E, M]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    epochs = np.arange(1, acc.shape[0] + 1)
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    mean, std = acc.mean(1), acc.std(1)
-    ax.plot(epochs, mean, label="validation accuracy (mean over folds)")
-    ax.fill_between(epochs, mean - std, mean + std, alpha=0.25, label="± std over folds")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("accuracy")
-    ax2 = ax.twinx()
-    ax2.plot(epochs, loss.mean(1), color="tab:red", label="training loss")
-    ax2.set_ylabel("training NLL")
-    lines = ax.get_legend_handles_labels()
-    lines2 = ax2.get_legend_handles_labels()
-    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
-    ax.set_title("Learning curve")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

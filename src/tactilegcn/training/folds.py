@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
-CV_METHODS = ("random", "grouped")
+from tactilegcn.config.views import CV_METHODS
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from tactilegcn.config.views import LR_SCHEDULES
 from tactilegcn.models.backward import StackedBackprop
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.checkpoints import Checkpoint
@@ -180,7 +181,7 @@ def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tenso
     return index, mask
 
 
-SCHEDULES = ("constant", "cosine")
+SCHEDULES = LR_SCHEDULES  # what lr_factor implements
 BACKWARDS = ("manual", "autograd")
 
 

@@ -15,7 +15,9 @@ from collections.abc import Sequence
 
 import torch
 
-METHODS = ("minmax", "zscore", "none", "per_grasp")
+from tactilegcn.config.views import SCALINGS
+
+METHODS = SCALINGS  # the scaling methods below implement
 
 
 def check_method(method: str) -> str:

@@ -1,0 +1,63 @@
+"""A configuration run's learning curves as artifacts: the per-fold table and the figure.
+
+The figure is drawn again from the table when a run is restored from its archive
+(:mod:`tactilegcn.tracking.archive`), so archives carry the table only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactilegcn.training.folds import Fold
+
+
+def fold_curves(folds: list[Fold], acc: np.ndarray, loss: np.ndarray) -> Any:
+    """One row per fold-model and epoch: member, round, fold, epoch, val_acc, train_loss."""
+    import pandas as pd  # lazy: pandas only when a run is logged
+
+    epochs = np.arange(1, acc.shape[0] + 1)
+    return pd.concat(
+        [
+            pd.DataFrame(
+                {
+                    "member": m,
+                    "round": f.round,
+                    "fold": f.fold,
+                    "epoch": epochs,
+                    "val_acc": acc[:, m],
+                    "train_loss": loss[:, m],
+                }
+            )
+            for m, f in enumerate(folds)
+        ],
+        ignore_index=True,
+    )
+
+
+def learning_curve_figure(acc: np.ndarray, loss: np.ndarray, path: Path) -> None:
+    """Fold-mean validation accuracy (± std) and training loss per epoch; acc, loss [E, M]."""
+    import matplotlib  # lazy: matplotlib only when a figure is drawn
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = np.arange(1, acc.shape[0] + 1)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    mean, std = acc.mean(1), acc.std(1)
+    ax.plot(epochs, mean, label="validation accuracy (mean over folds)")
+    ax.fill_between(epochs, mean - std, mean + std, alpha=0.25, label="± std over folds")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("accuracy")
+    ax2 = ax.twinx()
+    ax2.plot(epochs, loss.mean(1), color="tab:red", label="training loss")
+    ax2.set_ylabel("training NLL")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
+    ax.set_title("Learning curve")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
