@@ -19,7 +19,6 @@ from tactilegcn.data.sensor import taxel_coordinates_in
 from tactilegcn.files import atomic_path
 from tactilegcn.report import paper
 
-ORIENTATION_NAMES = {"palm_down": "Palm Down", "palm_side": "Palm Side", "palm_45": "Palm 45"}
 COUNT_COLUMNS = ("train_stable", "train_slip", "test_stable", "test_slip")
 
 
