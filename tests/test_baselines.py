@@ -14,6 +14,9 @@ from tactilegcn.config.views import ConfigError
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.evaluation import baselines
 from tactilegcn.models.gcn import normalized_adjacency
+from tactilegcn.report.collect import load_results
+from tactilegcn.report.frames import baselines_frame
+from tactilegcn.report.sections_beyond import baselines_section
 
 FINGERS = ("ff", "mf", "th")
 COLUMNS = [f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25)]
@@ -125,8 +128,6 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
 ):
     import mlflow
 
-    from tactilegcn.report.build import baselines_frame, baselines_section
-
     params = copy.deepcopy(project_params)
     params["data"]["raw_dir"] = str(raw_dir)
     params["graph"]["root"] = str(graph_root)
@@ -157,7 +158,7 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
     assert sum(map(sum, gcn["test"]["all"]["confusion"])) == 1149
 
     client = mlflow.MlflowClient(params["tracking"]["uri"])
-    loaded = baselines.load_results(client, tmp_path / "results")
+    loaded = load_results(client, tmp_path / "results")
     assert loaded is not None and set(loaded.run_ids) == set(metrics)
     for method, run_id in loaded.run_ids.items():
         run = client.get_run(run_id)
@@ -181,5 +182,5 @@ def test_report_names_a_missing_baselines_run(tmp_path, project_params):
     write_json(tmp_path / "baselines" / "runs.json", {"parent_run_id": "0" * 32, "run_ids": {}})
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     with pytest.raises(MissingRunError, match="0" * 32):
-        baselines.load_results(client, tmp_path)
-    assert baselines.load_results(client, tmp_path / "nowhere") is None
+        load_results(client, tmp_path)
+    assert load_results(client, tmp_path / "nowhere") is None

@@ -11,13 +11,15 @@ import pytest
 
 from tactilegcn.data.graphs import edge_index_for
 from tactilegcn.data.sensor import taxel_coordinates_in
-from tactilegcn.report.figures import (
-    COLLAPSED_LABEL,
+from tactilegcn.report.figures_graphs import (
     _undirected_pairs,
-    plot_accuracy_vs_depth,
-    plot_accuracy_vs_k,
     plot_sample_graphs,
     plot_tactile_graph_3d,
+)
+from tactilegcn.report.figures_results import (
+    COLLAPSED_LABEL,
+    plot_accuracy_vs_depth,
+    plot_accuracy_vs_k,
     plot_training_curves,
 )
 from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH

@@ -1,24 +1,29 @@
-"""The report's figures: the tactile graph, sample graphs and the paper's two accuracy studies.
+"""The report's result plots: the paper's two accuracy studies, training curves and baselines.
 
-Every function renders one PNG with matplotlib's Agg backend (no display needed), writes it
-atomically (an interrupted run never leaves a half-written figure under the final name) and returns
-the labels of the series it plotted, in legend order, so callers and tests can check what was drawn.
-Titles and axis labels follow the paper's.
+Every function renders one PNG (:mod:`tactilegcn.report.figures_common`) and returns the labels
+of the series it plotted, in legend order, so callers and tests can check what was drawn. Titles
+and axis labels follow the paper's.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from tactilegcn.files import atomic_path
+from tactilegcn.report.figures_common import (
+    FONT,
+    as_integer,
+    as_number,
+    as_records,
+    float_column,
+    pyplot,
+    save_png,
+)
 from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH, DepthWidthPoint
-
-FINGER_NAMES = ("index (ff)", "middle (mf)", "thumb (th)")  # reading columns 0, 1, 2
 
 BEST_LABEL = "ours, best epoch (paper protocol)"
 FINAL_LABEL = "ours, final epoch (selection-free)"
@@ -30,8 +35,6 @@ K_TITLE = "Validation Accuracy vs Connectivity"
 K_XLABEL = "Connectivity [k]"
 ACC_YLABEL = "Accuracy [%/100]"
 
-_DPI = 150
-_FONT = {"font.size": 10, "axes.titlesize": 11, "legend.fontsize": 9}
 # Marker and line style per series; colour carries width (depth figure) or nothing (k figure).
 _STYLE = {
     BEST_LABEL: {"marker": "o", "linestyle": "-", "filled": True},
@@ -49,95 +52,22 @@ _DODGE = {
 }  # the trend lines of the depth figure, whose points are coloured by width
 
 
-# -- helpers ------------------------------------------------------------------------------------
-def _pyplot():
-    """pyplot on the Agg backend: figures render to files on machines without a display."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: str | os.PathLike) -> None:
-    """Write ``fig`` as PNG to ``path`` atomically, then close it (also when saving fails)."""
-    plt = _pyplot()
-    try:
-        with atomic_path(path) as tmp:
-            # The temporary name ends in ".part", so the format cannot come from the suffix.
-            fig.savefig(tmp, format="png", dpi=_DPI, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-
-
-def _undirected_pairs(edge_index: Any, num_nodes: int) -> list[tuple[int, int]]:
-    """Distinct node pairs (i < j) of an ``edge_index`` [2, E]; reverse edges and loops dropped."""
-    edges = np.asarray(edge_index)
-    if edges.ndim != 2 or edges.shape[0] != 2:
-        raise ValueError(f"edge_index must have shape [2, E], got {list(edges.shape)}")
-    if edges.size and (edges.min() < 0 or edges.max() >= num_nodes):
-        raise ValueError(f"edge_index refers to nodes outside 0..{num_nodes - 1}")
-    pairs = {(min(s, t), max(s, t)) for s, t in edges.T.tolist() if s != t}
-    return sorted(pairs)
-
-
-def _check_coords(coords_in: np.ndarray) -> np.ndarray:
-    coords = np.asarray(coords_in, dtype=np.float64)
-    if coords.ndim != 2 or coords.shape[1] != 3 or len(coords) == 0:
-        raise ValueError(f"coords_in must have shape [N, 3], got {list(coords.shape)}")
-    return coords
-
-
-def _records(rows: Any, required: Sequence[str], what: str) -> list[dict[str, Any]]:
-    """``rows`` (mappings or a DataFrame) as dicts, refusing empty input and missing keys."""
-    if hasattr(rows, "to_dict") and hasattr(rows, "columns"):  # a pandas DataFrame
-        records = rows.to_dict("records")
-    elif isinstance(rows, Mapping):  # iterating it would silently yield its keys
-        raise ValueError(f"{what}: rows must be a sequence of mappings or a DataFrame, not one")
-    else:
-        records = [dict(r) for r in rows]
-    if not records:
-        raise ValueError(f"{what}: rows is empty, there is nothing to plot")
-    for i, rec in enumerate(records):
-        missing = [key for key in required if key not in rec]
-        if missing:
-            raise ValueError(
-                f"{what}: row {i} lacks the key {missing[0]!r} (needs {list(required)})"
-            )
-    return records
-
-
-def _number(value: Any) -> float:
-    """A float, with None (and NaN) as NaN: a missing value, drawn as no point or no error bar."""
-    return math.nan if value is None else float(value)
-
-
-def _integer(rec: Mapping[str, Any], key: str, what: str) -> int:
-    value = _number(rec[key])
-    if not math.isfinite(value) or value != int(value):
-        raise ValueError(f"{what}: {key!r} must be an integer, got {rec[key]!r}")
-    return int(value)
-
-
-def _column(records: Iterable[Mapping[str, Any]], key: str) -> np.ndarray:
-    """Values of ``key`` as floats; an absent key (optional std columns) gives NaN."""
-    return np.array([_number(r.get(key)) for r in records], dtype=np.float64)
-
-
 def _ours(
     records: list[dict[str, Any]], x_key: str, what: str
 ) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray]], list[dict[str, Any]]]:
     """Sorted x values and (mean, std) per protocol, refusing duplicate x and all-missing data."""
-    xs = [_integer(r, x_key, what) for r in records]
+    xs = [as_integer(r, x_key, what) for r in records]
     dupes = sorted({x for x in xs if xs.count(x) > 1})
     if dupes:
         raise ValueError(f"{what}: more than one row for {x_key} = {dupes}")
     order = np.argsort(xs, kind="stable")
     records = [records[i] for i in order]
     series = {
-        BEST_LABEL: (_column(records, "acc_best_epoch"), _column(records, "acc_best_epoch_std")),
-        FINAL_LABEL: (_column(records, "acc_final"), _column(records, "acc_final_std")),
+        BEST_LABEL: (
+            float_column(records, "acc_best_epoch"),
+            float_column(records, "acc_best_epoch_std"),
+        ),
+        FINAL_LABEL: (float_column(records, "acc_final"), float_column(records, "acc_final_std")),
     }
     if not any(np.isfinite(mean).any() for mean, _ in series.values()):
         raise ValueError(f"{what}: every accuracy is missing (None/NaN), there is nothing to plot")
@@ -145,7 +75,7 @@ def _ours(
 
 
 def _style_handle(label: str, color: str):
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib only when drawing
 
     style = _STYLE[label]
     return Line2D(
@@ -178,180 +108,6 @@ def _finish_accuracy_axes(ax, title: str, xlabel: str, xticks: Sequence[int]) ->
     ax.set_axisbelow(True)
 
 
-# -- the tactile graph --------------------------------------------------------------------------
-def plot_tactile_graph_3d(
-    coords_in: np.ndarray,
-    edge_index: Any,
-    path: str | os.PathLike,
-    *,
-    title: str = "Tactile graph (k = 0)",
-) -> list[str]:
-    """3-D view of the taxels and the edges between them (the paper's tactile-graph figure).
-
-    Args:
-        coords_in: taxel positions [24, 3] (X, Y, Z) in inches; row t is taxel t+1.
-        edge_index: [2, E] tensor or array of 0-based node indices; a pair connected both ways
-            is drawn once.
-        path: the PNG to write.
-        title: figure title.
-
-    Returns:
-        The legend labels: ``["taxels", "edges"]`` (``["taxels"]`` for a graph without edges).
-    """
-    plt = _pyplot()
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import MaxNLocator
-
-    coords = _check_coords(coords_in)
-    pairs = _undirected_pairs(edge_index, len(coords))
-    node_style = {"color": "tab:blue", "markeredgecolor": "navy"}
-    edge_style = {"color": "0.2", "linewidth": 1.2}
-    handles = [Line2D([], [], marker="o", linestyle="none", **node_style)]
-    labels = ["taxels"]
-    if pairs:
-        handles.append(Line2D([], [], **edge_style))
-        labels.append("edges")
-
-    with plt.rc_context(_FONT):
-        fig = plt.figure(figsize=(7.5, 6.5))
-        ax = fig.add_subplot(projection="3d")
-        for i, j in pairs:
-            ax.plot(*coords[[i, j]].T, **edge_style)
-        ax.scatter(*coords.T, s=60, color="tab:blue", edgecolor="navy", depthshade=False)
-        # Offset the numbers a little towards +Y (off the sensor surface) so they clear the dots.
-        offset = 0.03 * np.ptp(coords, axis=0).max()
-        for t, (x, y, z) in enumerate(coords, start=1):
-            ax.text(x, y + offset, z, str(t), fontsize=8, ha="center", va="bottom", zorder=5)
-        ax.set_title(title)
-        ax.set_xlabel("X (in)")
-        ax.set_ylabel("Y (in)")
-        ax.set_zlabel("Z (in)")
-        # Equal scale on the three axes: the sensor's shape must not be distorted.
-        ax.set_box_aspect(np.maximum(np.ptp(coords, axis=0), 1e-9))
-        # Y is the sensor's shallow axis: few ticks, or their labels run into one another.
-        ax.yaxis.set_major_locator(MaxNLocator(3, steps=[1, 2, 5, 10]))
-        ax.yaxis.labelpad = 8
-        ax.view_init(elev=25, azim=-60)
-        ax.legend(handles, labels, loc="upper left")
-        _save(fig, path)
-    return labels
-
-
-def plot_sample_graphs(
-    readings: np.ndarray,
-    coords_in: np.ndarray,
-    edge_indices: Mapping[int, Any],
-    path: str | os.PathLike,
-    title: str | None = None,
-    *,
-    value_range: tuple[float, float] | None = None,
-) -> list[str]:
-    """One grasp's readings as tactile graphs: one row per k, one column per finger.
-
-    Each panel shows the finger's readings as a contour plot over the taxel plane (X horizontal,
-    Z vertical, the plane the kNN graphs are built in), the taxels as blue semi-transparent
-    circles and the graph's edges as black lines (a kNN edge and its reverse drawn once).
-
-    Circle area grows with ``|reading - median|``, the reading's deviation from that finger's
-    median over its 24 taxels, on one scale for all panels. The raw value is not used because its
-    direction with respect to pressure is not assumed here (BioTac electrode values can fall as
-    pressure rises); the deviation highlights the taxels that differ from the rest either way.
-
-    Args:
-        readings: [24, 3] raw readings of one grasp; column 0 ff, 1 mf, 2 th.
-        coords_in: taxel positions [24, 3] (X, Y, Z) in inches.
-        edge_indices: k -> ``edge_index`` [2, E], in the row order wanted (e.g. k = 0, 2, 4, 8).
-        path: the PNG to write.
-        title: optional figure title.
-        value_range: colour scale (vmin, vmax); default the readings' own range. The paper uses
-            (0, 4096), the full ADC range, which leaves little contrast on typical grasps.
-
-    Returns:
-        The panel titles, row by row (``len(edge_indices) * 3`` of them), e.g. "k = 2 · index (ff)".
-    """
-    plt = _pyplot()
-    from matplotlib.collections import LineCollection
-    from matplotlib.ticker import MaxNLocator
-    from matplotlib.tri import Triangulation
-
-    coords = _check_coords(coords_in)
-    values = np.asarray(readings, dtype=np.float64)
-    if values.shape != (len(coords), len(FINGER_NAMES)):
-        raise ValueError(
-            f"readings must have shape [{len(coords)}, {len(FINGER_NAMES)}], "
-            f"got {list(values.shape)}"
-        )
-    if not np.isfinite(values).all():
-        raise ValueError("readings contain NaN or infinite values")
-    if not edge_indices:
-        raise ValueError("edge_indices is empty: give at least one k -> edge_index")
-    pairs = {k: _undirected_pairs(e, len(coords)) for k, e in edge_indices.items()}
-
-    vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
-    if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
-        vmin, vmax = vmin - 1.0, vmax + 1.0
-    # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
-    levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
-    if value_range is not None:
-        levels = levels[(levels >= vmin) & (levels <= vmax)]
-    extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
-
-    deviation = np.abs(values - np.median(values, axis=0))
-    scale = deviation.max()
-    sizes = 20.0 + 300.0 * (deviation / scale if scale > 0 else deviation)
-    # Pad the panels so the circles of the outermost taxels are not cut off.
-    pad = 0.08 * np.ptp(coords[:, [0, 2]], axis=0).max()
-
-    x, z = coords[:, 0], coords[:, 2]
-    tri = Triangulation(x, z)
-    n_rows = len(pairs)
-    titles: list[str] = []
-    with plt.rc_context(_FONT):
-        fig, axes = plt.subplots(
-            n_rows,
-            len(FINGER_NAMES),
-            figsize=(11.0, 2.75 * n_rows + (0.5 if title else 0.2)),
-            squeeze=False,
-            sharex=True,
-            sharey=True,
-            layout="constrained",
-        )
-        mappable = None
-        for row, (k, k_pairs) in enumerate(pairs.items()):
-            segments = [coords[[i, j]][:, [0, 2]] for i, j in k_pairs]
-            for col, finger in enumerate(FINGER_NAMES):
-                ax = axes[row, col]
-                mappable = ax.tricontourf(
-                    tri, values[:, col], levels=levels, cmap="YlOrRd", extend=extend
-                )
-                ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8))
-                ax.scatter(
-                    x,
-                    z,
-                    s=sizes[:, col],
-                    color="#1f4fff",
-                    alpha=0.5,
-                    edgecolor="navy",
-                    linewidth=0.6,
-                    zorder=3,
-                )
-                panel = f"k = {k} · {finger}"
-                titles.append(panel)
-                ax.set_title(panel)
-                ax.set_aspect("equal")
-                ax.set_xlim(x.min() - pad, x.max() + pad)
-                ax.set_ylim(z.min() - pad, z.max() + pad)
-                if row == n_rows - 1:
-                    ax.set_xlabel("X (in)")
-                if col == 0:
-                    ax.set_ylabel("Z (in)")
-        fig.colorbar(mappable, ax=axes, label="raw electrode reading", shrink=0.9, aspect=30)
-        if title:
-            fig.suptitle(title)
-        _save(fig, path)
-    return titles
-
-
 # -- the accuracy studies -----------------------------------------------------------------------
 COLLAPSED_LABEL = "configuration with collapsed fold-models (count)"
 _COLLAPSED_COLOR = "#d62728"
@@ -364,10 +120,10 @@ def _collapsed_counts(records: Sequence[Mapping[str, Any]], what: str) -> np.nda
         value = r.get("collapsed")
         if value is None or (isinstance(value, float) and math.isnan(value)):
             out.append(0)
-        elif _number(value) < 0:
+        elif as_number(value) < 0:
             raise ValueError(f"{what}: collapsed must be >= 0, got {value!r}")
         else:
-            out.append(int(_number(value)))
+            out.append(int(as_number(value)))
     return np.array(out, dtype=np.int64)
 
 
@@ -402,7 +158,7 @@ def _flag_collapsed(ax, xs: np.ndarray, ys: np.ndarray, counts: np.ndarray) -> b
 
 
 def _collapsed_handle():
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy: matplotlib only when drawing
 
     return Line2D(
         [],
@@ -441,21 +197,21 @@ def plot_accuracy_vs_depth(
         ValueError: ``rows`` is empty, a row lacks a needed key, or a depth repeats.
     """
     what = "plot_accuracy_vs_depth"
-    records = _records(rows, ("depth", "width", "acc_best_epoch", "acc_final"), what)
+    records = as_records(rows, ("depth", "width", "acc_best_epoch", "acc_final"), what)
     depth, series, records = _ours(records, "depth", what)
-    width = np.array([_integer(r, "width", what) for r in records])
+    width = np.array([as_integer(r, "width", what) for r in records])
     dead = _collapsed_counts(records, what)
     paper = list(paper or ())
 
-    plt = _pyplot()
-    from matplotlib.lines import Line2D
+    plt = pyplot()
+    from matplotlib.lines import Line2D  # lazy: matplotlib only when drawing
 
     widths = sorted({*width.tolist(), *(p.width for p in paper)})
     cmap = plt.get_cmap("tab10")
     color = {w: cmap(i % 10) for i, w in enumerate(widths)}
     styles = [BEST_LABEL, FINAL_LABEL] + ([PAPER_LABEL] if paper else [])
 
-    with plt.rc_context(_FONT):
+    with plt.rc_context(FONT):
         fig, ax = plt.subplots(figsize=(9.0, 4.6))
         points = {label: (depth, mean, std, width) for label, (mean, std) in series.items()}
         if paper:
@@ -497,7 +253,7 @@ def plot_accuracy_vs_depth(
             handles.append(_collapsed_handle())
             labels.append(COLLAPSED_LABEL)
         ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        _save(fig, path)
+        save_png(fig, path)
     return labels
 
 
@@ -524,15 +280,15 @@ def plot_accuracy_vs_k(
         ValueError: ``rows`` is empty, a row lacks a needed key, or a k repeats.
     """
     what = "plot_accuracy_vs_k"
-    records = _records(rows, ("k", "acc_best_epoch", "acc_final"), what)
+    records = as_records(rows, ("k", "acc_best_epoch", "acc_final"), what)
     ks, series, records = _ours(records, "k", what)
     dead = _collapsed_counts(records, what)
     paper = dict(paper or {})
 
-    plt = _pyplot()
+    plt = pyplot()
     labels = [BEST_LABEL, FINAL_LABEL] + ([PAPER_LABEL] if paper else [])
 
-    with plt.rc_context(_FONT):
+    with plt.rc_context(FONT):
         fig, ax = plt.subplots(figsize=(9.0, 4.2))
         points = {label: (ks, mean, std) for label, (mean, std) in series.items()}
         if paper:
@@ -569,7 +325,7 @@ def plot_accuracy_vs_k(
         _finish_accuracy_axes(ax, K_TITLE, K_XLABEL, xticks)
         # Outside the axes, as in the depth figure: inside it could hide points wherever they lie.
         ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        _save(fig, path)
+        save_png(fig, path)
     return labels
 
 
@@ -597,10 +353,10 @@ def plot_training_curves(
         ValueError: no curve of a named run.
     """
     what = "plot_training_curves"
-    records = _records(curves, ("run_id", "epoch", "val_acc"), what)
-    plt = _pyplot()
+    records = as_records(curves, ("run_id", "epoch", "val_acc"), what)
+    plt = pyplot()
     drawn = []
-    with plt.rc_context(_FONT):
+    with plt.rc_context(FONT):
         fig, ax = plt.subplots(figsize=(8.0, 4.2))
         for run_id, label in labels.items():
             pts = sorted(
@@ -618,7 +374,7 @@ def plot_training_curves(
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", frameon=False)
-        _save(fig, path)
+        save_png(fig, path)
     return drawn
 
 
@@ -641,11 +397,11 @@ def plot_baselines(
     """
     if not rows:
         raise ValueError("plot_baselines: no methods")
-    plt = _pyplot()
+    plt = pyplot()
     names = [str(r["method"]) for r in rows]
     x = np.arange(len(rows))
     width = 0.27
-    with plt.rc_context(_FONT):
+    with plt.rc_context(FONT):
         fig, ax = plt.subplots(figsize=(9.5, 4.2))
         bars = (
             ("cv_random", "CV, random folds", "#9ecae1"),
@@ -679,17 +435,14 @@ def plot_baselines(
         ax.set_title("Baselines: random vs object-grouped CV vs the test objects (95 % CI)")
         ax.grid(axis="y", alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        _save(fig, path)
+        save_png(fig, path)
     return names
 
 
 __all__ = [
     "COLLAPSED_LABEL",
-    "FINGER_NAMES",
     "plot_baselines",
     "plot_accuracy_vs_depth",
     "plot_accuracy_vs_k",
-    "plot_sample_graphs",
-    "plot_tactile_graph_3d",
     "plot_training_curves",
 ]

@@ -1,0 +1,147 @@
+"""Read this pipeline run's results back from MLflow, for the report.
+
+Which runs belong to the pipeline run comes from the small results files the training stages
+wrote (DVC-tracked): the sweeps' parent run ids, the generalization run id and the baselines'
+``runs.json``. Everything else (points, test metrics, confusion matrices, the baselines'
+details) is read from the MLflow store; a run that is not there raises
+:class:`~tactilegcn.tracking.summaries.MissingRunError` naming it.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mlflow
+
+from tactilegcn.report import paper
+from tactilegcn.tracking.store import tracking_uri
+from tactilegcn.tracking.summaries import MissingRunError, child_runs, read_json, sweep_points
+
+METRICS = ("acc", "precision", "recall", "f1")
+
+
+def collect(params: Mapping[str, Any]) -> dict[str, Any]:
+    """This pipeline run's results, read from MLflow."""
+    results = Path(params["pipeline"]["results_dir"])
+    client = mlflow.MlflowClient(tracking_uri(params["tracking"]))
+    sweeps = {}
+    for stage in ("sweep_depth", "sweep_connectivity"):
+        meta = read_json(results / stage / "metrics.json", stage)
+        points = sweep_points(child_runs(client, meta["parent_run_id"], require_finished=True))
+        if len(points) != meta["runs"]:
+            raise MissingRunError(
+                f"{stage}: MLflow holds {len(points)} run(s) under parent {meta['parent_run_id']}, "
+                f"the stage logged {meta['runs']}"
+            )
+        sweeps[stage] = {
+            "profile": meta["profile"],
+            "points": points,
+            "parent_run_id": meta["parent_run_id"],
+        }
+    gen_meta = read_json(results / "generalization" / "metrics.json", "generalization")
+    try:
+        run = client.get_run(gen_meta["run_id"])
+    except Exception as exc:
+        raise MissingRunError(
+            f"MLflow store {client.tracking_uri!r} has no generalization run {gen_meta['run_id']}: "
+            f"rerun `dvc repro -f generalization` or point MLFLOW_TRACKING_URI at its store"
+        ) from exc
+    if run.info.status != "FINISHED":
+        raise MissingRunError(
+            f"generalization run {run.info.run_id} is {run.info.status}, not FINISHED: rerun "
+            "`dvc repro -f generalization`"
+        )
+    test: dict[str, dict[str, Any]] = {}
+    for group in (*paper.GENERALIZATION, "all"):
+        entry = {}
+        for key in METRICS:
+            for name in (key, f"{key}_std"):
+                metric = f"test/{group}/{name}"
+                if metric not in run.data.metrics:
+                    raise MissingRunError(f"MLflow run {run.info.run_id} lacks metric {metric}")
+                entry[name] = run.data.metrics[metric]
+        test[group] = entry
+    with tempfile.TemporaryDirectory() as tmp:
+        art = json.loads(
+            Path(client.download_artifacts(run.info.run_id, "test_metrics.json", tmp)).read_text()
+        )
+    for group, entry in test.items():
+        entry["n"] = art["test"][group]["n"]
+        entry["confusion"] = art["test"][group]["confusion"]
+    profiles = {sweeps[s]["profile"] for s in sweeps} | {run.data.tags.get("tactilegcn.profile")}
+    if len(profiles) != 1:
+        raise MissingRunError(
+            f"results come from different profiles {sorted(profiles)}: rerun "
+            f"the pipeline with one profile"
+        )
+    return {
+        "profile": profiles.pop(),
+        "sweeps": sweeps,
+        "generalization": {
+            "run_id": run.info.run_id,
+            "test": test,
+            "epochs": art["epochs"],
+            "models": art["models"],
+            "depth": art["depth"],
+            "k": art["k"],
+        },
+    }
+
+
+def load_details(client: Any, parent_run_id: str) -> dict[str, Any]:
+    """The parent run's ``baselines.json`` artifact (what the baselines stage measured)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = client.download_artifacts(parent_run_id, "baselines.json", tmp)
+        return json.loads(Path(path).read_text())
+
+
+@dataclass
+class BaselineResults:
+    """The baselines stage's runs as the report reads them back from MLflow."""
+
+    parent_run_id: str
+    run_ids: dict[str, str]
+    details: dict[str, Any]  # the parent's baselines.json artifact
+    metrics: dict[str, dict[str, float]]  # per method: the child run's logged metrics
+
+
+def load_results(client: Any, results_dir: str | Path) -> BaselineResults | None:
+    """Read ``results/baselines/runs.json``'s runs from MLflow; None when the stage has not run.
+
+    Raises:
+        MissingRunError: a run (or its artifact) named there is not in the store.
+    """
+    path = Path(results_dir) / "baselines" / "runs.json"
+    if not path.is_file():
+        return None
+    meta = read_json(path, "baselines")
+    pid = meta["parent_run_id"]
+    try:
+        details = load_details(client, pid)
+    except Exception as exc:
+        raise MissingRunError(
+            f"MLflow store {client.tracking_uri!r} has no baselines run {pid} (or its "
+            "baselines.json): rerun `dvc repro -f baselines` or point MLFLOW_TRACKING_URI at its "
+            "store"
+        ) from exc
+    metrics = {}
+    for method, run_id in meta["run_ids"].items():
+        try:
+            run = client.get_run(run_id)
+        except Exception as exc:
+            raise MissingRunError(
+                f"MLflow store {client.tracking_uri!r} has no baseline run {run_id} ({method})"
+            ) from exc
+        metrics[method] = dict(run.data.metrics)
+    return BaselineResults(pid, dict(meta["run_ids"]), details, metrics)
+
+
+def collect_baselines(params: Mapping[str, Any]) -> BaselineResults | None:
+    """:func:`load_results` from the store ``params["tracking"]`` names."""
+    client = mlflow.MlflowClient(tracking_uri(params["tracking"]))
+    return load_results(client, params["pipeline"]["results_dir"])

@@ -1,0 +1,215 @@
+"""The report's drawings of the sensor: the tactile graph in 3-D and sample grasps as graphs.
+
+Every function renders one PNG (:mod:`tactilegcn.report.figures_common`) and returns the labels
+of what it drew, so callers and tests can check it. Titles follow the paper's.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from tactilegcn.report.figures_common import FONT, pyplot, save_png
+
+FINGER_NAMES = ("index (ff)", "middle (mf)", "thumb (th)")  # reading columns 0, 1, 2
+
+
+def _undirected_pairs(edge_index: Any, num_nodes: int) -> list[tuple[int, int]]:
+    """Distinct node pairs (i < j) of an ``edge_index`` [2, E]; reverse edges and loops dropped."""
+    edges = np.asarray(edge_index)
+    if edges.ndim != 2 or edges.shape[0] != 2:
+        raise ValueError(f"edge_index must have shape [2, E], got {list(edges.shape)}")
+    if edges.size and (edges.min() < 0 or edges.max() >= num_nodes):
+        raise ValueError(f"edge_index refers to nodes outside 0..{num_nodes - 1}")
+    pairs = {(min(s, t), max(s, t)) for s, t in edges.T.tolist() if s != t}
+    return sorted(pairs)
+
+
+def _check_coords(coords_in: np.ndarray) -> np.ndarray:
+    coords = np.asarray(coords_in, dtype=np.float64)
+    if coords.ndim != 2 or coords.shape[1] != 3 or len(coords) == 0:
+        raise ValueError(f"coords_in must have shape [N, 3], got {list(coords.shape)}")
+    return coords
+
+
+def plot_tactile_graph_3d(
+    coords_in: np.ndarray,
+    edge_index: Any,
+    path: str | os.PathLike,
+    *,
+    title: str = "Tactile graph (k = 0)",
+) -> list[str]:
+    """3-D view of the taxels and the edges between them (the paper's tactile-graph figure).
+
+    Args:
+        coords_in: taxel positions [24, 3] (X, Y, Z) in inches; row t is taxel t+1.
+        edge_index: [2, E] tensor or array of 0-based node indices; a pair connected both ways
+            is drawn once.
+        path: the PNG to write.
+        title: figure title.
+
+    Returns:
+        The legend labels: ``["taxels", "edges"]`` (``["taxels"]`` for a graph without edges).
+    """
+    plt = pyplot()
+    from matplotlib.lines import Line2D  # lazy: matplotlib only when drawing
+    from matplotlib.ticker import MaxNLocator  # lazy: matplotlib only when drawing
+
+    coords = _check_coords(coords_in)
+    pairs = _undirected_pairs(edge_index, len(coords))
+    node_style = {"color": "tab:blue", "markeredgecolor": "navy"}
+    edge_style = {"color": "0.2", "linewidth": 1.2}
+    handles = [Line2D([], [], marker="o", linestyle="none", **node_style)]
+    labels = ["taxels"]
+    if pairs:
+        handles.append(Line2D([], [], **edge_style))
+        labels.append("edges")
+
+    with plt.rc_context(FONT):
+        fig = plt.figure(figsize=(7.5, 6.5))
+        ax = fig.add_subplot(projection="3d")
+        for i, j in pairs:
+            ax.plot(*coords[[i, j]].T, **edge_style)
+        ax.scatter(*coords.T, s=60, color="tab:blue", edgecolor="navy", depthshade=False)
+        # Offset the numbers a little towards +Y (off the sensor surface) so they clear the dots.
+        offset = 0.03 * np.ptp(coords, axis=0).max()
+        for t, (x, y, z) in enumerate(coords, start=1):
+            ax.text(x, y + offset, z, str(t), fontsize=8, ha="center", va="bottom", zorder=5)
+        ax.set_title(title)
+        ax.set_xlabel("X (in)")
+        ax.set_ylabel("Y (in)")
+        ax.set_zlabel("Z (in)")
+        # Equal scale on the three axes: the sensor's shape must not be distorted.
+        ax.set_box_aspect(np.maximum(np.ptp(coords, axis=0), 1e-9))
+        # Y is the sensor's shallow axis: few ticks, or their labels run into one another.
+        ax.yaxis.set_major_locator(MaxNLocator(3, steps=[1, 2, 5, 10]))
+        ax.yaxis.labelpad = 8
+        ax.view_init(elev=25, azim=-60)
+        ax.legend(handles, labels, loc="upper left")
+        save_png(fig, path)
+    return labels
+
+
+def plot_sample_graphs(
+    readings: np.ndarray,
+    coords_in: np.ndarray,
+    edge_indices: Mapping[int, Any],
+    path: str | os.PathLike,
+    title: str | None = None,
+    *,
+    value_range: tuple[float, float] | None = None,
+) -> list[str]:
+    """One grasp's readings as tactile graphs: one row per k, one column per finger.
+
+    Each panel shows the finger's readings as a contour plot over the taxel plane (X horizontal,
+    Z vertical, the plane the kNN graphs are built in), the taxels as blue semi-transparent
+    circles and the graph's edges as black lines (a kNN edge and its reverse drawn once).
+
+    Circle area grows with ``|reading - median|``, the reading's deviation from that finger's
+    median over its 24 taxels, on one scale for all panels. The raw value is not used because its
+    direction with respect to pressure is not assumed here (BioTac electrode values can fall as
+    pressure rises); the deviation highlights the taxels that differ from the rest either way.
+
+    Args:
+        readings: [24, 3] raw readings of one grasp; column 0 ff, 1 mf, 2 th.
+        coords_in: taxel positions [24, 3] (X, Y, Z) in inches.
+        edge_indices: k -> ``edge_index`` [2, E], in the row order wanted (e.g. k = 0, 2, 4, 8).
+        path: the PNG to write.
+        title: optional figure title.
+        value_range: colour scale (vmin, vmax); default the readings' own range. The paper uses
+            (0, 4096), the full ADC range, which leaves little contrast on typical grasps.
+
+    Returns:
+        The panel titles, row by row (``len(edge_indices) * 3`` of them), e.g. "k = 2 · index (ff)".
+    """
+    plt = pyplot()
+    from matplotlib.collections import LineCollection  # lazy: matplotlib only when drawing
+    from matplotlib.ticker import MaxNLocator  # lazy: matplotlib only when drawing
+    from matplotlib.tri import Triangulation  # lazy: matplotlib only when drawing
+
+    coords = _check_coords(coords_in)
+    values = np.asarray(readings, dtype=np.float64)
+    if values.shape != (len(coords), len(FINGER_NAMES)):
+        raise ValueError(
+            f"readings must have shape [{len(coords)}, {len(FINGER_NAMES)}], "
+            f"got {list(values.shape)}"
+        )
+    if not np.isfinite(values).all():
+        raise ValueError("readings contain NaN or infinite values")
+    if not edge_indices:
+        raise ValueError("edge_indices is empty: give at least one k -> edge_index")
+    pairs = {k: _undirected_pairs(e, len(coords)) for k, e in edge_indices.items()}
+
+    vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
+    if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
+        vmin, vmax = vmin - 1.0, vmax + 1.0
+    # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
+    levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
+    if value_range is not None:
+        levels = levels[(levels >= vmin) & (levels <= vmax)]
+    extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
+
+    deviation = np.abs(values - np.median(values, axis=0))
+    scale = deviation.max()
+    sizes = 20.0 + 300.0 * (deviation / scale if scale > 0 else deviation)
+    # Pad the panels so the circles of the outermost taxels are not cut off.
+    pad = 0.08 * np.ptp(coords[:, [0, 2]], axis=0).max()
+
+    x, z = coords[:, 0], coords[:, 2]
+    tri = Triangulation(x, z)
+    n_rows = len(pairs)
+    titles: list[str] = []
+    with plt.rc_context(FONT):
+        fig, axes = plt.subplots(
+            n_rows,
+            len(FINGER_NAMES),
+            figsize=(11.0, 2.75 * n_rows + (0.5 if title else 0.2)),
+            squeeze=False,
+            sharex=True,
+            sharey=True,
+            layout="constrained",
+        )
+        mappable = None
+        for row, (k, k_pairs) in enumerate(pairs.items()):
+            segments = [coords[[i, j]][:, [0, 2]] for i, j in k_pairs]
+            for col, finger in enumerate(FINGER_NAMES):
+                ax = axes[row, col]
+                mappable = ax.tricontourf(
+                    tri, values[:, col], levels=levels, cmap="YlOrRd", extend=extend
+                )
+                ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8))
+                ax.scatter(
+                    x,
+                    z,
+                    s=sizes[:, col],
+                    color="#1f4fff",
+                    alpha=0.5,
+                    edgecolor="navy",
+                    linewidth=0.6,
+                    zorder=3,
+                )
+                panel = f"k = {k} · {finger}"
+                titles.append(panel)
+                ax.set_title(panel)
+                ax.set_aspect("equal")
+                ax.set_xlim(x.min() - pad, x.max() + pad)
+                ax.set_ylim(z.min() - pad, z.max() + pad)
+                if row == n_rows - 1:
+                    ax.set_xlabel("X (in)")
+                if col == 0:
+                    ax.set_ylabel("Z (in)")
+        fig.colorbar(mappable, ax=axes, label="raw electrode reading", shrink=0.9, aspect=30)
+        if title:
+            fig.suptitle(title)
+        save_png(fig, path)
+    return titles
+
+
+__all__ = [
+    "FINGER_NAMES",
+    "plot_sample_graphs",
+    "plot_tactile_graph_3d",
+]

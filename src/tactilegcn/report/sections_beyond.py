@@ -1,0 +1,161 @@
+"""The report's "beyond the paper" section: baselines, object-grouped validation, test results.
+
+Rendered from the baselines stage's runs (:class:`~tactilegcn.report.collect.BaselineResults`),
+the frames built from them (:mod:`tactilegcn.report.frames`) and the sensor's baseline drift
+between recording sessions (:func:`tactilegcn.data.drift.baseline_drift`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from tactilegcn.report.frames import cross_orientation_frame
+from tactilegcn.report.tables import to_markdown
+
+
+def _spearman(a: list[float], b: list[float]) -> float:
+    from scipy.stats import spearmanr  # lazy: scipy only where the baselines stage has run
+
+    return float(spearmanr(a, b).statistic)
+
+
+def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = None) -> list[str]:
+    """ "Beyond the paper": does the graph help, and what generalizes to new objects."""
+    lines = ["## Beyond the paper: baselines, object-grouped validation, honest test results", ""]
+    if b is None:
+        return lines + [
+            "Not run in this checkout (`results/baselines/runs.json` is missing): "
+            "`dvc repro baselines`.",
+            "",
+        ]
+    cfg = b.details["config"]
+    ours = frame[~frame["method"].str.startswith("paper")].set_index("method")
+    lines += [
+        "Every method sees the 72 readings of a grasp (index, middle, thumb: 24 electrodes each), "
+        "the same folds and the same scaling options, fitted on training parts only "
+        "(`baselines` stage, `tactilegcn.evaluation.baselines`; parent run "
+        f"`{b.parent_run_id}`, one MLflow run per method, `tactilegcn.kind=baseline`). Each "
+        "method's hyper-parameters and scaling (`zscore` or `per_grasp`) were chosen by "
+        f"{cfg['train_folds']}-fold **object-grouped** CV on the training objects (seed "
+        f"{cfg['selection_seed']}, folds no number below uses); the GCNs keep the profile's "
+        "recipe and epochs and score their final epoch. Then, with that choice fixed: mean "
+        f"accuracy over {cfg['rounds']} x {cfg['train_folds']} random folds (the sweeps' first "
+        "round) and object-grouped folds, and one model trained on all training grasps scored "
+        "on the test sets (10 objects never seen in training); a GCN's test model is the "
+        "ensemble (mean probability) of the profile's round models, one per seed. The test "
+        "sets influenced nothing. 95 % intervals: "
+        f"percentile bootstrap over test grasps ({cfg['bootstrap']} resamples).",
+        "",
+        "![baselines](figures/baselines.png)",
+        "",
+        to_markdown(frame),
+        "The paper's `test_all` is the mean of its three orientations weighted by their sizes; its "
+        "test accuracies take the best epoch on the test set (the authors' code logs the "
+        "maximum test accuracy over epochs). Per test set with precision, recall and F1: "
+        "[tables/baselines_test.md](tables/baselines_test.md).",
+        "",
+    ]
+    reading = []
+    names = {
+        "gcn": "the hand-made graph",
+        "gcn_no_edges": "no edges (each node its own electrode)",
+        "gcn_complete": "the complete graph (k = 23)",
+    }
+    ablations = [m for m in ("gcn_no_edges", "gcn_complete") if m in ours.index]
+    if "gcn" in ours.index and ablations:
+        shown = ["gcn", *ablations]
+        g = ours.loc["gcn"]
+        verdicts = []
+        for m in ablations:
+            a = ours.loc[m]
+            diff = g["cv_grouped"] - a["cv_grouped"]
+            verdicts.append(
+                f"{names[m]} is {abs(diff):.3f} {'below' if diff > 0 else 'above'} the hand-made "
+                f"graph on grouped CV and {abs(g['test_all'] - a['test_all']):.3f} "
+                f"{'below' if g['test_all'] > a['test_all'] else 'above'} it on the test"
+            )
+        reading.append(
+            "**Does the graph help?** The GCN on "
+            + ", ".join(names[m] for m in shown)
+            + ": grouped CV "
+            + " / ".join(f"{ours.loc[m, 'cv_grouped']:.3f}" for m in shown)
+            + ", test "
+            + " / ".join(f"{ours.loc[m, 'test_all']:.3f}" for m in shown)
+            + ". So "
+            + "; ".join(verdicts)
+            + "."
+        )
+    classical = [m for m in ours.index if not m.startswith("gcn")]
+    if classical and "gcn" in ours.index:
+        pick = max(classical, key=lambda m: ours.loc[m, "cv_grouped"])
+        best_test = max(ours.index, key=lambda m: ours.loc[m, "test_all"])
+        p, g, t = ours.loc[pick], ours.loc["gcn"], ours.loc[best_test]
+        reading.append(
+            "**GCN against classical models.** By grouped CV (the choice one can make without "
+            f"the test) the best classical model is `{pick}` ({p['cv_grouped']:.3f}; test "
+            f"{p['test_all']:.3f}); the GCN has {g['cv_grouped']:.3f} and test "
+            f"{g['test_all']:.3f}. In hindsight the best test accuracy is `{best_test}`'s, "
+            f"{t['test_all']:.3f} ({t['test_all_ci95']})."
+        )
+    gap_rg = (ours["cv_random"] - ours["cv_grouped"]).mean()
+    gap_gt = (ours["cv_grouped"] - ours["test_all"]).mean()
+    rho = (
+        _spearman(list(ours["cv_grouped"]), list(ours["test_all"]))
+        if len(ours) > 2
+        else float("nan")
+    )
+    reading.append(
+        "**What costs generalization.** Random folds put grasps of one object on both sides: "
+        f"they score {gap_rg:.3f} higher than object-grouped folds on average over the methods. "
+        f"The test sets cost another {gap_gt:.3f}: they are new objects, and they were "
+        "recorded in other sessions, whose sensor baseline differs"
+        + (
+            " (the mean reading of a test file differs from its training file's by up to "
+            + ", ".join(f"{v:.0f}" for v in drift.values())
+            + " counts for the index, middle and thumb finger)"
+            if drift
+            else ""
+        )
+        + ", which no selection on the training objects sees. Across methods the rank "
+        f"correlation of grouped CV with test accuracy is {rho:.2f} (Spearman), so grouped CV "
+        f"is {'a poor' if not rho > 0.5 else 'a fair'} guide to the test; per-grasp "
+        "standardisation, which removes each grasp's baseline, is the "
+        "scaling the grouped CV chose for "
+        + (
+            ", ".join(f"`{m}`" for m in ours.index if ours.loc[m, "scaling"] == "per_grasp")
+            or "no method"
+        )
+        + "."
+    )
+    gcn = b.details["methods"].get("gcn")
+    if gcn is not None and gcn.get("test_per_model"):
+        per = gcn["test_per_model"]["all"]
+        reading.append(
+            f"**Ensemble against single models.** The GCN's {len(per)} round models alone: test "
+            + ", ".join(f"{a:.3f}" for a in per)
+            + f"; their ensemble {gcn['test']['all']['acc']:.3f}."
+        )
+    lines += [f"- {r}" for r in reading] + [""]
+    cross = cross_orientation_frame(b)
+    if len(cross):
+        lines += [
+            "**Across orientations**: trained on the training grasps of the other two "
+            "orientations, tested on the held-out orientation's test grasps (the last column: "
+            "trained on all three, all test grasps).",
+            "",
+            to_markdown(cross),
+        ]
+    show = [m for m in ("gcn",) if m in b.details["methods"]]
+    if classical:
+        show.append(max(classical, key=lambda m: ours.loc[m, "cv_grouped"]))
+    lines += [
+        "Confusion matrices on all test grasps (rows: true stable, slip; columns: "
+        "predicted stable, slip):",
+        "",
+    ]
+    for method in show:
+        cm = b.details["methods"][method]["test"]["all"]["confusion"]
+        lines.append(f"- `{method}`: {cm}")
+    lines.append("")
+    return lines
