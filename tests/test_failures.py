@@ -12,7 +12,14 @@ import time
 import mlflow
 import pytest
 
-from tactilegcn.tracking.runs import FAILURE_TAG, HOST_TAG, PARENT_TAG, PID_TAG, process_tags, reap_dead_runs
+from tactilegcn.tracking.runs import (
+    FAILURE_TAG,
+    HOST_TAG,
+    PARENT_TAG,
+    PID_TAG,
+    process_tags,
+    reap_dead_runs,
+)
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import MissingRunError, child_runs
 

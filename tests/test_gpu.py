@@ -5,8 +5,8 @@ import torch
 
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
-from tactilegcn.training.runtime import resolve_device
 from tactilegcn.training.loop import train_stacked
+from tactilegcn.training.runtime import resolve_device
 
 pytestmark = pytest.mark.gpu
 

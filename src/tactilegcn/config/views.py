@@ -31,6 +31,7 @@ INITS = ("glorot", "kaiming")
 LR_SCHEDULES = ("constant", "cosine")
 HEAD_ACTIVATIONS = ("relu", "elu", "tanh")
 ORIENTATIONS = ("palm_down", "palm_side", "palm_45")
+TEST_GROUPS = ORIENTATIONS + ("all",)  # the test sets scored: each orientation, and all grasps
 KNN_AXES = ("x", "y", "z")
 
 

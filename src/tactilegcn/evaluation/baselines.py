@@ -34,19 +34,16 @@ Then, with that choice fixed, each method gets
 
 from __future__ import annotations
 
-import json
 import logging
 import tempfile
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.config.views import ConfigError, run_config
+from tactilegcn.config.views import TEST_GROUPS, ConfigError, run_config
 from tactilegcn.evaluation.baseline_data import load_data
 from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
 from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn
-from tactilegcn.evaluation.scoring import TEST_GROUPS
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.runs import PARENT_TAG, git_commit, log_metric_series
 from tactilegcn.tracking.store import setup_experiment
@@ -194,53 +191,3 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
     export_runs(client, [pid], out_dir / FILENAME)
     return details
-
-
-def load_details(client: Any, parent_run_id: str) -> dict[str, Any]:
-    """The parent run's ``baselines.json`` artifact (what :func:`run_baselines` measured)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        path = client.download_artifacts(parent_run_id, "baselines.json", tmp)
-        return json.loads(Path(path).read_text())
-
-
-@dataclass
-class BaselineResults:
-    """The baselines stage's runs as the report reads them back from MLflow."""
-
-    parent_run_id: str
-    run_ids: dict[str, str]
-    details: dict[str, Any]  # the parent's baselines.json artifact
-    metrics: dict[str, dict[str, float]]  # per method: the child run's logged metrics
-
-
-def load_results(client: Any, results_dir: str | Path) -> BaselineResults | None:
-    """Read ``results/baselines/runs.json``'s runs from MLflow; None when the stage has not run.
-
-    Raises:
-        MissingRunError: a run (or its artifact) named there is not in the store.
-    """
-    from tactilegcn.tracking.summaries import MissingRunError, read_json
-
-    path = Path(results_dir) / "baselines" / "runs.json"
-    if not path.is_file():
-        return None
-    meta = read_json(path, "baselines")
-    pid = meta["parent_run_id"]
-    try:
-        details = load_details(client, pid)
-    except Exception as exc:
-        raise MissingRunError(
-            f"MLflow store {client.tracking_uri!r} has no baselines run {pid} (or its "
-            "baselines.json): rerun `dvc repro -f baselines` or point MLFLOW_TRACKING_URI at its "
-            "store"
-        ) from exc
-    metrics = {}
-    for method, run_id in meta["run_ids"].items():
-        try:
-            run = client.get_run(run_id)
-        except Exception as exc:
-            raise MissingRunError(
-                f"MLflow store {client.tracking_uri!r} has no baseline run {run_id} ({method})"
-            ) from exc
-        metrics[method] = dict(run.data.metrics)
-    return BaselineResults(pid, dict(meta["run_ids"]), details, metrics)

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilegcn.config.views import ModelConfig, TrainConfig
+from tactilegcn.config.views import TEST_GROUPS, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
-from tactilegcn.evaluation.scoring import TEST_GROUPS, group_mask, test_scores
+from tactilegcn.evaluation.scoring import group_mask, test_scores
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.cv import Arrays, fit_members
 

@@ -9,10 +9,9 @@ import numpy as np
 import torch
 from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_fscore_support
 
-from tactilegcn.config.views import ORIENTATIONS
+from tactilegcn.config.views import ORIENTATIONS, TEST_GROUPS
 from tactilegcn.data.graphs import TactileGraphs
 
-TEST_GROUPS = ORIENTATIONS + ("all",)
 POSITIVE_LABEL = 1  # slip: a missed slip is the costly error for a robot
 METRICS = ("acc", "precision", "recall", "f1")
 
