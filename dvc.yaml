@@ -8,7 +8,19 @@ stages:
     # dependency, so TACTILEGCN_DATA_URL or a changed mirror never reruns anything.
     cmd: python -m pipeline.download
     deps:
+      - pipeline/__init__.py
       - pipeline/download.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/download.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/runtime.py
     params:
       - data.files
       - data.raw_dir
@@ -18,12 +30,22 @@ stages:
   graphs:
     cmd: python -m pipeline.graphs
     deps:
+      - pipeline/__init__.py
       - pipeline/graphs.py
-      - ${data.raw_dir}
-      - src/tactilegcn/graphs.py
-      - src/tactilegcn/schema.py
-      - src/tactilegcn/sensor.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/runtime.py
       - src/tactilegcn/data/resources
+      - ${data.raw_dir}
     params:
       - data.files
       - graph.manual_symmetric
@@ -45,15 +67,44 @@ stages:
       sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - train.py
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/folds.py
-      - src/tactilegcn/scaling.py
-      - src/tactilegcn/collapse.py
-      - src/tactilegcn/archive.py
-      - src/tactilegcn/checks.py
+      - src/tactilegcn/data/resources
     params:
       - pipeline.depth_sweep
       - pipeline.reuse
@@ -82,15 +133,44 @@ stages:
       sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - train.py
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/folds.py
-      - src/tactilegcn/scaling.py
-      - src/tactilegcn/collapse.py
-      - src/tactilegcn/archive.py
-      - src/tactilegcn/checks.py
+      - src/tactilegcn/data/resources
     params:
       - pipeline.connectivity_sweep
       - pipeline.reuse
@@ -112,15 +192,48 @@ stages:
   generalization:
     cmd: python -m pipeline.generalization
     deps:
+      - pipeline/__init__.py
       - pipeline/generalization.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/generalization.py
+      - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/data/resources
       - ${graph.root}
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/scaling.py
-      - src/tactilegcn/generalization.py
-      - src/tactilegcn/serving.py
-      - src/tactilegcn/archive.py
     params:
       - pipeline.generalization
       - model
@@ -138,16 +251,45 @@ stages:
   baselines:
     cmd: python -m pipeline.baselines
     deps:
+      - pipeline/__init__.py
       - pipeline/baselines.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/baseline_data.py
+      - src/tactilegcn/evaluation/baselines.py
+      - src/tactilegcn/evaluation/classical.py
+      - src/tactilegcn/evaluation/gcn_baselines.py
+      - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/data/resources
       - ${graph.root}
-      - src/tactilegcn/baselines.py
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/folds.py
-      - src/tactilegcn/scaling.py
-      - src/tactilegcn/generalization.py
-      - src/tactilegcn/archive.py
     params:
       - pipeline.baselines
       - pipeline.jobs
@@ -195,7 +337,47 @@ stages:
         --keys scaling init lr_schedule)
     deps:
       - ${graph.root}
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/cli.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/compose.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - train.py
+      - src/tactilegcn/data/resources
       - conf/experiment/_recipe_protocol.yaml
       - conf/experiment/recipe_search_a.yaml
       - conf/experiment/recipe_search_a23.yaml
@@ -203,13 +385,6 @@ stages:
       - conf/experiment/recipe_search_b23.yaml
       - conf/experiment/recipe_search_b1.yaml
       - conf/experiment/recipe_search_b1_23.yaml
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/folds.py
-      - src/tactilegcn/scaling.py
-      - src/tactilegcn/collapse.py
-      - src/tactilegcn/trials.py
     outs:
       - ${pipeline.results_dir}/recipe_search:
           cache: false
@@ -222,13 +397,46 @@ stages:
     cmd: python train.py -m +experiment=authors_partial
     deps:
       - ${graph.root}
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - train.py
+      - src/tactilegcn/data/resources
       - conf/train/authors.yaml
       - conf/experiment/authors_partial.yaml
-      - src/tactilegcn/models.py
-      - src/tactilegcn/stacked.py
-      - src/tactilegcn/training.py
-      - src/tactilegcn/trials.py
     outs:
       - ${pipeline.results_dir}/authors_protocol:
           cache: false
@@ -236,7 +444,39 @@ stages:
   report:
     cmd: python -m pipeline.report
     deps:
+      - pipeline/__init__.py
       - pipeline/report.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/drift.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/report/__init__.py
+      - src/tactilegcn/report/build.py
+      - src/tactilegcn/report/collect.py
+      - src/tactilegcn/report/figures_common.py
+      - src/tactilegcn/report/figures_graphs.py
+      - src/tactilegcn/report/figures_results.py
+      - src/tactilegcn/report/frames.py
+      - src/tactilegcn/report/frozen.py
+      - src/tactilegcn/report/paper.py
+      - src/tactilegcn/report/sections.py
+      - src/tactilegcn/report/sections_beyond.py
+      - src/tactilegcn/report/tables.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/data/resources
       - ${data.raw_dir}
       - ${pipeline.results_dir}/sweep_depth/metrics.json
       - ${pipeline.results_dir}/sweep_connectivity/metrics.json
@@ -244,10 +484,6 @@ stages:
       - ${pipeline.results_dir}/baselines/runs.json
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
-      - src/tactilegcn/report.py
-      - src/tactilegcn/tables.py
-      - src/tactilegcn/figures.py
-      - src/tactilegcn/paper.py
     params:
       - pipeline.report_dir
       - tracking.experiment

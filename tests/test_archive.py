@@ -6,6 +6,7 @@ import gzip
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -13,6 +14,7 @@ import mlflow
 import pandas as pd
 import pytest
 from mlflow.entities import Metric
+from stores import sqlite_tracking
 
 from tactilegcn.tracking import archive
 from tactilegcn.tracking.archive import (
@@ -27,11 +29,7 @@ from tactilegcn.tracking.store import setup_experiment
 
 
 def tracking(tmp_path, name):
-    return {
-        "uri": f"sqlite:///{tmp_path}/{name}.db",
-        "experiment": "tactilegcn",
-        "artifact_root": str(tmp_path / f"{name}-artifacts"),
-    }
+    return sqlite_tracking(tmp_path, name)
 
 
 def fold_table(members: int, epochs: int) -> pd.DataFrame:
@@ -56,7 +54,7 @@ def source(tmp_path, monkeypatch):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     conf = tracking(tmp_path, "source")
     exp = setup_experiment(conf)
-    client = mlflow.MlflowClient(conf["uri"])
+    client = mlflow.MlflowClient(conf.uri)
     parent = client.create_run(exp, run_name="depth", tags={"tactilegcn.kind": "sweep"})
     pid = parent.info.run_id
     children = []
@@ -127,7 +125,7 @@ def test_restore_recreates_runs_with_their_ids(source, tmp_path):
     target = tracking(tmp_path, "target")
     counts = restore_archives([path], target)
     assert counts == {"restored": 3, "present": 0, "models": 0}
-    client = mlflow.MlflowClient(target["uri"])
+    client = mlflow.MlflowClient(target.uri)
     for run_id in ids:
         assert snapshot(client, run_id) == snapshot(source["client"], run_id)
     with pytest.raises(mlflow.exceptions.MlflowException):
@@ -164,7 +162,7 @@ def test_a_failed_restore_leaves_no_half_run(source, tmp_path, monkeypatch):
     monkeypatch.setattr(archive, "_log_artifacts", boom)
     with pytest.raises(OSError, match="disk full"):
         restore_archives([path], target)
-    client = mlflow.MlflowClient(target["uri"])
+    client = mlflow.MlflowClient(target.uri)
     with pytest.raises(mlflow.exceptions.MlflowException):
         client.get_run(source["parent"])
     monkeypatch.undo()
@@ -194,7 +192,7 @@ def test_bad_archives_and_stores_are_refused_by_name(source, tmp_path):
     with pytest.raises(ArchiveError, match="truncated"):
         restore_archives([good, truncated], target)
     assert not (tmp_path / "target.db").exists()
-    server = {**target, "uri": "http://127.0.0.1:9/"}
+    server = replace(target, uri="http://127.0.0.1:9/")
     with pytest.raises(ArchiveError, match="needs a SQL tracking store"):
         restore_archives([good], server)
 
@@ -237,5 +235,5 @@ def test_cli_names_a_cited_run_that_no_archive_holds(source, tmp_path, make_para
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert f"{'f' * 32} (" in proc.stderr and "generalization/metrics.json" in proc.stderr
     assert "Traceback" not in proc.stderr
-    client = mlflow.MlflowClient(target["uri"])
+    client = mlflow.MlflowClient(target.uri)
     assert client.get_run(source["parent"]).info.status == "FINISHED"

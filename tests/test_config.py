@@ -48,15 +48,16 @@ def test_config_errors_name_the_key(project_params):
 
 @pytest.mark.parametrize("profile", ["laptop", "paper", "ci", "authors", "base"])
 def test_every_profile_composes_with_a_valid_recipe(repo_root, profile):
-    from tactilegcn.config.views import INITS
+    from tactilegcn.config.views import train_config
     from tactilegcn.training.folds import CV_METHODS
     from tactilegcn.training.loop import SCHEDULES
     from tactilegcn.training.scaling import METHODS
 
-    train = compose_config(repo_root / "conf", [f"train={profile}"])["train"]
-    assert train["scaling"] in METHODS and train["init"] in INITS
-    assert train["lr_schedule"] in SCHEDULES and train["cv"] in CV_METHODS
-    assert train["batch_size"] >= 1 and train["epochs"] >= 1 and train["lr"] > 0
+    # the typed view parses it (every key present, none unknown, choices allowed) ...
+    train = train_config(compose_config(repo_root / "conf", [f"train={profile}"])["train"])
+    # ... and what it allows is what the implementing modules implement
+    assert train.scaling in METHODS and train.lr_schedule in SCHEDULES and train.cv in CV_METHODS
+    assert train.batch_size >= 1 and train.epochs >= 1 and train.lr > 0
 
 
 def test_profiles_share_the_base_recipe_and_differ_in_budget(repo_root):

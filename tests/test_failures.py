@@ -11,6 +11,7 @@ import time
 
 import mlflow
 import pytest
+from stores import sqlite_tracking
 
 from tactilegcn.tracking.runs import (
     FAILURE_TAG,
@@ -26,14 +27,10 @@ from tactilegcn.tracking.summaries import MissingRunError, child_runs
 
 @pytest.fixture
 def store(tmp_path):
-    conf = {
-        "uri": f"sqlite:///{tmp_path}/mlflow.db",
-        "experiment": "tactilegcn",
-        "artifact_root": str(tmp_path / "mlruns"),
-    }
+    conf = sqlite_tracking(tmp_path)
     exp = setup_experiment(conf)
     os.environ.pop("MLFLOW_TRACKING_URI", None)
-    return mlflow.MlflowClient(conf["uri"]), exp
+    return mlflow.MlflowClient(conf.uri), exp
 
 
 def dead_pid() -> int:

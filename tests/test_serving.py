@@ -10,6 +10,7 @@ import mlflow
 import numpy as np
 import pandas as pd
 import pytest
+from stores import sqlite_tracking
 
 from tactilegcn.config.compose import compose_config
 from tactilegcn.tracking.serving import COLUMNS, InputError, readings_from_frame
@@ -126,11 +127,11 @@ def test_registered_champion_predicts_what_its_run_logged(
     # champion there predicts exactly what the original predicted
     from tactilegcn.tracking.archive import FILENAME, restore_archives
 
-    fresh = f"sqlite:///{tmp_path}/fresh.db"
+    fresh = sqlite_tracking(tmp_path, "fresh").uri
     monkeypatch.delenv("MLFLOW_TRACKING_URI")
     counts = restore_archives(
         [tmp_path / "results" / "generalization" / FILENAME],
-        {"uri": fresh, "experiment": "tactilegcn", "artifact_root": str(tmp_path / "fresh")},
+        sqlite_tracking(tmp_path, "fresh"),
     )
     assert counts == {"restored": 1, "present": 0, "models": 1}
     again = mlflow.MlflowClient(fresh).get_model_version_by_alias(

@@ -4,6 +4,7 @@ run of its own (float64: to 1e-10; float32 through train.py: to rounding), and i
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 
 import mlflow
 import pytest
@@ -12,6 +13,7 @@ from test_multirun import run_train, sweep_runs
 from test_stacked import ring_graph, split, toy_problem
 
 from tactilegcn.config.compose import compose_config
+from tactilegcn.config.views import model_config, train_config
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
@@ -40,7 +42,7 @@ def small_train_cfg(repo_root, graph_root, *overrides):
         repo_root / "conf",
         ["train=ci", "train.epochs=2", "model.depth=2", f"graph.root={graph_root}", *overrides],
     )
-    return conf["model"], conf["train"]
+    return model_config(conf["model"]), train_config(conf["train"])
 
 
 def test_block_schedule_gives_each_block_its_own_batches():
@@ -110,7 +112,7 @@ def test_fit_blocks_returns_each_blocks_trained_weights(float64, repo_root, grap
             train_idx,
             val_idx,
             model_cfg,
-            {**train_cfg, "seed": block.seed},
+            replace(train_cfg, seed=block.seed),
             torch.device("cpu"),
         )
         assert got.model.num_members == 2

@@ -15,8 +15,11 @@ import logging
 import sys
 from collections.abc import Callable, Sequence
 
+from tactilegcn.config.compose import write_params
 from tactilegcn.config.views import ConfigError, load_params, tracking_config
 from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
+from tactilegcn.tracking.serving import predict_csv
+from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
 
 log = logging.getLogger("tactilegcn")
 
@@ -53,8 +56,6 @@ def _stage(target: str) -> Callable[[argparse.Namespace], None]:
 
 
 def _predict(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.serving import predict_csv  # lazy: torch and mlflow
-
     result = predict_csv(args.model, args.input, args.output)
     where = args.output or "stdout"
     if "accuracy" in result:
@@ -72,8 +73,6 @@ def _restore_runs(args: argparse.Namespace) -> None:
 
 
 def _recipe_winner(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides  # lazy: mlflow's client
-
     keys = args.keys or list(RECIPE_KEYS)
     unknown = sorted(set(keys) - set(RECIPE_KEYS))
     if unknown:
@@ -82,8 +81,6 @@ def _recipe_winner(args: argparse.Namespace) -> None:
 
 
 def _export_params(args: argparse.Namespace) -> None:
-    from tactilegcn.config.compose import write_params  # lazy: hydra
-
     write_params(args.config_dir, args.params, args.overrides)
     log.info("wrote %s from %s %s", args.params, args.config_dir, " ".join(args.overrides))
 

@@ -41,7 +41,8 @@ def flush_denormals_if_torch() -> None:
     """Once torch is imported, and before it starts its thread pool (the flag is per thread):
     denormal floats off (:func:`tactilegcn.training.runtime.flush_denormals`)."""
     if "torch" in sys.modules:
-        from tactilegcn.training.runtime import flush_denormals  # torch is loaded already
+        # lazy: runtime imports torch, which is loaded already here (never loaded for this)
+        from tactilegcn.training.runtime import flush_denormals
 
         flush_denormals()
 

@@ -43,8 +43,9 @@ ConfigStore.instance().store(
 
 
 class StackedLauncher(Launcher):
-    """Groups the jobs (:func:`tactilegcn.tracking.stack_groups.plan_groups`), trains each group as one
-    stack of at most ``max_members`` fold-models, then runs its jobs as the basic launcher does."""
+    """Groups the jobs (:func:`tactilegcn.tracking.stack_groups.plan_groups`), trains each group
+    as one stack of at most ``max_members`` fold-models, then runs its jobs as the basic launcher
+    does."""
 
     def __init__(self, max_members: int = 1000) -> None:
         super().__init__()

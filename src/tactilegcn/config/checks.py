@@ -83,7 +83,7 @@ def launchers(config_dir: str | Path) -> tuple[str, ...]:
     launcher plugins: joblib, submitit_local, …) and the project's in ``conf/hydra/launcher``."""
     found = [p.stem for p in (Path(config_dir) / "hydra" / "launcher").glob("*.yaml")]
     try:
-        from hydra import initialize_config_dir
+        from hydra import initialize_config_dir  # lazy: hydra only when composing conf/
         from hydra.core.global_hydra import GlobalHydra
 
         if not GlobalHydra.instance().is_initialized():

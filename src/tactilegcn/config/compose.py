@@ -20,7 +20,7 @@ def compose_config(
     config_dir: str | Path = "conf", overrides: Sequence[str] = ()
 ) -> dict[str, Any]:
     """Compose ``config.yaml`` of ``config_dir`` with overrides, resolved, as plain dicts."""
-    from hydra import compose, initialize_config_dir
+    from hydra import compose, initialize_config_dir  # lazy: hydra only when composing conf/
     from omegaconf import OmegaConf
 
     with initialize_config_dir(config_dir=str(Path(config_dir).resolve()), version_base="1.3"):

@@ -11,6 +11,7 @@ imports from); the modules that implement a choice check against these names.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -290,7 +291,9 @@ def model_config(section: Mapping[str, Any], where: str = "model") -> ModelConfi
         raise ConfigError(f"{where}: expected a mapping, got {section!r}")
     _exact_keys(section, where, _fields(ModelConfig))
     schedule = tuple(_get(section, "width_schedule", where, (list, tuple)))
-    if not schedule or any(not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in schedule):
+    if not schedule or any(
+        not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in schedule
+    ):
         raise ConfigError(f"{where}.width_schedule: expected positive integers, got {schedule}")
     depth = _get(section, "depth", where, int)
     if not 1 <= depth <= len(schedule):
@@ -342,8 +345,6 @@ class RunConfig:
 
 def resolve(cfg: Any) -> dict[str, Any]:
     """A Hydra/OmegaConf config (or a mapping) as plain, resolved Python data (a copy)."""
-    import copy
-
     from omegaconf import OmegaConf  # lazy: only callers that hold a Hydra config pay for it
 
     if OmegaConf.is_config(cfg):

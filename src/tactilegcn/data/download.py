@@ -163,7 +163,7 @@ def _http_get(url: str, dest: Path, timeout_s: float) -> None:
 
 
 def download_stage(params: Mapping[str, Any]) -> list[FetchResult]:
-    """The ``download`` stage: fetch and verify every CSV of ``data.files`` into ``data.raw_dir``."""
+    """The ``download`` stage: fetch and verify each CSV of ``data.files`` into ``data.raw_dir``."""
     results = fetch_dataset(data_config(params))
     fetched = sum(r.action == "downloaded" for r in results)
     log.info("download: %d fetched, %d already verified", fetched, len(results) - fetched)

@@ -7,7 +7,9 @@ single ``edge_index``; the dataset materialises PyG ``Data`` objects on access.
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import logging
 import os
 from collections.abc import Mapping, Sequence
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch_geometric.data import Data, Dataset
+from tqdm import tqdm
 
 from tactilegcn.config.views import DataConfig, GraphConfig, data_config, graph_config
 from tactilegcn.data.schema import read_grasps
@@ -196,9 +199,6 @@ def content_sha256(payload: dict[str, Any]) -> str:
     Stored in the cache as ``sha256`` and checked on every load: torch reads a file with a
     flipped bit inside a tensor without complaint, so only this catches a modified cache.
     """
-    import hashlib
-    import json
-
     digest = hashlib.sha256()
     for key in _CONTENT_TENSORS:
         tensor = payload[key].contiguous()
@@ -248,8 +248,6 @@ def build_graph_caches(data: DataConfig, graph: GraphConfig, progress: bool = Tr
 
     A cache whose recorded inputs (data checksums, k, graph params) already match is kept.
     """
-    from tqdm import tqdm
-
     written = []
     splits = {split: _split_payload(data, split) for split in ("train", "test")}
     for k in tqdm(graph.cache_ks, desc="graph caches", unit="k", disable=not progress):
@@ -285,4 +283,6 @@ def load_graphs(k: int, split: str, root: str | os.PathLike = "data/graphs") -> 
 
 def graphs_stage(params: Mapping[str, Any]) -> list[Path]:
     """The ``graphs`` stage: the caches of every k in ``graph.cache_ks``, from ``data.raw_dir``."""
-    return build_graph_caches(data_config(params), graph_config(params), progress=progress_enabled())
+    return build_graph_caches(
+        data_config(params), graph_config(params), progress=progress_enabled()
+    )

@@ -14,6 +14,10 @@ from typing import Any
 import numpy as np
 import torch
 from joblib import Parallel, delayed
+from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier
+from sklearn.linear_model import LogisticRegression
+from sklearn.neural_network import MLPClassifier
+from sklearn.svm import SVC
 
 from tactilegcn.config.views import ConfigError, TrainConfig
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
@@ -33,11 +37,6 @@ GRIDS: Mapping[str, tuple[dict[str, Any], ...]] = {
 
 def make_estimator(method: str, params: Mapping[str, Any], seed: int) -> Any:
     """A fresh scikit-learn estimator of ``method`` with the grid point ``params``."""
-    from sklearn.ensemble import HistGradientBoostingClassifier, RandomForestClassifier  # lazy:
-    from sklearn.linear_model import LogisticRegression  # sklearn's model families load slowly
-    from sklearn.neural_network import MLPClassifier
-    from sklearn.svm import SVC
-
     if method == "logreg":
         return LogisticRegression(C=float(params["C"]), max_iter=5000)
     if method == "svm_rbf":

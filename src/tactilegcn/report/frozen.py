@@ -67,7 +67,7 @@ def load_search(results_dir: str | Path) -> SearchResults | None:
 
 def load_authors(results_dir: str | Path) -> AuthorsResults | None:
     """The authors'-protocol stage's committed summary, or None when it never ran."""
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only for tables
 
     root = Path(results_dir) / AUTHORS_DIR
     if not (root / "trials.csv").is_file():

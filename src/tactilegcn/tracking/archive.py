@@ -239,7 +239,7 @@ def _sql_store(uri: str, artifact_root: str) -> Any:
 
 def _insert_run(store: Any, experiment_id: str, artifact_location: str, run: Mapping) -> None:
     """The run's row with its archived id, status and times (MLflow's ORM, one transaction)."""
-    from mlflow.entities import LifecycleStage, SourceType
+    from mlflow.entities import LifecycleStage, SourceType  # lazy: mlflow only when a store is used
     from mlflow.store.tracking.dbmodels.models import SqlRun
     from mlflow.utils.uri import append_to_uri_path
 
@@ -270,7 +270,7 @@ def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
 
 
 def _log_data(client: Any, run: Mapping) -> None:
-    from mlflow.entities import Metric, Param, RunTag
+    from mlflow.entities import Metric, Param, RunTag  # lazy: mlflow only when a store is used
 
     rid = run["run_id"]
     params = [Param(k, str(v)) for k, v in run["params"].items()]
@@ -307,6 +307,7 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
 
 
 def _log_artifacts(client: Any, run: Mapping) -> None:
+    # lazy: mlflow only when a store is used
     from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
 
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}

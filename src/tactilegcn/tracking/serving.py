@@ -22,6 +22,7 @@ import numpy as np
 
 from tactilegcn.config.views import ModelConfig
 from tactilegcn.errors import ProjectError
+from tactilegcn.files import atomic_path
 
 FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node features 0, 1, 2
 COLUMNS = tuple(f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25))
@@ -43,7 +44,7 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
     Raises:
         InputError: a missing column, a value that is not an integer, NaN, or outside 0..4095.
     """
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only for tables
 
     if not isinstance(frame, pd.DataFrame):
         raise InputError(f"{source}: expected a table with columns {COLUMNS[0]} .. {COLUMNS[-1]}")
@@ -102,7 +103,7 @@ class Predictor:
     """The ensemble of a saved stack, applied to raw readings (no MLflow needed)."""
 
     def __init__(self, payload: Mapping[str, Any]):
-        import torch
+        import torch  # lazy: torch only when a model is loaded
 
         from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
@@ -116,14 +117,14 @@ class Predictor:
 
     @classmethod
     def load(cls, path: str | Path) -> Predictor:
-        import torch
+        import torch  # lazy: as in __init__
 
         return cls(torch.load(path, map_location="cpu", weights_only=True))
 
     def p_slip(self, readings: np.ndarray) -> np.ndarray:
         """Ensemble slip probability for raw readings [N, 24, 3]."""
         torch = self._torch
-        from tactilegcn.training.scaling import grasp_features
+        from tactilegcn.training.scaling import grasp_features  # lazy: as in __init__
 
         with torch.no_grad():
             feats = grasp_features(torch.as_tensor(readings), self.scaling)
@@ -132,14 +133,14 @@ class Predictor:
         return proba.mean(0)[:, 1].double().numpy()
 
     def predict_frame(self, frame: Any, source: str = "input") -> Any:
-        import pandas as pd
+        import pandas as pd  # lazy: pandas only for tables
 
         p = self.p_slip(readings_from_frame(frame, source))
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
 def _python_model_class():
-    import mlflow.pyfunc
+    import mlflow.pyfunc  # lazy: mlflow only when a model is logged
 
     class StabilityModel(mlflow.pyfunc.PythonModel):
         """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``)."""
@@ -154,7 +155,7 @@ def _python_model_class():
 
 
 def signature():
-    from mlflow.models import ModelSignature
+    from mlflow.models import ModelSignature  # lazy: mlflow only here
     from mlflow.types import ColSpec, Schema
 
     return ModelSignature(
@@ -168,7 +169,7 @@ def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
 
     Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
     """
-    import mlflow
+    import mlflow  # lazy: mlflow and torch only when a model is logged
     import torch
 
     requirements = [
@@ -194,7 +195,7 @@ def log_and_register(
 
     Returns the model URI of the run's model, the registered version and its alias URI.
     """
-    import mlflow
+    import mlflow  # lazy: as in log_bundle
     import torch
 
     path = Path(tmp_dir) / BUNDLE
@@ -217,10 +218,8 @@ def predict_csv(model_uri: str, input_path: str, output_path: str | None) -> dic
     Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
     stdout when None). When the input has ``slipped``, returns (and the CLI prints) accuracy.
     """
-    import mlflow
+    import mlflow  # lazy: mlflow, pandas: only when predicting
     import pandas as pd
-
-    from tactilegcn.files import atomic_path
 
     source = "stdin" if input_path == "-" else input_path
     try:

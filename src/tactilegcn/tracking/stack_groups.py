@@ -78,12 +78,11 @@ def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[li
 def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     """Train the configurations ``confs`` (resolved, one :func:`group_key`) as one stack.
 
-    Their results go to :data:`tactilegcn.tracking.stacked_results.STACKED_RESULTS` under their config keys,
-    where :func:`tactilegcn.tracking.configuration.train` (the jobs, run next) finds and logs them. With
-    ``sweep.reuse`` a configuration that already has a FINISHED run is left out (its job copies
-    that run). Returns the group's checkpoint (None without), to be removed once the jobs have
-    logged their runs.
-    """
+    Their results go to :data:`tactilegcn.tracking.stacked_results.STACKED_RESULTS` under their
+    config keys, where :func:`tactilegcn.tracking.configuration.train` (the jobs, run next) finds
+    and logs them. With ``sweep.reuse`` a configuration that already has a FINISHED run is left out
+    (its job copies that run). Returns the group's checkpoint (None without), to be removed once the
+    jobs have logged their runs."""
     import mlflow  # lazy: the launcher plans groups before anything trains
 
     runs = [prepare(c) for c in confs]

@@ -31,7 +31,9 @@ class MissingRunError(ProjectError, LookupError):
     """MLflow lacks a run (or a metric) that a results file refers to."""
 
 
-def missing_run(client: Any, run_id: str, what: str = "", stage: str = "<stage>") -> MissingRunError:
+def missing_run(
+    client: Any, run_id: str, what: str = "", stage: str = "<stage>"
+) -> MissingRunError:
     """The error for a run that the store lacks: which store, which run, and what to do."""
     return MissingRunError(
         f"MLflow store {client.tracking_uri!r} has no {what + ' ' if what else ''}run {run_id}: "
@@ -114,7 +116,7 @@ def write_sweep_summary(
     client: Any, parent_run_id: str, name: str, profile: str, out_dir: str | Path
 ) -> dict[str, Any]:
     """Write ``metrics.json`` (for ``dvc metrics``) and ``points.csv`` (for ``dvc plots``)."""
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only when a summary is written
 
     points = sweep_points(child_runs(client, parent_run_id))
     if not points:

@@ -1,13 +1,12 @@
 """Sweeps summarised run by run ("trials"): the recipe search and the authors'-protocol runs.
 
 The depth and connectivity sweeps have one run per (depth, k) and are summarised as points
-(:mod:`tactilegcn.tracking.summaries`). A recipe search has many runs per (depth, k), one per training
-recipe, so its summary keeps every run as a row of ``trials.csv`` with the recipe it used (read
-back from the run's MLflow params), and ranks the recipes: a recipe's score is its mean
-``val/acc_final`` over the (depth, k) probes it was tried at, and a recipe with a collapsed
-fold-model at any probe is never chosen. ``curves.csv`` holds every run's per-epoch mean
-validation accuracy and training loss, for figures.
-"""
+(:mod:`tactilegcn.tracking.summaries`). A recipe search has many runs per (depth, k), one per
+training recipe, so its summary keeps every run as a row of ``trials.csv`` with the recipe it used
+(read back from the run's MLflow params), and ranks the recipes: a recipe's score is its mean
+``val/acc_final`` over the (depth, k) probes it was tried at, and a recipe with a collapsed fold-
+model at any probe is never chosen. ``curves.csv`` holds every run's per-epoch mean validation
+accuracy and training loss, for figures."""
 
 from __future__ import annotations
 
@@ -163,7 +162,7 @@ def write_trials_summary(
     client: Any, parent_run_id: str, name: str, profile: str, out_dir: str | Path
 ) -> dict[str, Any]:
     """Write ``metrics.json``, ``trials.csv``, ``recipes.csv`` and ``curves.csv`` of a sweep."""
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only when a summary is written
 
     runs = child_runs(client, parent_run_id)
     rows = trial_rows(runs)
@@ -198,7 +197,7 @@ def write_trials_summary(
 
 def read_trials(dirs: Sequence[str | Path]) -> list[dict[str, Any]]:
     """The trial rows of one or more summaries (``trials.csv``), in order."""
-    import pandas as pd
+    import pandas as pd  # lazy: pandas only when trials are read
 
     rows = []
     for d in dirs:
