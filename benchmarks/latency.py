@@ -5,7 +5,7 @@
 
 In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (what a Python caller does:
 the pyfunc wrapper, its schema check and our input validation included), and the bare
-:class:`tactilegcn.serving.Predictor` on a [1, 24, 3] array (the network alone). Over HTTP:
+:class:`tactilegcn.tracking.serving.Predictor` on a [1, 24, 3] array (the network alone). Over HTTP:
 ``mlflow models serve --env-manager local`` on 127.0.0.1, one grasp per ``POST /invocations``
 (JSON ``dataframe_split``) on one kept-alive connection. Each: warm-up, then ``--requests``
 timed calls; p50 / p99 / mean. Prints a table and, as the last line, one JSON object

@@ -211,3 +211,19 @@ def test_function_level_imports_keep_heavy_packages_off_light_paths():
 def test_modules_stay_readable(module):
     lines = len(MODULES[module].read_text().splitlines())
     assert lines <= MAX_LINES or module in LONG, f"{module}: {lines} lines (> {MAX_LINES})"
+
+
+def test_the_console_script_and_train_py_parse_their_arguments_without_torch_or_mlflow():
+    """What the lazy imports are for: `tactilegcn --help`, a bad `train.py` override and
+    `tactilegcn download` never pay for the heavy packages."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys, tactilegcn.cli, tactilegcn.config.checks, tactilegcn.data.download; "
+        "print(sorted(m for m in ('torch', 'mlflow', 'matplotlib', 'pandas') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=REPO
+    )
+    assert out.stdout.strip() == "[]", out.stdout

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 import subprocess
@@ -222,7 +223,9 @@ def test_cli_names_a_cited_run_that_no_archive_holds(source, tmp_path, make_para
     (results / "generalization").mkdir()
     (results / "generalization" / "metrics.json").write_text(json.dumps({"run_id": "f" * 32}))
     target = tracking(tmp_path, "target")
-    params = make_params(tracking=target, pipeline={"results_dir": str(results)})
+    params = make_params(
+        tracking=dataclasses.asdict(target), pipeline={"results_dir": str(results)}
+    )
     env = {"PATH": "/usr/bin:/bin", "CI": "true"}
     proc = subprocess.run(
         [sys.executable, "-m", "tactilegcn.cli", "--params", str(params), "restore-runs"],

@@ -12,7 +12,7 @@ import torch
 
 from tactilegcn.config.views import ConfigError
 from tactilegcn.data.graphs import load_graphs
-from tactilegcn.evaluation import baselines
+from tactilegcn.evaluation import baseline_data, baselines, classical, gcn_baselines, scoring
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.report.collect import load_results
 from tactilegcn.report.frames import baselines_frame
@@ -51,12 +51,12 @@ def per_grasp_by_hand(x: np.ndarray, train: np.ndarray) -> tuple[np.ndarray, np.
 
 def test_flat_features_are_the_csv_columns(raw_dir, graph_root):
     csv = read_csvs(raw_dir, TRAIN_FILES)
-    data = baselines.load_data(graph_root)
-    raw, _ = baselines.flat_features(data.train_readings, data.test_readings, "none")
+    data = baseline_data.load_data(graph_root)
+    raw, _ = classical.flat_features(data.train_readings, data.test_readings, "none")
     assert raw.shape == (len(csv), 72)
     np.testing.assert_array_equal(raw, csv[COLUMNS].to_numpy(dtype=float))
     # z-score: one mean and std per finger over its 24 electrodes and all training grasps
-    z, _ = baselines.flat_features(data.train_readings, data.test_readings, "zscore")
+    z, _ = classical.flat_features(data.train_readings, data.test_readings, "zscore")
     thumb = csv[COLUMNS[48:]].to_numpy(dtype=float)
     np.testing.assert_allclose(
         z[:, 48:], (thumb - thumb.mean()) / thumb.std(ddof=1), rtol=0, atol=1e-4
@@ -71,8 +71,8 @@ def test_logreg_is_reproduced_by_plain_scikit_learn_on_the_csvs(raw_dir, graph_r
     hand = LogisticRegression(C=1.0, max_iter=5000).fit(x_tr, train["slipped"])
     hand_pred = hand.predict(x_te)
 
-    data = baselines.load_data(graph_root)
-    pred = baselines._fit_predict(
+    data = baseline_data.load_data(graph_root)
+    pred = classical.fit_predict(
         "logreg", {"C": 1.0}, "per_grasp", 0, data.train_readings, data.train_labels,
         data.test_readings,
     )  # fmt: skip
@@ -89,7 +89,7 @@ def test_bootstrap_intervals_match_a_loop_over_resamples():
     rng = np.random.default_rng(3)
     y = rng.integers(0, 2, 80)
     pred = np.where(rng.random(80) < 0.75, y, 1 - y)
-    ci = baselines.bootstrap_ci(y, pred, n_boot=300, seed=11)
+    ci = scoring.bootstrap_ci(y, pred, n_boot=300, seed=11)
     idx = np.random.default_rng(11).integers(0, 80, size=(300, 80))
     by_loop = {"acc": [], "precision": [], "recall": [], "f1": []}
     for row in idx:
@@ -101,15 +101,15 @@ def test_bootstrap_intervals_match_a_loop_over_resamples():
     for key, values in by_loop.items():
         np.testing.assert_allclose(ci[key], np.percentile(values, [2.5, 97.5]), atol=1e-12)
     # a perfect predictor has a degenerate interval at 1
-    assert baselines.bootstrap_ci(y, y, 50, 0)["acc"] == [1.0, 1.0]
+    assert scoring.bootstrap_ci(y, y, 50, 0)["acc"] == [1.0, 1.0]
 
 
 def test_no_edges_ablation_propagates_nothing(graph_root):
-    edges = baselines.gcn_edge_index(None, graph_root)
+    edges = gcn_baselines.gcn_edge_index(None, graph_root)
     assert edges.shape == (2, 0)
     torch.testing.assert_close(normalized_adjacency(edges, 24), torch.eye(24))
     assert torch.equal(
-        baselines.gcn_edge_index(0, graph_root), load_graphs(0, "train", graph_root).edge_index
+        gcn_baselines.gcn_edge_index(0, graph_root), load_graphs(0, "train", graph_root).edge_index
     )
 
 

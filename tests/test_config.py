@@ -119,3 +119,115 @@ def test_experiment_configs_compose_with_their_sweeps(repo_root, experiment):
     else:
         assert cfg.train.batch_size == 1 and cfg.train.scaling == "none"
         assert params == {"train.lr": "0.01,0.0001"}
+
+
+# --- typed views of train, model and tracking: every default in conf/, none in code ---------
+
+
+def _composed(repo_root, *overrides):
+    return compose_config(repo_root / "conf", list(overrides))
+
+
+def test_typed_views_have_no_defaults_of_their_own():
+    import dataclasses
+
+    from tactilegcn.config.views import ModelConfig, TrackingConfig, TrainConfig
+
+    for cls in (TrainConfig, ModelConfig, TrackingConfig):
+        defaults = [
+            f.name
+            for f in dataclasses.fields(cls)
+            if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+        ]
+        assert not defaults, f"{cls.__name__} invents defaults for {defaults}: they belong in conf/"
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [(), ("train=ci",), ("train=paper",), ("train=authors",), ("tracking=server",)],
+)
+def test_typed_views_hold_exactly_what_conf_composes(repo_root, overrides):
+    import dataclasses
+
+    from tactilegcn.config.views import run_config
+
+    conf = _composed(repo_root, *overrides)
+    run = run_config(conf)
+    for name in ("train", "model", "tracking"):
+        view = dataclasses.asdict(getattr(run, name))
+        assert set(view) == set(conf[name]), name  # one field per key, both ways
+        for key, value in conf[name].items():
+            got = view[key]
+            assert (list(got) if isinstance(got, tuple) else got) == value, f"{name}.{key}"
+    assert run.model.widths == tuple(conf["model"]["width_schedule"][: conf["model"]["depth"]])
+
+
+def test_composed_conf_and_params_yaml_give_the_same_typed_config(repo_root, project_params):
+    from tactilegcn.config.views import run_config
+
+    composed, committed = run_config(_composed(repo_root)), run_config(project_params)
+    for name in ("train", "model", "tracking", "graph"):
+        assert getattr(composed, name) == getattr(committed, name), name
+
+
+def test_typed_views_refuse_missing_unknown_and_bad_values(project_params):
+    from tactilegcn.config.views import model_config, tracking_config, train_config
+
+    train = dict(project_params["train"])
+    del train["init"]
+    with pytest.raises(ConfigError, match="train: missing key 'init'"):
+        train_config(train)
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['lrr'\]"):
+        train_config({**project_params["train"], "lrr": 0.1})
+    with pytest.raises(ConfigError, match="train.scaling: expected one of"):
+        train_config({**project_params["train"], "scaling": "robust"})
+    with pytest.raises(ConfigError, match="train.folds: expected an integer >= 2"):
+        train_config({**project_params["train"], "folds": 1})
+    with pytest.raises(ConfigError, match=r"model.depth=11: expected an integer in 1..10"):
+        model_config({**project_params["model"], "depth": 11})
+    with pytest.raises(ConfigError, match="tracking.log_fold_curves: expected bool"):
+        tracking_config({**project_params["tracking"], "log_fold_curves": "yes"})
+
+
+def test_no_code_falls_back_to_a_default_of_train_model_or_tracking(repo_root, project_params):
+    """A ``.get("<key>", <default>)`` (or ``.get(key) or default``) on a train/model/tracking key
+    would be a second default beside conf/'s: the code reads the typed views instead."""
+    import ast
+
+    keys = {k for s in ("train", "model", "tracking") for k in project_params[s]}
+
+    def key_get(node: ast.AST) -> str | None:
+        is_get = (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "get"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and node.args[0].value in keys
+        )
+        return node.args[0].value if is_get else None
+
+    found = []
+    for path in sorted((repo_root / "src").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            where = f"{path.relative_to(repo_root)}:{getattr(node, 'lineno', 0)}"
+            if (key := key_get(node)) and len(node.args) + len(node.keywords) > 1:
+                found.append(f"{where}: .get({key!r}, <default>)")
+            elif (
+                isinstance(node, ast.BoolOp)
+                and isinstance(node.op, ast.Or)
+                and (key := key_get(node.values[0]))
+            ):
+                found.append(f"{where}: .get({key!r}) or <default>")
+    assert not found, "\n".join(found)
+
+
+def test_the_fallback_scan_finds_fallbacks(tmp_path, project_params):
+    # mutation check of the scan above, on a file with both kinds of fallback
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "bad.py").write_text(
+        'def f(cfg):\n    return cfg.get("init", "glorot"), cfg.get("warmup_epochs") or 0\n'
+    )
+    with pytest.raises(AssertionError, match=r"(?s)'init', <default>.*'warmup_epochs'\) or"):
+        test_no_code_falls_back_to_a_default_of_train_model_or_tracking(tmp_path, project_params)

@@ -11,7 +11,8 @@ import torch
 
 import tactilegcn.evaluation.generalization as generalization
 from tactilegcn.config.compose import compose_config
-from tactilegcn.evaluation.generalization import generalize, score
+from tactilegcn.evaluation.generalization import generalize
+from tactilegcn.evaluation.scoring import score
 
 
 def test_score_against_hand_counts():

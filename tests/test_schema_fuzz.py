@@ -169,8 +169,9 @@ def test_a_damaged_graph_cache_is_refused_by_path_and_rebuilt(
     [
         (b"\x00", r"sample.csv: line 1 \(header\): .*mf_biotac\\x00"),  # csv 3.11 keeps NULs
         (b"\xff\xfe", r"sample.csv: not UTF-8 text"),
+        (b"9" * 200_000, r"sample.csv: line \d+: unreadable CSV \(field larger than field limit"),
     ],
-    ids=["NUL", "not-UTF-8"],
+    ids=["NUL", "not-UTF-8", "oversize-field"],
 )
 def test_bytes_that_are_not_csv_text_are_named(tmp_path, data, message):
     text = render([good_row(i) for i in range(2)]).encode()

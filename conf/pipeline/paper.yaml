@@ -25,7 +25,7 @@ threads_per_job: 1
 # graph ablations; hyper-parameters and scaling chosen by grouped CV on training objects only.
 baselines:
   methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
-  scalings: [zscore, per_grasp]   # crossed with each method's grid (tactilegcn.baselines.GRIDS)
+  scalings: [zscore, per_grasp]   # crossed with each method's grid (tactilegcn.evaluation.classical.GRIDS)
   selection_seed: 1000            # grouped folds for the choice; never the reported folds
   rounds: 1                       # reported CV: rounds x train.folds, random and grouped
   gcn_depth: 5

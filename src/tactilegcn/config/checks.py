@@ -3,7 +3,7 @@
 Two places call this: ``train.py`` on its command line (every value of a sweep list, the
 ``a..b`` ranges, the launcher name) before Hydra starts, and :func:`check_config` on the
 composed configuration before a run or a sweep's parent run is created. A bad value is one
-:class:`~tactilegcn.config.ConfigError` line naming the field, the value and what is allowed.
+:class:`~tactilegcn.config.views.ConfigError` line naming the field, the value and what is allowed.
 """
 
 from __future__ import annotations

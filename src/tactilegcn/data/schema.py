@@ -73,7 +73,7 @@ def _read_grasps(path: Path, label: str, expected: DataFile | None) -> Grasps:
         reader = csv.reader(fh)
         try:
             return _parse(reader, label, expected)
-        except csv.Error as exc:  # e.g. a NUL byte
+        except csv.Error as exc:  # a field over csv's size limit (NUL bytes pass since 3.11)
             raise SchemaError(f"{label}: line {reader.line_num}: unreadable CSV ({exc})") from None
 
 

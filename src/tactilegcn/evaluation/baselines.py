@@ -22,8 +22,8 @@ Then, with that choice fixed, each method gets
 
 * ``cv_random`` / ``cv_grouped``: mean validation accuracy over ``baselines.rounds`` x
   ``train.folds`` folds seeded with ``train.seed`` (random folds: the first rounds of the
-  sweeps' own folds; grouped: by object, :func:`tactilegcn.folds.cv_folds`), GCNs at their final
-  epoch;
+  sweeps' own folds; grouped: by object, :func:`tactilegcn.training.folds.cv_folds`), GCNs at
+  their final epoch;
 * ``test_<orientation>`` / ``test_all``: one model trained on all training grasps, scored on the
   test sets; for the GCNs the ensemble (mean probability) of ``train.rounds`` models, one per
   seed, each of which is also scored alone. Accuracy, precision, recall and F1 (slip is the

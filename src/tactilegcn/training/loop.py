@@ -1,6 +1,6 @@
 """Train many TactileGCN members (e.g. all folds of a cross-validation) in one loop.
 
-All members of a :class:`~tactilegcn.models.StackedDenseGCN` take one optimiser step together on
+All members of a :class:`~tactilegcn.models.stacked_gcn.StackedDenseGCN` take one optimiser step together on
 one mini-batch each. One ``torch.optim.Adam`` over all stacked parameters is exactly equivalent to
 one Adam per member: Adam is element-wise, and member ``i``'s parameters receive gradient only from
 member ``i``'s loss when the members' losses are summed. Weight decay (L2 added to the gradient) is
@@ -298,7 +298,7 @@ def train_stacked(
         train_idx: S 1-D tensors of training sample ids, one per member.
         val_idx: S 1-D tensors of validation sample ids, one per member.
         adj: [num_nodes, num_nodes] or [S, num_nodes, num_nodes] propagation matrices
-            (:func:`~tactilegcn.models.normalized_adjacency`).
+            (:func:`~tactilegcn.models.gcn.normalized_adjacency`).
         epochs: number of epochs.
         batch_size: nominal batch size (of the member with the most training samples).
         lr: Adam learning rate.
@@ -318,7 +318,7 @@ def train_stacked(
             (:func:`clip_member_grad_norms_`).
         checkpoint: if set, state is saved every ``checkpoint.every`` epochs and training
             resumes from the file when it exists (:class:`Checkpoint`).
-        backward: ``manual`` (:class:`~tactilegcn.models.StackedBackprop`: the gradient written
+        backward: ``manual`` (:class:`~tactilegcn.models.backward.StackedBackprop`: the gradient written
             out by hand into preallocated buffers, the fast path) or ``autograd`` (the model's
             forward and ``loss.backward()``, the reference); equal up to rounding.
         blocks: sizes of consecutive member blocks, one per generator, when ``generator`` is a
