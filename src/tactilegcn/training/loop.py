@@ -168,8 +168,8 @@ def block_schedule(
     )
 
 
-def _pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tensor, Tensor]:
-    # [S, L] ids padded with 0 (any valid id will do; padded slots are masked out) and the mask.
+def pad_indices(indices: Sequence[Tensor], device: torch.device) -> tuple[Tensor, Tensor]:
+    """[S, L] ids padded with 0 (any valid id: padded slots are masked out) and the [S, L] mask."""
     sizes = [int(t.numel()) for t in indices]
     length = max(sizes)
     index = torch.zeros(len(indices), length, dtype=torch.long, device=device)
@@ -235,7 +235,7 @@ def eval_batch_size_for(members: int, device: torch.device) -> int:
 
 
 @torch.no_grad()
-def _member_accuracy(
+def member_accuracy(
     model: StackedDenseGCN,
     x: Tensor,
     y: Tensor,
@@ -243,8 +243,11 @@ def _member_accuracy(
     adj: Tensor,
     chunk: int,
 ) -> tuple[Tensor, Tensor]:
-    # x [S, L, nodes, C], y/mask [S, L] -> [S] accuracy and [S] share predicted as class 1, over
-    # the valid slots.
+    """Each member's accuracy and share predicted as class 1 over its valid slots, both [S].
+
+    ``x`` [S, L, nodes, C], ``y`` and ``mask`` [S, L]; forward passes of ``chunk`` slots each
+    (the model's mode is left as it is: :func:`train_stacked` validates in eval mode).
+    """
     correct = torch.zeros(x.size(0), dtype=torch.long, device=x.device)
     positive = torch.zeros_like(correct)
     for start in range(0, x.size(1), chunk):
@@ -254,6 +257,130 @@ def _member_accuracy(
         positive += ((pred == 1) & mask[:, sl]).sum(dim=1)
     n = mask.sum(dim=1)
     return correct / n, positive / n
+
+
+def scaled_source(
+    x: Tensor, scale: tuple[Tensor, Tensor] | None, members: int
+) -> tuple[Tensor, Tensor | None]:
+    """The table the members' samples are gathered from, and each member's row offset into it.
+
+    With ``scale = (shift, factor)`` (both [S, 1, 1, C]) the members index one flat
+    [S * N, nodes, C] table of their own scaled copies ``(x - shift[i]) * factor[i]``, member
+    ``i`` at rows ``i * N + id`` (offsets [S]); without scaling they share ``x`` (offsets None).
+    """
+    if scale is None:
+        return x, None
+    shift, factor = (t.to(device=x.device, dtype=x.dtype) for t in scale)
+    scaled = (x.unsqueeze(0) - shift) * factor
+    if scaled.shape != (members, *x.shape):
+        raise ValueError(
+            f"scale tensors must broadcast to [{members}, 1, 1, {x.size(-1)}], "
+            f"got {tuple(shift.shape)} and {tuple(factor.shape)}"
+        )
+    offsets = torch.arange(members, device=x.device) * x.size(0)
+    return scaled.reshape(members * x.size(0), *x.shape[1:]), offsets
+
+
+def member_rows(index: Tensor, offsets: Tensor | None) -> Tensor:
+    """Rows of :func:`scaled_source`'s table for sample ids ``index`` [..., S, L]."""
+    return index if offsets is None else index + offsets[:, None]
+
+
+@dataclass(frozen=True)
+class EpochBatches:
+    """One epoch's mini-batches gathered for :func:`train_steps` (see :func:`gather_batches`).
+
+    Attributes:
+        x: [steps, S, L, nodes, C] inputs, or [steps, S, nodes, L, C] (``node_major``, the
+            layout of :class:`~tactilegcn.models.StackedBackprop`).
+        y: [steps, S, L] long labels.
+        weights: [steps, S, L] per-slot weights: 1 / batch size on valid slots, 0 on padding, so
+            a weighted sum is each member's mean over its batch.
+        counts: [steps, S] batch sizes, in the inputs' dtype.
+    """
+
+    x: Tensor
+    y: Tensor
+    weights: Tensor
+    counts: Tensor
+
+    @property
+    def num_steps(self) -> int:
+        return self.x.size(0)
+
+
+def gather_batches(
+    sched: BatchSchedule,
+    source: Tensor,
+    y: Tensor,
+    offsets: Tensor | None,
+    *,
+    node_major: bool,
+) -> EpochBatches:
+    """Gather an epoch's batches from :func:`scaled_source`'s table, once, on its device."""
+    device, dtype = source.device, source.dtype
+    index = sched.index.to(device)
+    counts = sched.counts.to(device=device, dtype=dtype)
+    weights = sched.mask.to(device=device, dtype=dtype) / counts[..., None]
+    xb_all, yb_all = source[member_rows(index, offsets)], y[index]
+    if node_major:  # one copy per epoch
+        xb_all = xb_all.transpose(2, 3).contiguous()
+    return EpochBatches(x=xb_all, y=yb_all, weights=weights, counts=counts)
+
+
+def train_steps(
+    batches: EpochBatches,
+    adj: Tensor,
+    optimizer: torch.optim.Optimizer,
+    loss_sum: Tensor,
+    *,
+    forward: Callable[[Tensor, Tensor], Tensor] | None = None,
+    backprop: Callable[[Tensor, Tensor, Tensor, Tensor], Tensor] | None = None,
+    grad_clip: float | None = None,
+    lr_at: Callable[[int], float] | None = None,
+    first_step: int = 0,
+) -> int:
+    """One optimiser step per batch of ``batches``: :func:`train_stacked`'s steps of an epoch.
+
+    Exactly one of ``forward`` and ``backprop`` computes the gradient: ``forward(x, adj)`` gives
+    [S, L, classes] log-probabilities (e.g. the model itself), whose members' weighted NLLs are
+    summed and back-propagated by autograd; ``backprop(x, y, weights, adj)`` (a
+    :class:`~tactilegcn.models.StackedBackprop`, ``node_major`` batches) returns the [S] losses
+    with the gradients already in ``.grad``. Then, if ``grad_clip`` is set,
+    :func:`clip_member_grad_norms_` over the optimiser's parameters; if ``lr_at`` is set, every
+    parameter group's learning rate becomes ``lr_at(global_step)``; then ``optimizer.step()``.
+
+    Args:
+        loss_sum: [S], accumulates each member's batch loss times its batch size, in place.
+        first_step: the global step (counted over all epochs) of the first batch.
+
+    Returns:
+        The global step after the last batch.
+    """
+    if (forward is None) == (backprop is None):
+        raise ValueError("train_steps: give exactly one of forward and backprop")
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    global_step = first_step
+    for step in range(batches.num_steps):
+        xb, yb, w = batches.x[step], batches.y[step], batches.weights[step]
+        if backprop is not None:
+            member_loss = backprop(xb, yb, w, adj)
+        else:
+            logp = forward(xb, adj)  # [S, L, classes]
+            nll = -logp.gather(-1, yb.unsqueeze(-1)).squeeze(-1)
+            member_loss = (nll * w).sum(dim=1)
+            optimizer.zero_grad(set_to_none=True)
+            member_loss.sum().backward()
+        if grad_clip is not None:
+            clip_member_grad_norms_(params, grad_clip)
+        if lr_at is not None:
+            step_lr = lr_at(global_step)
+            for group in optimizer.param_groups:
+                group["lr"] = step_lr
+        optimizer.step()
+        global_step += 1
+        loss_sum.addcmul_(member_loss.detach(), batches.counts[step])
+    return global_step
 
 
 def train_stacked(
@@ -349,28 +476,10 @@ def train_stacked(
     x = x.to(device=device, dtype=dtype)
     y = y.to(device=device, dtype=torch.long)
     adj = adj.to(device=device, dtype=dtype)
-    num_samples = x.size(0)
     if eval_batch_size is None:
         eval_batch_size = eval_batch_size_for(s, device)
 
-    # Members index one flat [S*N, nodes, C] table of their own scaled copies; without scaling
-    # they share x and need no offsets.
-    if scale is not None:
-        shift, factor = (t.to(device=device, dtype=dtype) for t in scale)
-        scaled = (x.unsqueeze(0) - shift) * factor
-        if scaled.shape != (s, *x.shape):
-            raise ValueError(
-                f"scale tensors must broadcast to [{s}, 1, 1, {x.size(-1)}], "
-                f"got {tuple(shift.shape)} and {tuple(factor.shape)}"
-            )
-        source = scaled.reshape(s * num_samples, *x.shape[1:])
-        offsets = torch.arange(s, device=device) * num_samples
-    else:
-        source, offsets = x, None
-
-    def rows(index: Tensor) -> Tensor:
-        # index [..., S, L] of sample ids -> rows of `source`.
-        return index if offsets is None else index + offsets[:, None]
+    source, offsets = scaled_source(x, scale, s)
 
     # Shuffling happens on the generator's device; move the ids there once, not every epoch.
     train_idx = [t.to(device=generators[0].device, dtype=torch.long) for t in train_idx]
@@ -380,19 +489,22 @@ def train_stacked(
             return batch_schedule(train_idx, batch_size, generators[0])
         return block_schedule(train_idx, batch_size, generators, blocks)
 
-    val_index, val_mask = _pad_indices(val_idx, device)
-    x_val, y_val = source[rows(val_index)], y[val_index]
+    val_index, val_mask = pad_indices(val_idx, device)
+    x_val, y_val = source[member_rows(val_index, offsets)], y[val_index]
 
     # The fused kernel updates each parameter in a single pass instead of ~10 elementwise ops;
     # with tens of members the optimiser step otherwise dominates (about 2x overall on CPU).
     fused = True if device.type in ("cpu", "cuda") else None
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
-    params = list(model.parameters())
     backprop = StackedBackprop(model) if backward == "manual" else None
     steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
     total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
     lr_factor(0, total_steps, lr_schedule, warmup_steps)  # validates the schedule's name
     varying_lr = lr_schedule != "constant" or warmup_steps > 0
+
+    def lr_at(step: int) -> float:
+        return lr * lr_factor(step, total_steps, lr_schedule, warmup_steps)
+
     global_step = 0
     train_loss = torch.zeros(epochs, s, device=device, dtype=dtype)
     val_acc = torch.zeros(epochs, s, device=device, dtype=dtype)
@@ -422,37 +534,23 @@ def train_stacked(
 
     for epoch in range(first_epoch, epochs):
         model.train()
-        sched = draw()
-        index = sched.index.to(device)
-        counts = sched.counts.to(device=device, dtype=dtype)
-        # Per-slot weights turn a masked sum into each member's mean over its valid samples.
-        weights = sched.mask.to(device=device, dtype=dtype) / counts[..., None]
-        xb_all, yb_all = source[rows(index)], y[index]  # [steps, S, L, nodes, C], [steps, S, L]
-        if backprop is not None:  # its layout: [steps, S, nodes, L, C], one copy per epoch
-            xb_all = xb_all.transpose(2, 3).contiguous()
+        batches = gather_batches(draw(), source, y, offsets, node_major=backprop is not None)
         loss_sum = train_loss[epoch]
-        for step in range(sched.num_steps):
-            if backprop is not None:
-                member_loss = backprop(xb_all[step], yb_all[step], weights[step], adj)
-            else:
-                logp = model(xb_all[step], adj)  # [S, L, classes]
-                nll = -logp.gather(-1, yb_all[step].unsqueeze(-1)).squeeze(-1)
-                member_loss = (nll * weights[step]).sum(dim=1)
-                optimizer.zero_grad(set_to_none=True)
-                member_loss.sum().backward()
-            if grad_clip is not None:
-                clip_member_grad_norms_(params, grad_clip)
-            if varying_lr:
-                factor = lr_factor(global_step, total_steps, lr_schedule, warmup_steps)
-                for group in optimizer.param_groups:
-                    group["lr"] = lr * factor
-            optimizer.step()
-            global_step += 1
-            loss_sum.addcmul_(member_loss.detach(), counts[step])
-        loss_sum.div_(counts.sum(dim=0))  # samples seen by each member this epoch
+        global_step = train_steps(
+            batches,
+            adj,
+            optimizer,
+            loss_sum,
+            forward=model if backprop is None else None,
+            backprop=backprop,
+            grad_clip=grad_clip,
+            lr_at=lr_at if varying_lr else None,
+            first_step=global_step,
+        )
+        loss_sum.div_(batches.counts.sum(dim=0))  # samples seen by each member this epoch
 
         model.eval()
-        val_acc[epoch], val_pos[epoch] = _member_accuracy(
+        val_acc[epoch], val_pos[epoch] = member_accuracy(
             model, x_val, y_val, val_mask, adj, eval_batch_size
         )
         if on_epoch is not None:
