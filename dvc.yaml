@@ -96,6 +96,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py
@@ -162,6 +163,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py
@@ -225,6 +227,7 @@ stages:
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py
@@ -281,6 +284,7 @@ stages:
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py
@@ -369,6 +373,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py
@@ -426,6 +431,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
       - src/tactilegcn/training/cv.py

@@ -20,17 +20,15 @@ import torch.nn.functional as F
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.models.gcn import TactileGCN, normalized_adjacency, widths_for_depth
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
-from tactilegcn.training.folds import cv_folds
-from tactilegcn.training.loop import (
+from tactilegcn.training.batches import (
     batch_schedule,
-    eval_batch_size_for,
     gather_batches,
-    member_accuracy,
     member_rows,
     pad_indices,
     scaled_source,
-    train_stacked,
 )
+from tactilegcn.training.folds import cv_folds
+from tactilegcn.training.loop import eval_batch_size_for, member_accuracy, train_stacked
 from tactilegcn.training.scaling import fit_stacked_scalers
 
 DEPTH = 5

@@ -19,7 +19,8 @@ from contenders import LR, SEED, WEIGHT_DECAY, StackSetup, fmt_rate, now
 from torch import Tensor
 
 from tactilegcn.models.backward import StackedBackprop
-from tactilegcn.training.loop import EpochBatches, batch_schedule, gather_batches, train_steps
+from tactilegcn.training.batches import EpochBatches, batch_schedule, gather_batches
+from tactilegcn.training.loop import train_steps
 
 
 class TimedOptimizer:

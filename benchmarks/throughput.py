@@ -18,17 +18,16 @@ object with all figures (see README.md next to this file).
 
 from __future__ import annotations
 
-import torch
+from tactilegcn.training.runtime import flush_denormals
 
-# Must come before any torch op: denormal floats make CPU training ~10x slower after ~12 epochs,
-# and the flag only reaches torch's pool threads created after it is set.
-torch.set_flush_denormal(True)
+flush_denormals()  # before any torch op starts its thread pool (see flush_denormals)
 
 import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
+import torch  # noqa: E402
 from contenders import (  # noqa: E402
     DEPTH,
     StackSetup,

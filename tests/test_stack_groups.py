@@ -18,6 +18,7 @@ from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.tracking.stack_groups import plan_groups
+from tactilegcn.training.batches import batch_schedule, block_schedule
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import (
     MemberBlock,
@@ -26,7 +27,7 @@ from tactilegcn.training.cv import (
     fit_blocks,
     fit_members,
 )
-from tactilegcn.training.loop import batch_schedule, block_schedule, train_stacked
+from tactilegcn.training.loop import train_stacked
 
 
 @pytest.fixture

@@ -7,12 +7,11 @@ from torch_geometric.data import Batch, Data
 
 from tactilegcn.models.gcn import TactileGCN, normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.batches import batch_schedule, steps_per_epoch
 from tactilegcn.training.loop import (
     StackedHistory,
-    batch_schedule,
     clip_member_grad_norms_,
     lr_factor,
-    steps_per_epoch,
     train_stacked,
 )
 
