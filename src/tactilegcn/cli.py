@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from tactilegcn.config.compose import write_params
 from tactilegcn.config.views import ConfigError, load_params, tracking_config
 from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
+from tactilegcn.tracking.archive import restore_results
 from tactilegcn.tracking.serving import predict_csv
 from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
 
@@ -65,8 +66,6 @@ def _predict(args: argparse.Namespace) -> None:
 
 
 def _restore_runs(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.archive import restore_results  # lazy: mlflow
-
     params = load_params(args.params)
     results_dir = args.results or str(params["pipeline"]["results_dir"])
     restore_results(results_dir, tracking_config(params["tracking"]))

@@ -1,0 +1,1 @@
+"""Data: the dataset's download and schema, the sensor's geometry, graph caches, session drift."""

@@ -1,0 +1,1 @@
+"""Evaluation: test scoring and intervals, the generalization and baselines stages."""

@@ -1,0 +1,1 @@
+"""Report: results read back from MLflow, rendered as tables, figures and prose in reports/."""

@@ -7,11 +7,12 @@ The figure is drawn again from the table when a run is restored from its archive
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tactilegcn.training.folds import Fold
+if TYPE_CHECKING:  # a type only: restoring runs needs no sklearn
+    from tactilegcn.training.folds import Fold
 
 
 def fold_curves(folds: list[Fold], acc: np.ndarray, loss: np.ndarray) -> Any:

@@ -1,0 +1,1 @@
+"""Training: folds, scaling, collapse, batches, the stacked loop, checkpoints, the CV trainer."""
