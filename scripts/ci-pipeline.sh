@@ -143,7 +143,7 @@ PY
 python - <<'PY'
 # the dataset table must equal the paper's, checked against the paper's own numbers
 import pandas as pd
-from tactilegcn import paper
+from tactilegcn.report import paper
 t = pd.read_csv("reports/tables/dataset.csv", index_col=0)
 for row, counts in paper.DATASET.items():
     assert tuple(int(v) for v in t.loc[row]) == tuple(counts), (row, tuple(t.loc[row]), counts)
