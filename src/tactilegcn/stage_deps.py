@@ -26,9 +26,10 @@ _CONSOLE = re.compile(r"\btactilegcn\s+([a-z][\w-]*)")
 
 
 def stage_entries(cmd: str | Sequence[str], params: Mapping[str, Any]) -> list[str]:
-    """What a stage's command runs: scripts, ``-m`` modules, ``tactilegcn`` subcommands, and
-    for a Hydra script the callbacks (``hydra.callbacks.*._target_`` in ``params``) and a
-    project launcher it selects (``hydra/launcher=<name>`` with a ``hydra_plugins`` module)."""
+    """What a stage's command runs: scripts, ``-m`` modules, ``tactilegcn`` subcommands (the cli
+    and, for a stage subcommand, its module), and for ``train.py`` the Hydra callbacks
+    (``hydra.callbacks.*._target_`` in ``params``) and, with ``hydra/launcher=stacked``, the
+    project's launcher plugin."""
     text = " ".join([cmd] if isinstance(cmd, str) else cmd)
     entries = [
         m.replace(".", "/") + ".py" if m.startswith("pipeline") else m
