@@ -49,15 +49,40 @@ def test_config_errors_name_the_key(project_params):
 @pytest.mark.parametrize("profile", ["laptop", "paper", "ci", "authors", "base"])
 def test_every_profile_composes_with_a_valid_recipe(repo_root, profile):
     from tactilegcn.config.views import train_config
-    from tactilegcn.training.folds import CV_METHODS
-    from tactilegcn.training.loop import SCHEDULES
-    from tactilegcn.training.scaling import METHODS
 
-    # the typed view parses it (every key present, none unknown, choices allowed) ...
+    # the typed view parses it: every key present, none unknown, choices allowed
     train = train_config(compose_config(repo_root / "conf", [f"train={profile}"])["train"])
-    # ... and what it allows is what the implementing modules implement
-    assert train.scaling in METHODS and train.lr_schedule in SCHEDULES and train.cv in CV_METHODS
     assert train.batch_size >= 1 and train.epochs >= 1 and train.lr > 0
+
+
+def test_every_allowed_choice_is_implemented():
+    """The config's choice lists live in config/views.py; each value must run in the module
+    that implements it (a name added there alone fails here)."""
+    import numpy as np
+    import torch
+
+    from tactilegcn.config.views import CV_METHODS, HEAD_ACTIVATIONS, INITS, LR_SCHEDULES, SCALINGS
+    from tactilegcn.models.stacked_gcn import StackedDenseGCN
+    from tactilegcn.training.folds import cv_folds
+    from tactilegcn.training.loop import lr_factor
+    from tactilegcn.training.scaling import apply_scaler, fit_scaler, grasp_features
+
+    readings = torch.randint(0, 4096, (40, 24, 3)).float()
+    for method in SCALINGS:
+        features = grasp_features(readings, method)
+        assert torch.isfinite(apply_scaler(features, fit_scaler(features, method))).all(), method
+    for schedule in LR_SCHEDULES:
+        assert 0 < lr_factor(3, 10, schedule, warmup_steps=2) <= 1, schedule
+    labels, groups = np.array([0, 1] * 20), np.repeat(np.arange(10), 4)
+    for method in CV_METHODS:
+        folds = cv_folds(labels, 1, 5, 0, method=method, groups=groups)
+        assert len(folds) == 5, method
+    for init in INITS:
+        StackedDenseGCN(2, widths=(8,)).reset_parameters(
+            torch.Generator().manual_seed(0), init=init
+        )
+    for activation in HEAD_ACTIVATIONS:
+        StackedDenseGCN(2, widths=(8,), head_activation=activation)
 
 
 def test_profiles_share_the_base_recipe_and_differ_in_budget(repo_root):

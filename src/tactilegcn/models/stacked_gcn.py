@@ -94,7 +94,10 @@ class StackedDenseGCN(torch.nn.Module):
             raise ValueError(f"train.init: expected one of {INITS}, got {init!r}")
         for w, b in zip(self.conv_weights, self.conv_biases, strict=True):
             fan_in, fan_out = w.shape[1], w.shape[2]
-            fan = fan_in + fan_out if init == "glorot" else fan_in
+            fans = {"glorot": fan_in + fan_out, "kaiming": fan_in}
+            if init not in fans:  # allowed by config.views.INITS but not written here
+                raise NotImplementedError(f"train.init={init!r} has no implementation")
+            fan = fans[init]
             bound = math.sqrt(6.0 / fan)
             w.uniform_(-bound, bound, generator=generator)
             b.zero_()

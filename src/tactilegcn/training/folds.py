@@ -72,10 +72,12 @@ def cv_folds(
             splits = StratifiedKFold(n_splits=folds, shuffle=True, random_state=rs).split(
                 placeholder, labels
             )
-        else:
+        elif method == "grouped":
             splits = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=rs).split(
                 placeholder, labels, np.asarray(groups)
             )
+        else:  # allowed by config.views.CV_METHODS but not written here
+            raise NotImplementedError(f"train.cv={method!r} has no implementation")
         for f, (tr, va) in enumerate(splits):
             out.append(Fold(r, f, tr.astype(np.int64), va.astype(np.int64)))
     return out

@@ -74,8 +74,10 @@ def lr_factor(step: int, total_steps: int, schedule: str, warmup_steps: int = 0)
         return (step + 1) / warmup_steps
     if schedule == "constant":
         return 1.0
-    span = max(total_steps - warmup_steps, 1)
-    return 0.5 * (1.0 + math.cos(math.pi * (step - warmup_steps) / span))
+    if schedule == "cosine":
+        span = max(total_steps - warmup_steps, 1)
+        return 0.5 * (1.0 + math.cos(math.pi * (step - warmup_steps) / span))
+    raise NotImplementedError(f"train.lr_schedule={schedule!r} has no implementation")
 
 
 @torch.no_grad()

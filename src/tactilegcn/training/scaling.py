@@ -61,8 +61,10 @@ def fit_scaler(features: torch.Tensor, method: str) -> tuple[torch.Tensor, torch
         shift, factor = lo, 1.0 / (hi - lo).clamp_min(1e-12)
     elif method in ("zscore", "per_grasp"):
         shift, factor = flat.mean(0), 1.0 / flat.std(0).clamp_min(1e-12)
-    else:  # none
+    elif method == "none":
         shift, factor = torch.zeros(flat.shape[1]), torch.ones(flat.shape[1])
+    else:  # allowed by config.views.SCALINGS but not written here
+        raise NotImplementedError(f"train.scaling={method!r} has no implementation")
     return shift.float(), factor.float()
 
 
