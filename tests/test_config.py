@@ -68,15 +68,16 @@ def test_every_allowed_choice_is_implemented():
     from tactilegcn.training.scaling import apply_scaler, fit_scaler, grasp_features
 
     readings = torch.randint(0, 4096, (40, 24, 3)).float()
+    sessions = ["a"] * 20 + ["b"] * 20
     for method in SCALINGS:
-        features = grasp_features(readings, method)
+        features = grasp_features(readings, method, sessions)
         assert torch.isfinite(apply_scaler(features, fit_scaler(features, method))).all(), method
     for schedule in LR_SCHEDULES:
         assert 0 < lr_factor(3, 10, schedule, warmup_steps=2) <= 1, schedule
     labels, groups = np.array([0, 1] * 20), np.repeat(np.arange(10), 4)
     for method in CV_METHODS:
-        folds = cv_folds(labels, 1, 5, 0, method=method, groups=groups)
-        assert len(folds) == 5, method
+        folds = cv_folds(labels, 1, 5, 0, method=method, groups=groups, sessions=sessions)
+        assert len(folds) == (2 if method == "session" else 5), method
     for init in INITS:
         StackedDenseGCN(2, widths=(8,)).reset_parameters(
             torch.Generator().manual_seed(0), init=init

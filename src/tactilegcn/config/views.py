@@ -24,8 +24,8 @@ from tactilegcn.errors import ProjectError
 SPLITS = ("train", "test")
 # Choice fields (the modules implementing them: training.scaling, training.folds, models.gcn,
 # training.loop, models.gcn's head).
-SCALINGS = ("minmax", "zscore", "none", "per_grasp")
-CV_METHODS = ("random", "grouped")
+SCALINGS = ("minmax", "zscore", "none", "per_grasp", "per_session", "per_session_grasp")
+CV_METHODS = ("random", "grouped", "session")
 # glorot: PyG's GCNConv default, the authors'; kaiming: He uniform, variance 2 / fan_in (the heads
 # always use torch.nn.Linear's default)
 INITS = ("glorot", "kaiming")

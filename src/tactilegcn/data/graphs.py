@@ -105,6 +105,12 @@ class TactileGraphs(Dataset):
         return self._payload["orientation"]
 
     @property
+    def sessions(self) -> list[str]:
+        """The recording session of every grasp: its CSV file, named by its orientation (a
+        split holds one file per orientation, recorded on its own)."""
+        return self._payload["orientation"]
+
+    @property
     def edge_index(self) -> torch.Tensor:
         return self._payload["edge_index"]
 

@@ -53,7 +53,13 @@ def group_key(conf: Mapping[str, Any]) -> str:
 
 
 def members_of(conf: Mapping[str, Any]) -> int:
-    return int(conf["train"]["rounds"]) * int(conf["train"]["folds"])
+    """Fold-models of a configuration: rounds x folds (x training files for session CV)."""
+    train = conf["train"]
+    if train["cv"] == "session":  # one fold per recording session (training file)
+        folds = sum(1 for f in conf["data"]["files"] if f["split"] == "train")
+    else:
+        folds = int(train["folds"])
+    return int(train["rounds"]) * folds
 
 
 def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[list[int]]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -34,7 +35,8 @@ log = logging.getLogger(__name__)
 
 
 class GraphArrays(Protocol):
-    """What training reads of a graph dataset: raw readings, labels and the shared edges.
+    """What training reads of a graph dataset: raw readings, labels, recording sessions and the
+    shared edges.
 
     :class:`~tactilegcn.data.graphs.TactileGraphs` is one; :class:`Arrays` holds them directly
     (e.g. one split's readings with another graph's edges, as the baselines' ablations do).
@@ -43,6 +45,7 @@ class GraphArrays(Protocol):
     readings: torch.Tensor  # [N, nodes, 3] raw readings
     labels: torch.Tensor  # [N] long
     edge_index: torch.Tensor  # [2, E], shared by every graph
+    sessions: Sequence[str]  # [N] the recording session (CSV file) of every grasp
 
 
 @dataclass
@@ -52,6 +55,7 @@ class Arrays:
     readings: torch.Tensor
     labels: torch.Tensor
     edge_index: torch.Tensor
+    sessions: Sequence[str]
 
 
 @dataclass
@@ -124,18 +128,30 @@ class FittedMembers:
     scaling: str = "zscore"
 
     @torch.no_grad()
-    def log_proba(self, readings: torch.Tensor) -> torch.Tensor:
-        """Log-probabilities [S, N, 2] of every member for raw ``readings`` [N, 24, 3]."""
+    def log_proba(
+        self,
+        readings: torch.Tensor,
+        sessions: Sequence[str] | None = None,
+        calibration: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
+        """Log-probabilities [S, N, 2] of every member for raw ``readings`` [N, 24, 3].
+
+        The per-session scalings need ``sessions`` (the recording session of every grasp, each
+        standardised by its own grasps) or ``calibration`` (one session's statistics for all of
+        ``readings``: :func:`~tactilegcn.training.scaling.session_stats`).
+        """
         param = next(self.model.parameters())
         shift, factor = (t.to(param.device) for t in self.scale)
-        feats = grasp_features(readings, self.scaling).to(param.device)
+        feats = grasp_features(readings, self.scaling, sessions, calibration).to(param.device)
         x = (feats.unsqueeze(0) - shift) * factor  # each member's scaling
         self.model.eval()
         return self.model(x, self.adj.to(param.device)).cpu()
 
-    def predict(self, readings: torch.Tensor) -> torch.Tensor:
+    def predict(
+        self, readings: torch.Tensor, sessions: Sequence[str] | None = None
+    ) -> torch.Tensor:
         """Class predictions [S, N] of every member for raw ``readings`` [N, 24, 3]."""
-        return self.log_proba(readings).argmax(-1)
+        return self.log_proba(readings, sessions).argmax(-1)
 
 
 @dataclass
@@ -190,11 +206,12 @@ def fit_blocks(
         if not (
             torch.equal(block.graphs.readings, ref.readings)
             and torch.equal(block.graphs.labels, ref.labels)
+            and list(block.graphs.sessions) == list(ref.sessions)
         ):
             raise ValueError(f"block {j} holds other grasps than block 0: cannot share one stack")
     nodes = ref.readings.shape[1]
     scaling = train_cfg.scaling
-    features = grasp_features(ref.readings, scaling)
+    features = grasp_features(ref.readings, scaling, ref.sessions)
     models, adjs, scales, generators = [], [], [], []
     for block in blocks:
         model = StackedDenseGCN(
@@ -319,6 +336,7 @@ def cross_validate_group(
             train_cfg.seed,
             method=train_cfg.cv,
             groups=g.objects,
+            sessions=g.sessions,
         )
         blocks.append(
             MemberBlock(

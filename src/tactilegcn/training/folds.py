@@ -43,6 +43,7 @@ def cv_folds(
     seed: int,
     method: str = "random",
     groups: Sequence[str] | np.ndarray | None = None,
+    sessions: Sequence[str] | np.ndarray | None = None,
 ) -> list[Fold]:
     """Stratified ``folds``-fold splits for each of ``rounds`` rounds, in (round, fold) order.
 
@@ -52,6 +53,7 @@ def cv_folds(
     Args:
         method: ``random`` or ``grouped`` (see the module docstring).
         groups: the group (object) of every sample; required for ``grouped``.
+        sessions: the recording session of every sample; required for ``session``.
     """
     labels = np.asarray(labels)
     if rounds < 1 or folds < 2:
@@ -64,6 +66,12 @@ def cv_folds(
         n_groups = len(set(np.asarray(groups).tolist()))
         if n_groups < folds:
             raise ValueError(f"grouped CV: {n_groups} object(s), fewer than folds={folds}")
+    if method == "session":
+        if sessions is None or len(sessions) != len(labels):
+            raise ValueError("session cross-validation needs one recording session per sample")
+        names = list(dict.fromkeys(np.asarray(sessions).tolist()))  # first-seen order
+        if len(names) < 2:
+            raise ValueError(f"session CV: needs at least 2 recording sessions, got {names}")
     out = []
     placeholder = np.zeros(len(labels))
     for r in range(rounds):
@@ -76,6 +84,9 @@ def cv_folds(
             splits = StratifiedGroupKFold(n_splits=folds, shuffle=True, random_state=rs).split(
                 placeholder, labels, np.asarray(groups)
             )
+        elif method == "session":
+            held = [np.asarray(sessions) == name for name in names]
+            splits = ((np.flatnonzero(~m), np.flatnonzero(m)) for m in held)
         else:  # allowed by config.views.CV_METHODS but not written here
             raise NotImplementedError(f"train.cv={method!r} has no implementation")
         for f, (tr, va) in enumerate(splits):

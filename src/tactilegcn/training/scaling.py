@@ -1,23 +1,39 @@
-"""Feature scaling fitted on training samples only (never on held-out data).
+"""Feature scaling fitted on training samples only (never on held-out labels).
 
 A scaler is a (shift, factor) pair applied as ``(x - shift) * factor`` per finger (feature
 column), so one fit per fold can be stacked and applied inside a stacked training step.
 
-``per_grasp`` first standardises every grasp on its own, per finger (each finger's 24 electrode
-readings minus their mean, over their standard deviation: :func:`grasp_features`), then z-scores
-those features with statistics fitted on the training part. The per-grasp step needs no fitting
-and removes the sensor's baseline offset, which drifts between recording sessions.
+Before it, some methods transform each grasp without any fitting (:func:`grasp_features`):
+
+* ``per_grasp`` standardises every grasp on its own, per finger (each finger's 24 electrode
+  readings minus their mean, over their standard deviation), which removes the sensor's baseline
+  offset;
+* ``per_session`` standardises every recording session (one CSV file: one orientation, one day
+  of recording) by its own grasps' per-electrode mean and standard deviation — statistics of
+  unlabeled readings only, never of labels. The test files were recorded in other sessions than
+  the training files, with electrode baselines outside the training range; each session
+  calibrated on itself removes that shift. A new session needs at least
+  :data:`MIN_SESSION_GRASPS` unlabeled grasps for its statistics (:func:`session_stats`);
+* ``per_session_grasp``: ``per_session``, then ``per_grasp``'s per-grasp standardisation.
+
+Then ``zscore``, ``per_grasp``, ``per_session`` and ``per_session_grasp`` z-score the features
+per finger with statistics of the training part; ``minmax`` is the authors' per-finger min-max.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 from tactilegcn.config.views import SCALINGS
 
 METHODS = SCALINGS  # the scaling methods below implement
+SESSION_METHODS = ("per_session", "per_session_grasp")  # need each grasp's recording session
+MIN_SESSION_GRASPS = 10  # fewest unlabeled grasps a session's statistics are computed from
+_COUNT_FLOOR = 1.0  # standard deviations of raw readings (counts) are floored at 1 count
+_UNIT_FLOOR = 1e-3  # ... and of standardised values at 1e-3
 
 
 def check_method(method: str) -> str:
@@ -26,19 +42,78 @@ def check_method(method: str) -> str:
     return method
 
 
-def grasp_features(readings: torch.Tensor, method: str) -> torch.Tensor:
-    """The sample-wise part of ``method`` applied to raw ``readings`` [N, 24, 3], as float32.
+def needs_sessions(method: str) -> bool:
+    """Whether ``method`` standardises each recording session by its own grasps."""
+    return check_method(method) in SESSION_METHODS
 
-    Only ``per_grasp`` has one: each grasp's finger (a column over the 24 electrodes) minus its
-    mean, over its standard deviation (population, floored at 1 count). Other methods return the
-    readings unchanged.
+
+def session_stats(readings: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-electrode mean and standard deviation [24, 3] of one session's raw ``readings``.
+
+    Population standard deviation, floored at 1 count (an electrode that never moves).
+
+    Raises:
+        ValueError: fewer than :data:`MIN_SESSION_GRASPS` grasps.
+    """
+    if len(readings) < MIN_SESSION_GRASPS:
+        raise ValueError(
+            f"a session's calibration needs at least {MIN_SESSION_GRASPS} grasps, "
+            f"got {len(readings)}"
+        )
+    x = torch.as_tensor(readings).double()
+    return x.mean(0), x.std(0, correction=0).clamp_min(_COUNT_FLOOR)
+
+
+def _per_grasp(x: torch.Tensor, floor: float) -> torch.Tensor:
+    mean = x.mean(dim=-2, keepdim=True)
+    std = x.std(dim=-2, keepdim=True, correction=0).clamp_min(floor)
+    return (x - mean) / std
+
+
+def grasp_features(
+    readings: torch.Tensor,
+    method: str,
+    sessions: Sequence[str] | np.ndarray | None = None,
+    calibration: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
+    """The fitting-free part of ``method`` applied to raw ``readings`` [N, 24, 3], as float32.
+
+    ``per_grasp``: each grasp's finger (a column over the 24 electrodes) minus its mean, over its
+    standard deviation (population, floored at 1 count). ``per_session`` /
+    ``per_session_grasp``: each session standardised by :func:`session_stats` of its own grasps
+    (``sessions``: one session name per grasp), or all of ``readings`` by the given
+    ``calibration`` statistics (a session's, from grasps recorded in it); then, for
+    ``per_session_grasp``, the per-grasp standardisation. Other methods return the readings.
+
+    Raises:
+        ValueError: a session method without ``sessions`` or ``calibration``, or a session with
+            fewer than :data:`MIN_SESSION_GRASPS` grasps.
     """
     check_method(method)
-    x = readings.double()
+    x = torch.as_tensor(readings).double()
     if method == "per_grasp":
-        mean = x.mean(dim=-2, keepdim=True)
-        std = x.std(dim=-2, keepdim=True, correction=0).clamp_min(1.0)
-        x = (x - mean) / std
+        x = _per_grasp(x, _COUNT_FLOOR)
+    elif method in SESSION_METHODS:
+        if calibration is not None:
+            mean, std = (torch.as_tensor(t).double() for t in calibration)
+            x = (x - mean) / std
+        elif sessions is not None:
+            names = np.asarray(sessions)
+            if len(names) != len(x):
+                raise ValueError(f"{len(names)} session names for {len(x)} grasps")
+            out = torch.empty_like(x)
+            for name in np.unique(names):
+                rows = torch.from_numpy(names == name)
+                mean, std = session_stats(x[rows])
+                out[rows] = (x[rows] - mean) / std
+            x = out
+        else:
+            raise ValueError(
+                f"train.scaling={method}: every grasp needs its recording session (or a "
+                "session's calibration statistics)"
+            )
+        if method == "per_session_grasp":
+            x = _per_grasp(x, _UNIT_FLOOR)
     return x.float()
 
 
@@ -46,10 +121,10 @@ def fit_scaler(features: torch.Tensor, method: str) -> tuple[torch.Tensor, torch
     """Fit per-finger statistics on ``features`` [N, 24, 3] (training samples only).
 
     Args:
-        features: :func:`grasp_features` of the training samples (the raw readings for every
-            method but ``per_grasp``).
+        features: :func:`grasp_features` of the training samples (the raw readings for
+            ``minmax``, ``zscore`` and ``none``).
         method: "minmax" (the authors' per-finger min-max to [0, 1]), "zscore" (per-finger
-            mean 0, std 1), "none", or "per_grasp" (z-score of the per-grasp features).
+            mean 0, std 1), "none", or one of the sample-wise methods (then z-scored).
 
     Returns:
         shift, factor: each [3].
@@ -59,7 +134,7 @@ def fit_scaler(features: torch.Tensor, method: str) -> tuple[torch.Tensor, torch
     if method == "minmax":
         lo, hi = flat.min(0).values, flat.max(0).values
         shift, factor = lo, 1.0 / (hi - lo).clamp_min(1e-12)
-    elif method in ("zscore", "per_grasp"):
+    elif method in ("zscore", "per_grasp", *SESSION_METHODS):
         shift, factor = flat.mean(0), 1.0 / flat.std(0).clamp_min(1e-12)
     elif method == "none":
         shift, factor = torch.zeros(flat.shape[1]), torch.ones(flat.shape[1])
