@@ -208,8 +208,10 @@ stages:
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/champion.py
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -248,9 +250,16 @@ stages:
     outs:
       - ${pipeline.results_dir}/generalization/runs.json.gz:
           cache: false
+      # per test grasp: the champion's ensemble p_slip and the reproduction GCN's
+      - ${pipeline.results_dir}/generalization/test_predictions.csv:
+          cache: false
+      # test accuracy against the number of unlabeled grasps calibrating a session
+      - ${pipeline.results_dir}/generalization/calibration_size.csv:
+          cache: false
 
-  # Classical models, the GCN and two graph ablations on the same folds and scalings;
-  # hyper-parameters chosen by object-grouped CV on the training objects (tactilegcn.evaluation.baselines).
+  # Classical models, the GCN and two graph ablations on the same folds, under every scaling;
+  # hyper-parameters chosen by object-grouped CV on the training objects, the scaling by
+  # leave-one-session-out CV (tactilegcn.evaluation.baselines).
   baselines:
     cmd: python -m pipeline.baselines
     deps:
@@ -270,6 +279,7 @@ stages:
       - src/tactilegcn/evaluation/classical.py
       - src/tactilegcn/evaluation/gcn_baselines.py
       - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -307,6 +317,9 @@ stages:
       - ${pipeline.results_dir}/baselines/runs.json:
           cache: false
       - ${pipeline.results_dir}/baselines/runs.json.gz:
+          cache: false
+      # per test grasp: each method's prediction (and slip probability where it has one)
+      - ${pipeline.results_dir}/baselines/test_predictions.csv:
           cache: false
 
   # The two long measurements below are frozen: `dvc repro` (also -f) never reruns them, the
@@ -487,7 +500,10 @@ stages:
       - ${pipeline.results_dir}/sweep_depth/metrics.json
       - ${pipeline.results_dir}/sweep_connectivity/metrics.json
       - ${pipeline.results_dir}/generalization/metrics.json
+      - ${pipeline.results_dir}/generalization/test_predictions.csv
+      - ${pipeline.results_dir}/generalization/calibration_size.csv
       - ${pipeline.results_dir}/baselines/runs.json
+      - ${pipeline.results_dir}/baselines/test_predictions.csv
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
     params:

@@ -103,6 +103,14 @@ pipeline:
   generalization:
     depth: 5
     k: 0
+    seeds: 5
+    bootstrap: 2000
+    candidates:
+      scaling: [zscore, per_grasp, per_session, per_session_grasp]
+      k: [0, 1]
+    selection_rounds: 1
+    calibration_sizes: [10, 25, 50, 100, all]
+    calibration_draws: 10
     register_model: true
   reuse: true
   results_dir: results
@@ -111,10 +119,12 @@ pipeline:
   threads_per_job: 1
   baselines:
     methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
-    scalings: [zscore, per_grasp]
+    scalings: [zscore, per_grasp, per_session, per_session_grasp]
     selection_seed: 1000
     rounds: 1
     gcn_depth: 5
+    seeds: 5
+    cross_seeds: 2
     bootstrap: 2000
     cross_orientation: [logreg, random_forest, gcn]
 sweep:

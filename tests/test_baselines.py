@@ -72,10 +72,11 @@ def test_logreg_is_reproduced_by_plain_scikit_learn_on_the_csvs(raw_dir, graph_r
     hand_pred = hand.predict(x_te)
 
     data = baseline_data.load_data(graph_root)
-    pred = classical.fit_predict(
-        "logreg", {"C": 1.0}, "per_grasp", 0, data.train_readings, data.train_labels,
-        data.test_readings,
-    )  # fmt: skip
+    train_f, test_f = classical.split_features(data, "per_grasp")
+    pred, proba = classical.fit_predict(
+        "logreg", {"C": 1.0}, "per_grasp", 0, train_f, data.train_labels, test_f
+    )
+    np.testing.assert_allclose(proba, hand.predict_proba(x_te)[:, 1], atol=0.05)
     np.testing.assert_array_equal(data.test_labels, test["slipped"].to_numpy())
     # float32 features against float64 ones: at most a few borderline grasps of 1149 may flip
     flipped = int((pred != hand_pred).sum())
@@ -145,14 +146,30 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
 
     metrics = json.loads((tmp_path / "results" / "baselines" / "metrics.json").read_text())
     assert list(metrics) == ["logreg", "gcn_no_edges", "gcn"]
+    scalings = ["zscore", "per_grasp", "per_session", "per_session_grasp"]
     for entry in metrics.values():
-        assert set(entry) == set(baselines.METRIC_KEYS)
-        assert all(0.0 <= v <= 1.0 for v in entry.values())
+        assert set(entry) == {*baselines.METRIC_KEYS, "scaling", "by_scaling"}
+        assert all(0.0 <= entry[k] <= 1.0 for k in baselines.METRIC_KEYS)
+        # every scaling evaluated; the reported one has the best leave-one-session-out CV
+        assert list(entry["by_scaling"]) == scalings
+        best = max(scalings, key=lambda s: entry["by_scaling"][s]["cv_session"])
+        assert entry["scaling"] == best
+        assert entry["cv_session"] == entry["by_scaling"][best]["cv_session"]
+        assert entry["test_all"] == entry["by_scaling"][best]["test_all"]
     gcn = details["methods"]["gcn"]
-    # baselines.rounds (1) x 5 folds, random and grouped; train.rounds (2) test models; and 2
-    # models for each of the three cross-orientation splits
-    assert gcn["members"] == 5 + 5 + 2 + 3 * 2
-    assert len(gcn["test_per_model"]["all"]) == 2
+    # baselines.rounds (1) x 5 folds, random and grouped, and cross_seeds (2) models for each
+    # of the three cross-orientation splits; per scaling 3 session folds and 5 test seeds
+    assert gcn["members"] == 5 + 5 + 3 * 2 + 4 * (3 + 5)
+    assert len(gcn["test_per_model"]["all"]) == 5
+    assert len(gcn["cv_session_folds"]) == 3
+    # the per-grasp predictions: each method's test accuracy per orientation
+    frame = pd.read_csv(tmp_path / "results" / "baselines" / "test_predictions.csv")
+    assert len(frame) == 1149 and "p:logreg" in frame and "pred:gcn" in frame
+    for method, entry in metrics.items():
+        for group in ("palm_down", "palm_side", "palm_45"):
+            part = frame[frame.orientation == group]
+            acc = (part[f"pred:{method}"] == part.slipped).mean()
+            assert acc == pytest.approx(entry[f"test_{group}"])
     assert set(gcn["cross_orientation"]) == {"palm_down", "palm_side", "palm_45"}
     assert gcn["test"]["all"]["n"] == 1149
     assert sum(map(sum, gcn["test"]["all"]["confusion"])) == 1149

@@ -6,6 +6,7 @@ import json
 
 import mlflow
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -34,6 +35,11 @@ def gen_config(repo_root, graph_root, tmp_path):
             "train=ci",
             "train.epochs=2",
             "train.rounds=2",
+            "pipeline.generalization.seeds=2",
+            "pipeline.generalization.candidates.k=[0,3]",
+            "pipeline.generalization.calibration_sizes=[10,all]",
+            "pipeline.generalization.calibration_draws=2",
+            "pipeline.generalization.bootstrap=200",
             f"graph.root={graph_root}",
             f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
             f"tracking.artifact_root={tmp_path}/mlruns",
@@ -50,25 +56,69 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     payload = generalize(gen_config)
-    written = json.loads((tmp_path / "results" / "generalization" / "metrics.json").read_text())
-    assert written["run_id"] == payload["run_id"] and written["models"] == 2
-    sizes = {"palm_down": 316, "palm_side": 322, "palm_45": 511, "all": 1149}
-    for group, n in sizes.items():
-        entry = payload["test"][group]
-        assert entry["n"] == n
-        for cm in entry["confusion_per_model"]:
-            cm = np.array(cm)
-            assert cm.sum() == n
-            assert (
-                cm[1].sum()
-                == {"palm_down": 163, "palm_side": 165, "palm_45": 261, "all": 589}[group]
-            )  # true slips, from the paper's table
-        accs = [np.trace(np.array(cm)) / n for cm in entry["confusion_per_model"]]
-        assert entry["acc"] == pytest.approx(np.mean(accs))
-    run = mlflow.MlflowClient().get_run(payload["run_id"])
-    assert run.data.tags["tactilegcn.kind"] == "generalization"
-    assert run.data.metrics["test/palm_45/f1"] == pytest.approx(payload["test"]["palm_45"]["f1"])
-    assert len(loss_curve(payload["run_id"])) == 2
+    out = tmp_path / "results" / "generalization"
+    written = json.loads((out / "metrics.json").read_text())
+    assert written["seeds"] == 2 and written["selection"]["protocol"] == "session"
+    for role in ("reproduction", "champion"):
+        entry = written[role]
+        assert entry["run_id"] == payload[role]["run_id"] and entry["seeds"] == 2
+        sizes = {"palm_down": 316, "palm_side": 322, "palm_45": 511, "all": 1149}
+        for group, n in sizes.items():
+            scores = entry["test"][group]
+            assert scores["n"] == n
+            for cm in scores["confusion_per_model"]:
+                cm = np.array(cm)
+                assert cm.sum() == n
+                assert (
+                    cm[1].sum()
+                    == {"palm_down": 163, "palm_side": 165, "palm_45": 261, "all": 589}[group]
+                )  # true slips, from the paper's table
+            accs = [np.trace(np.array(cm)) / n for cm in scores["confusion_per_model"]]
+            assert scores["acc"] == pytest.approx(np.mean(accs))
+            assert scores["acc_per_seed"] == pytest.approx(accs)
+            lo, hi = scores["ensemble"]["ci95"]["acc"]
+            assert lo <= scores["ensemble"]["acc"] <= hi
+        run = mlflow.MlflowClient().get_run(entry["run_id"])
+        assert run.data.tags["tactilegcn.kind"] == {"reproduction": "generalization"}.get(
+            role, "champion"
+        )
+        assert run.data.metrics["test/palm_45/f1"] == pytest.approx(entry["test"]["palm_45"]["f1"])
+        assert len(loss_curve(entry["run_id"])) == 2
+    # the reproduction GCN: the profile's scaling on the hand-made graph, not registered
+    assert (written["reproduction"]["scaling"], written["reproduction"]["k"]) == ("zscore", 0)
+    assert written["reproduction"]["model"] is None
+    # the champion: the candidate with the best session CV, registered
+    table = written["selection"]["candidates"]
+    assert [(c["scaling"], c["k"]) for c in table] == [
+        (s, k) for s in ("zscore", "per_grasp", "per_session", "per_session_grasp") for k in (0, 3)
+    ]
+    for c in table:
+        assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]  # one fold per file
+        assert c["cv_session"] == pytest.approx(np.mean(c["cv_session_folds"]))
+    best = max(table, key=lambda c: c["cv_session"])
+    assert written["selection"]["winner"] == {"scaling": best["scaling"], "k": best["k"]}
+    assert (written["champion"]["scaling"], written["champion"]["k"]) == (
+        best["scaling"],
+        best["k"],
+    )
+    assert written["champion"]["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
+    # per-grasp predictions: the ensemble's accuracy per orientation, as in metrics.json
+    frame = pd.read_csv(out / "test_predictions.csv")
+    assert len(frame) == 1149 and ((frame.p_slip > 0.5) == (frame.pred == 1)).all()
+    for group in ("palm_down", "palm_side", "palm_45"):
+        part = frame[frame.orientation == group]
+        acc = (part.pred == part.slipped).mean()
+        assert acc == pytest.approx(written["champion"]["test"][group]["ensemble"]["acc"])
+    curve = pd.read_csv(out / "calibration_size.csv", dtype={"n": str})
+    if written["champion"]["scaling"].startswith("per_session"):
+        assert len(curve) == 3 * (2 + 1)  # per file: 2 draws of 10 grasps, then all grasps
+        whole = curve[curve.n == "all"].set_index("orientation").acc
+        for group in ("palm_down", "palm_side", "palm_45"):  # the whole file is its own session
+            assert whole[group] == pytest.approx(
+                written["champion"]["test"][group]["ensemble"]["acc"]
+            )
+    else:
+        assert curve.empty
 
 
 def test_test_data_does_not_influence_training(gen_config, monkeypatch):
@@ -86,7 +136,10 @@ def test_test_data_does_not_influence_training(gen_config, monkeypatch):
 
     monkeypatch.setattr(generalization, "load_graphs", scrambled)
     second = generalize(gen_config)
-    assert loss_curve(first["run_id"]) == loss_curve(second["run_id"])
-    assert (
-        first["test"]["all"]["confusion_per_model"] != second["test"]["all"]["confusion_per_model"]
-    )
+    assert first["selection"] == second["selection"]  # the choice never sees the test sets
+    for role in ("reproduction", "champion"):
+        assert loss_curve(first[role]["run_id"]) == loss_curve(second[role]["run_id"])
+        assert (
+            first[role]["test"]["all"]["confusion_per_model"]
+            != second[role]["test"]["all"]["confusion_per_model"]
+        )

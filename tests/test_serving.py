@@ -13,7 +13,12 @@ import pytest
 from stores import sqlite_tracking
 
 from tactilegcn.config.compose import compose_config
-from tactilegcn.tracking.serving import COLUMNS, InputError, readings_from_frame
+from tactilegcn.tracking.serving import (
+    COLUMNS,
+    InputError,
+    calibration_params,
+    readings_from_frame,
+)
 
 
 def test_readings_are_the_csv_columns_by_finger(raw_dir):
@@ -69,13 +74,18 @@ def test_registered_champion_predicts_what_its_run_logged(
             "train=ci",
             "train.epochs=3",
             "train.rounds=2",
+            "pipeline.generalization.seeds=2",
+            "pipeline.generalization.candidates.k=[0,3]",
+            "pipeline.generalization.candidates.scaling=[per_session]",
+            "pipeline.generalization.calibration_draws=1",
             f"graph.root={graph_root}",
             f"tracking.uri={store}",
             f"tracking.artifact_root={tmp_path}/mlruns",
             f"pipeline.results_dir={tmp_path}/results",
         ],
     )
-    payload = generalize(cfg)
+    payload = generalize(cfg)["champion"]
+    assert payload["scaling"] == "per_session"
     client = mlflow.MlflowClient(store)
     version = client.get_model_version_by_alias("tactilegcn-stability", "champion")
     assert version.run_id == payload["run_id"]
@@ -87,7 +97,8 @@ def test_registered_champion_predicts_what_its_run_logged(
 
     logged = client.get_run(payload["run_id"]).data.metrics
     out = tmp_path / "pred.csv"
-    proc = predict(repo_root, store, str(raw_dir / "bts3v2_palm_side_test.csv"), "-o", str(out))
+    side = str(raw_dir / "bts3v2_palm_side_test.csv")
+    proc = predict(repo_root, store, "--calibrate", side, side, "-o", str(out))
     assert proc.returncode == 0, proc.stderr[-3000:]
     pred = pd.read_csv(out)
     original = pd.read_csv(raw_dir / "bts3v2_palm_side_test.csv")
@@ -98,10 +109,34 @@ def test_registered_champion_predicts_what_its_run_logged(
     assert acc == pytest.approx(logged["test/palm_side/acc_ensemble"], abs=0.005)
     assert f"accuracy {acc:.4f}" in proc.stderr
 
+    # without --calibrate the whole file is its own session: the same answers
+    proc = predict(repo_root, store, side, "-o", str(tmp_path / "self.csv"))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    np.testing.assert_array_equal(pd.read_csv(tmp_path / "self.csv")["p_slip"], pred["p_slip"])
+
+    # a calibration set below the minimum (10 grasps): refused by name, nothing written
+    original.head(9).to_csv(tmp_path / "nine.csv", index=False)
+    proc = predict(
+        repo_root,
+        store,
+        "--calibrate",
+        str(tmp_path / "nine.csv"),
+        side,
+        "-o",
+        str(tmp_path / "o.csv"),
+    )
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "nine.csv: a session's calibration needs at least 10 grasps, got 9" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "o.csv").exists()
+    # ... and so is an input of 9 rows without a calibration set
+    proc = predict(repo_root, store, str(tmp_path / "nine.csv"), "-o", str(tmp_path / "o.csv"))
+    assert proc.returncode == 1 and "--calibrate" in proc.stderr
+    assert not (tmp_path / "o.csv").exists()
+
     # stdin in, stdout out, extra columns kept and no `slipped` needed
     rows = original.drop(columns=["slipped"]).head(7).assign(note="x")
     proc = subprocess.run(
-        [sys.executable, "-m", "tactilegcn.cli", "predict", "-"],
+        [sys.executable, "-m", "tactilegcn.cli", "predict", "--calibrate", side, "-"],
         input=rows.to_csv(index=False),
         cwd=repo_root,
         env={**os.environ, "MLFLOW_TRACKING_URI": store},
@@ -133,12 +168,12 @@ def test_registered_champion_predicts_what_its_run_logged(
         [tmp_path / "results" / "generalization" / FILENAME],
         sqlite_tracking(tmp_path, "fresh"),
     )
-    assert counts == {"restored": 1, "present": 0, "models": 1}
+    assert counts == {"restored": 2, "present": 0, "models": 1}  # reproduction and champion
     again = mlflow.MlflowClient(fresh).get_model_version_by_alias(
         "tactilegcn-stability", "champion"
     )
     assert again.run_id == payload["run_id"]
-    proc = predict(repo_root, fresh, str(raw_dir / "bts3v2_palm_side_test.csv"), "-o", str(out))
+    proc = predict(repo_root, fresh, "--calibrate", side, side, "-o", str(out))
     assert proc.returncode == 0, proc.stderr[-3000:]
     np.testing.assert_array_equal(pd.read_csv(out)["p_slip"], pred["p_slip"])
 
@@ -169,6 +204,10 @@ def test_mlflow_models_serve_answers_like_predict(
         [
             "train=ci",
             "train.epochs=2",
+            "pipeline.generalization.seeds=2",
+            "pipeline.generalization.candidates.k=[0,3]",
+            "pipeline.generalization.candidates.scaling=[per_session_grasp]",
+            "pipeline.generalization.calibration_draws=1",
             f"graph.root={graph_root}",
             f"tracking.uri={store}",
             f"tracking.artifact_root={tmp_path}/mlruns",
@@ -178,7 +217,10 @@ def test_mlflow_models_serve_answers_like_predict(
     monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
     monkeypatch.setenv("CI", "true")
     generalize(cfg)
-    rows = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv").head(20)
+    session = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
+    rows = session.head(20)
+    # the session's calibration as the model's MLflow params (from all its grasps)
+    params = calibration_params(readings_from_frame(session))
     port = free_port()
     bin_dir = os.path.dirname(sys.executable)  # mlflow execs uvicorn from PATH
     mlflow_bin = os.path.join(bin_dir, "mlflow")
@@ -194,7 +236,8 @@ def test_mlflow_models_serve_answers_like_predict(
                 "dataframe_split": {
                     "columns": list(COLUMNS),
                     "data": rows[list(COLUMNS)].values.tolist(),
-                }
+                },
+                "params": params,
             }
         ).encode()
         deadline, answer = time.time() + 120, None
@@ -218,7 +261,16 @@ def test_mlflow_models_serve_answers_like_predict(
     assert list(served.columns) == ["p_slip", "label"] and len(served) == 20
     # the same rows through `tactilegcn predict`
     rows.to_csv(tmp_path / "rows.csv", index=False)
-    proc = predict(repo_root, store, str(tmp_path / "rows.csv"), "-o", str(tmp_path / "p.csv"))
+    whole = str(raw_dir / "bts3v2_palm_45_test.csv")
+    proc = predict(
+        repo_root,
+        store,
+        "--calibrate",
+        whole,
+        str(tmp_path / "rows.csv"),
+        "-o",
+        str(tmp_path / "p.csv"),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     expected = pd.read_csv(tmp_path / "p.csv")
     np.testing.assert_allclose(served["p_slip"], expected["p_slip"], rtol=0, atol=1e-6)

@@ -8,8 +8,18 @@ connectivity_sweep:      # the paper's connectivity figure, at the paper's chose
   depth: 5
 generalization:          # trained on all training grasps, scored on the three test sets
   depth: 5
-  k: 0
-  register_model: true   # log the ensemble as an MLflow model, registered tactilegcn-stability@champion
+  k: 0                   # the reproduction GCN's graph (the paper's hand-made one); its scaling: train.scaling
+  seeds: 5               # models per GCN (one per seed), scored alone and as their ensemble
+  bootstrap: 2000        # resamples of test objects (within each orientation) for 95 % intervals
+  # The champion: the recipe among these with the best leave-one-session-out validation
+  # (train on two training files, validate on the third), never the test sets
+  candidates:
+    scaling: [zscore, per_grasp, per_session, per_session_grasp]
+    k: [0, 1]
+  selection_rounds: 1    # repeats of the 3 session folds (models differ by initialisation only)
+  calibration_sizes: [10, 25, 50, 100, all]   # unlabeled grasps calibrating a test session
+  calibration_draws: 10  # random draws per size
+  register_model: true   # log the champion's ensemble as an MLflow model, tactilegcn-stability@champion
 # Sweep stages copy configurations that already FINISHED with the same config, code and data
 # (sweep.reuse) instead of training them again; `dvc exp run -S pipeline.reuse=false` retrains.
 reuse: true
@@ -21,13 +31,16 @@ report_dir: reports
 # numbers. On a GPU use jobs: 1, threads_per_job: 0 (torch's default).
 jobs: 2
 threads_per_job: 1
-# Baselines stage (tactilegcn.evaluation.baselines): classical models on the 72 readings, the GCN and two
-# graph ablations; hyper-parameters and scaling chosen by grouped CV on training objects only.
+# Baselines stage (tactilegcn.evaluation.baselines): classical models on the 72 readings, the GCN and
+# two graph ablations, each under every scaling below; a classical method's hyper-parameters are
+# chosen per scaling by grouped CV on training objects, its scaling by leave-one-session-out CV.
 baselines:
   methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
-  scalings: [zscore, per_grasp]   # crossed with each method's grid (tactilegcn.evaluation.classical.GRIDS)
+  scalings: [zscore, per_grasp, per_session, per_session_grasp]   # each crossed with each method's grid (classical.GRIDS)
   selection_seed: 1000            # grouped folds for the choice; never the reported folds
   rounds: 1                       # reported CV: rounds x train.folds, random and grouped
   gcn_depth: 5
-  bootstrap: 2000                 # resamples for the test sets' 95 % intervals
+  seeds: 5                        # GCN test models per scaling (their ensemble is scored)
+  cross_seeds: 2                  # GCN models per held-out orientation (cross_orientation)
+  bootstrap: 2000                 # resamples of test objects (within orientation) for 95 % intervals
   cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third

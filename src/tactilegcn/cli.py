@@ -57,7 +57,7 @@ def _stage(target: str) -> Callable[[argparse.Namespace], None]:
 
 
 def _predict(args: argparse.Namespace) -> None:
-    result = predict_csv(args.model, args.input, args.output)
+    result = predict_csv(args.model, args.input, args.output, args.calibrate)
     where = args.output or "stdout"
     if "accuracy" in result:
         log.info("predict: %d rows to %s, accuracy %.4f", result["rows"], where, result["accuracy"])
@@ -119,6 +119,13 @@ def build_parser() -> argparse.ArgumentParser:
                 help="MLflow model URI (default: %(default)s)",
             )
             p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
+            p.add_argument(
+                "--calibrate",
+                metavar="SESSION.csv",
+                help="unlabeled grasps (at least 10 rows, the 72 reading columns) of the input's "
+                "recording session: a per-session model standardises the input by their "
+                "statistics (default: by the input's own rows)",
+            )
             p.add_argument("-o", "--output", help="output CSV (default: stdout)")
         if name == "restore-runs":
             p.add_argument("--results", help="results folder (default: pipeline.results_dir)")

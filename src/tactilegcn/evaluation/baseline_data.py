@@ -24,6 +24,16 @@ class Data:
     test_readings: torch.Tensor
     test_labels: np.ndarray
     test_orientations: np.ndarray
+    test_objects: np.ndarray
+
+    # every CSV file is one recording session; a split holds one file per orientation
+    @property
+    def train_sessions(self) -> np.ndarray:
+        return self.train_orientations
+
+    @property
+    def test_sessions(self) -> np.ndarray:
+        return self.test_orientations
 
 
 def load_data(graph_root: str | Path) -> Data:
@@ -36,12 +46,19 @@ def load_data(graph_root: str | Path) -> Data:
         test.readings,
         test.labels.numpy(),
         np.asarray(test.orientations),
+        np.asarray(test.objects),
     )
 
 
 def folds_of(data: Data, rounds: int, folds: int, seed: int, method: str) -> list[Fold]:
     return cv_folds(
-        data.train_labels, rounds, folds, seed, method=method, groups=data.train_objects
+        data.train_labels,
+        rounds,
+        folds,
+        seed,
+        method=method,
+        groups=data.train_objects,
+        sessions=data.train_sessions,
     )
 
 

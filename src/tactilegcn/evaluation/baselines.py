@@ -11,25 +11,30 @@ scaling options (:mod:`tactilegcn.training.scaling`, fitted on training parts on
   ``gcn_no_edges`` (self loops only: every node sees its own electrode) and ``gcn_complete``
   (k = 23: every node averages all 24 electrodes).
 
-What is chosen, and on what (never the test sets, never the reported folds):
+Every method is evaluated under every scaling of ``baselines.scalings`` (``by_scaling``):
 
-* each method's hyper-parameters and scaling: the grid point (:data:`GRIDS` x
-  ``baselines.scalings``) with the best mean accuracy over ``train.folds`` object-grouped folds
-  seeded with ``baselines.selection_seed``; a GCN's members are scored at their final epoch;
-* the GCN's epochs and recipe: the profile's (``train``), fixed before any of this runs.
+* a classical method's hyper-parameters for that scaling: the grid point (:data:`GRIDS`) with the
+  best mean accuracy over ``train.folds`` object-grouped folds seeded with
+  ``baselines.selection_seed`` (never the reported folds); the GCN's epochs and recipe are the
+  profile's (``train``), fixed before any of this runs;
+* ``cv_session``: mean validation accuracy over the leave-one-session-out folds (train on two
+  training files, validate on the third: the only protocol whose validation session is new, as
+  the test sessions are), GCNs at their final epoch;
+* ``test_<orientation>`` / ``test_all``: trained on all training grasps, scored on the test sets;
+  for the GCNs the ensemble (mean probability) of ``baselines.seeds`` models, each seed also
+  scored alone. Accuracy, precision, recall and F1 (slip is the positive class) come with 95 %
+  intervals from a bootstrap over test objects within each orientation, and confusion matrices.
 
-Then, with that choice fixed, each method gets
+Each method's reported scaling is the one with the best ``cv_session`` (no test set involved);
+with it fixed, it also gets
 
 * ``cv_random`` / ``cv_grouped``: mean validation accuracy over ``baselines.rounds`` x
   ``train.folds`` folds seeded with ``train.seed`` (random folds: the first rounds of the
-  sweeps' own folds; grouped: by object, :func:`tactilegcn.training.folds.cv_folds`), GCNs at
-  their final epoch;
-* ``test_<orientation>`` / ``test_all``: one model trained on all training grasps, scored on the
-  test sets; for the GCNs the ensemble (mean probability) of ``train.rounds`` models, one per
-  seed, each of which is also scored alone. Accuracy, precision, recall and F1 (slip is the
-  positive class) come with 95 % percentile-bootstrap intervals and confusion matrices;
+  sweeps' own folds; grouped: by object, :func:`tactilegcn.training.folds.cv_folds`);
 * for ``baselines.cross_orientation`` methods: trained on the training grasps of two
-  orientations, tested on the third orientation's test grasps.
+  orientations, tested on the third orientation's test grasps (GCNs: the ensemble of
+  ``baselines.cross_seeds`` models);
+* its test predictions, per grasp, in ``test_predictions.csv`` (the paired comparisons).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from tactilegcn.config.views import TEST_GROUPS, ConfigError, run_config
 from tactilegcn.evaluation.baseline_data import load_data
 from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
 from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn
+from tactilegcn.files import atomic_path
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.runs import PARENT_TAG, git_commit, log_metric_series
 from tactilegcn.tracking.store import setup_experiment
@@ -54,9 +60,11 @@ from tactilegcn.training.scaling import check_method
 log = logging.getLogger(__name__)
 
 METHODS = CLASSICAL + tuple(GCN_GRAPHS)
+PREDICTIONS = "test_predictions.csv"
 METRIC_KEYS = (
     "cv_random",
     "cv_grouped",
+    "cv_session",
     "test_palm_down",
     "test_palm_45",
     "test_palm_side",
@@ -64,16 +72,43 @@ METRIC_KEYS = (
 )
 
 
-def summary_metrics(results: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, float]]:
-    """``{method: {cv_random, cv_grouped, test_<orientation> for each, test_all}}``."""
+def summary_metrics(results: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``{method: {cv_random, cv_grouped, cv_session, test_<orientation>, test_all, scaling,
+    by_scaling: {scaling: {cv_session, test_<orientation>, test_all}}}}``."""
     return {
         method: {
             "cv_random": r["cv_random"],
             "cv_grouped": r["cv_grouped"],
+            "cv_session": r["cv_session"],
             **{f"test_{g}": r["test"][g]["acc"] for g in TEST_GROUPS},
+            "scaling": r["scaling"],
+            "by_scaling": {
+                s: {
+                    "cv_session": entry["cv_session"],
+                    **{f"test_{g}": entry["test"][g]["acc"] for g in TEST_GROUPS},
+                }
+                for s, entry in r["by_scaling"].items()
+            },
         }
         for method, r in results.items()
     }
+
+
+def predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> Any:
+    """Per test grasp: its orientation, object, truth, and each method's ``pred:``/``p:``."""
+    import pandas as pd  # lazy: pandas only for the table
+
+    columns: dict[str, Any] = {
+        "grasp": range(len(data.test_labels)),
+        "orientation": data.test_orientations,
+        "object": data.test_objects,
+        "slipped": data.test_labels,
+    }
+    for method, r in results.items():
+        columns[f"pred:{method}"] = r["test_pred"]
+        if r["test_p"] is not None:
+            columns[f"p:{method}"] = r["test_p"]
+    return pd.DataFrame(columns)
 
 
 def check_config(b: Mapping[str, Any]) -> None:
@@ -95,7 +130,16 @@ def check_config(b: Mapping[str, Any]) -> None:
 
 
 def _run_metrics(r: Mapping[str, Any]) -> dict[str, float]:
-    out = {"cv_random": r["cv_random"], "cv_grouped": r["cv_grouped"], "time/s": r["seconds"]}
+    out = {
+        "cv_random": r["cv_random"],
+        "cv_grouped": r["cv_grouped"],
+        "cv_session": r["cv_session"],
+        "time/s": r["seconds"],
+    }
+    for s, entry in r["by_scaling"].items():
+        out[f"scaling/{s}/cv_session"] = entry["cv_session"]
+        for g, scores in entry["test"].items():
+            out[f"scaling/{s}/test/{g}/acc"] = scores["acc"]
     for g, entry in r["test"].items():
         for key in ("acc", "precision", "recall", "f1"):
             out[f"test/{g}/{key}"] = entry[key]
@@ -141,12 +185,14 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
                 r = run_gcn(method, data, b, setup.train, setup.model, setup.graph.root, device)
             results[method] = r
             log.info(
-                "baselines: %s (%s %s): cv random %.3f, grouped %.3f; test all %.3f (%.0f s)",
+                "baselines: %s (%s %s): cv random %.3f, grouped %.3f, session %.3f; "
+                "test all %.3f (%.0f s)",
                 method,
                 r["scaling"],
                 r["params"],
                 r["cv_random"],
                 r["cv_grouped"],
+                r["cv_session"],
                 r["test"]["all"]["acc"],
                 r["seconds"],
             )
@@ -188,6 +234,8 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
         client.set_terminated(pid)
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
+    with atomic_path(out_dir / PREDICTIONS) as tmp:
+        predictions_frame(data, results).to_csv(tmp, index=False)
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
     export_runs(client, [pid], out_dir / FILENAME)
     return details

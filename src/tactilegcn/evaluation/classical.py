@@ -1,8 +1,10 @@
 """The classical baselines (scikit-learn on the 72 flattened, scaled readings of a grasp).
 
-Each method's hyper-parameters and scaling are chosen on object-grouped folds of the training
-objects (:data:`GRIDS` x ``baselines.scalings``); then, with that choice fixed, it is scored on
-the reported folds, on the test sets and across orientations (:func:`run_classical`).
+Under every scaling of ``baselines.scalings``, each method's hyper-parameters are chosen on
+object-grouped folds of the training objects (:data:`GRIDS`), and it is scored by
+leave-one-session-out CV and on the test sets; its scaling is the one with the best session CV.
+With that choice fixed, it is scored on the reported random and grouped folds and across
+orientations (:func:`run_classical`).
 """
 
 from __future__ import annotations
@@ -63,19 +65,30 @@ def make_estimator(method: str, params: Mapping[str, Any], seed: int) -> Any:
     raise ConfigError(f"baselines: unknown classical method {method!r}; expected {CLASSICAL}")
 
 
+def split_features(data: Data, scaling: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`grasp_features` of the whole training and test splits, each session on its own
+    grasps for the per-session scalings (label-free statistics of a whole recording file)."""
+    return (
+        grasp_features(data.train_readings, scaling, data.train_sessions),
+        grasp_features(data.test_readings, scaling, data.test_sessions),
+    )
+
+
 def flat_features(
-    train_readings: torch.Tensor, eval_readings: torch.Tensor, scaling: str
+    train_features: torch.Tensor, eval_features: torch.Tensor, scaling: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Scale with statistics of ``train_readings`` only; both as [N, 72] (ff 1..24, mf, th)."""
+    """Scale with statistics of ``train_features`` only; both as [N, 72] (ff 1..24, mf, th).
+
+    The features are :func:`grasp_features` of raw readings (the readings themselves for
+    ``none``, ``zscore`` and ``minmax``).
+    """
     check_method(scaling)
-    train_f = grasp_features(train_readings, scaling)
-    scaler = fit_scaler(train_f, scaling)
-    eval_f = grasp_features(eval_readings, scaling)
+    scaler = fit_scaler(train_features, scaling)
 
     def flat(x: torch.Tensor) -> np.ndarray:
         return apply_scaler(x, scaler).permute(0, 2, 1).reshape(len(x), -1).double().numpy()
 
-    return flat(train_f), flat(eval_f)
+    return flat(train_features), flat(eval_features)
 
 
 def fit_predict(
@@ -83,44 +96,96 @@ def fit_predict(
     params: Mapping[str, Any],
     scaling: str,
     seed: int,
-    train_readings: torch.Tensor,
+    train_features: torch.Tensor,
     train_labels: np.ndarray,
-    eval_readings: torch.Tensor,
-) -> np.ndarray:
-    """Train a classical model on the training part, predict the evaluation part."""
-    x_train, x_eval = flat_features(train_readings, eval_readings, scaling)
+    eval_features: torch.Tensor,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Train a classical model on the training part; its predictions on the evaluation part and
+    their slip probabilities (None for a model without ``predict_proba``)."""
+    x_train, x_eval = flat_features(train_features, eval_features, scaling)
     model = make_estimator(method, params, seed)
     model.fit(x_train, train_labels)
-    return np.asarray(model.predict(x_eval), dtype=np.int64)
+    pred = np.asarray(model.predict(x_eval), dtype=np.int64)
+    proba = model.predict_proba(x_eval)[:, 1] if hasattr(model, "predict_proba") else None
+    return pred, proba
+
+
+def _accuracy(pred: tuple[np.ndarray, Any], truth: np.ndarray) -> float:
+    return float((pred[0] == truth).mean())
 
 
 def run_classical(
     method: str, data: Data, b: Mapping[str, Any], tcfg: TrainConfig, jobs: int
 ) -> dict[str, Any]:
-    """One classical method (``b``: ``pipeline.baselines``): selection, folds, test, cross."""
+    """One classical method (``b``: ``pipeline.baselines``) under every scaling, then the chosen.
+
+    Per scaling: the grid point with the best mean accuracy over object-grouped selection folds,
+    then its leave-one-session-out CV (``cv_session``) and test scores (``by_scaling``). The
+    chosen scaling (best ``cv_session``) is also scored on random and grouped folds and across
+    orientations, and its test predictions are kept (``test_pred``, ``test_p``).
+    """
     seed, n_folds = tcfg.seed, tcfg.folds
-    readings, labels = data.train_readings, data.train_labels
+    labels = data.train_labels
     start = time.perf_counter()
+    feats = {s: split_features(data, s) for s in b["scalings"]}
     selection = folds_of(data, 1, n_folds, int(b["selection_seed"]), "grouped")
+    sessions = folds_of(data, 1, n_folds, seed, "session")
     grid = [(s, p) for s in b["scalings"] for p in GRIDS[method]]
     tasks = [
         delayed(fit_predict)(
-            method, p, s, seed, readings[f.train_idx], labels[f.train_idx], readings[f.val_idx]
+            method, p, s, seed, feats[s][0][f.train_idx], labels[f.train_idx],
+            feats[s][0][f.val_idx],
         )
         for s, p in grid
         for f in selection
-    ]
+    ]  # fmt: skip
     preds = Parallel(n_jobs=jobs)(tasks)
     scores = []
     for i, (s, p) in enumerate(grid):
         accs = [
-            float((preds[i * len(selection) + j] == labels[f.val_idx]).mean())
+            _accuracy(preds[i * len(selection) + j], labels[f.val_idx])
             for j, f in enumerate(selection)
         ]
         scores.append({"scaling": s, **p, "selection_acc": float(np.mean(accs))})
-    best = max(range(len(grid)), key=lambda i: (scores[i]["selection_acc"], -i))
-    scaling, params = grid[best]
-    # the reported folds and the test fit, with the choice fixed
+    best_params = {}
+    for s in b["scalings"]:
+        best = max(
+            (i for i, (gs, _) in enumerate(grid) if gs == s),
+            key=lambda i: (scores[i]["selection_acc"], -i),
+        )
+        best_params[s] = dict(grid[best][1])
+    # every scaling with its grid point: session CV and the test fit
+    tasks = []
+    for s in b["scalings"]:
+        x = feats[s][0]
+        tasks += [
+            delayed(fit_predict)(
+                method, best_params[s], s, seed, x[f.train_idx], labels[f.train_idx],
+                x[f.val_idx],
+            )
+            for f in sessions
+        ]  # fmt: skip
+        tasks.append(delayed(fit_predict)(method, best_params[s], s, seed, x, labels, feats[s][1]))
+    preds = Parallel(n_jobs=jobs)(tasks)
+    n_boot = int(b["bootstrap"])
+    by_scaling, test_preds = {}, {}
+    for i, s in enumerate(b["scalings"]):
+        block = preds[i * (len(sessions) + 1) : (i + 1) * (len(sessions) + 1)]
+        folds = [_accuracy(block[j], labels[f.val_idx]) for j, f in enumerate(sessions)]
+        test_preds[s] = block[-1]
+        by_scaling[s] = {
+            "params": best_params[s],
+            "cv_session": float(np.mean(folds)),
+            "cv_session_folds": folds,
+            "test": test_scores(
+                data.test_labels, block[-1][0], data.test_orientations, data.test_objects,
+                n_boot, seed,
+            ),
+        }  # fmt: skip
+    scaling = max(b["scalings"], key=lambda s: by_scaling[s]["cv_session"])
+    params = best_params[scaling]
+    x, x_test = feats[scaling]
+    # the reported random/grouped folds and the cross-orientation fits, with the choice fixed
     rounds = int(b["rounds"])
     reported = {
         "cv_random": folds_of(data, rounds, n_folds, seed, "random"),
@@ -129,41 +194,32 @@ def run_classical(
     cross = cross_splits(data) if method in b["cross_orientation"] else []
     tasks = [
         delayed(fit_predict)(
-            method,
-            params,
-            scaling,
-            seed,
-            readings[f.train_idx],
-            labels[f.train_idx],
-            readings[f.val_idx],
+            method, params, scaling, seed, x[f.train_idx], labels[f.train_idx], x[f.val_idx]
         )
         for folds in reported.values()
         for f in folds
     ]
-    tasks.append(
-        delayed(fit_predict)(method, params, scaling, seed, readings, labels, data.test_readings)
-    )
     tasks += [
-        delayed(fit_predict)(
-            method, params, scaling, seed, readings[tr], labels[tr], data.test_readings[te]
-        )
+        delayed(fit_predict)(method, params, scaling, seed, x[tr], labels[tr], x_test[te])
         for _, tr, te in cross
     ]
     preds = Parallel(n_jobs=jobs)(tasks)
-    out: dict[str, Any] = {"scaling": scaling, "params": dict(params), "selection": scores}
+    out: dict[str, Any] = {"scaling": scaling, "params": params, "selection": scores}
     i = 0
     for name, folds in reported.items():
-        accs = [float((preds[i + j] == labels[f.val_idx]).mean()) for j, f in enumerate(folds)]
+        accs = [_accuracy(preds[i + j], labels[f.val_idx]) for j, f in enumerate(folds)]
         out[name] = float(np.mean(accs))
         out[f"{name}_folds"] = accs
         i += len(folds)
-    test_pred = preds[i]
-    out["test"] = test_scores(
-        data.test_labels, test_pred, data.test_orientations, int(b["bootstrap"]), seed
-    )
+    out["cv_session"] = by_scaling[scaling]["cv_session"]
+    out["cv_session_folds"] = by_scaling[scaling]["cv_session_folds"]
+    out["test"] = by_scaling[scaling]["test"]
+    out["by_scaling"] = by_scaling
     out["cross_orientation"] = {
-        o: float((preds[i + 1 + j] == data.test_labels[te]).mean())
-        for j, (o, _, te) in enumerate(cross)
+        o: _accuracy(preds[i + j], data.test_labels[te]) for j, (o, _, te) in enumerate(cross)
     }
+    pred, proba = test_preds[scaling]
+    out["test_pred"] = pred.tolist()
+    out["test_p"] = None if proba is None else [float(v) for v in proba]
     out["seconds"] = time.perf_counter() - start
     return out

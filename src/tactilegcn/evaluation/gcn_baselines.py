@@ -2,8 +2,9 @@
 
 ``gcn`` is the reproduction's GCN on the hand-made graph; ``gcn_no_edges`` (self loops only:
 every node sees its own electrode) and ``gcn_complete`` (k = 23: every node averages all 24
-electrodes) change the graph alone. Each keeps the profile's recipe and epochs, its scaling is
-chosen on object-grouped folds, and its members are scored at their final epoch.
+electrodes) change the graph alone. Each keeps the profile's recipe and epochs and is evaluated
+under every scaling (leave-one-session-out CV, and the test ensemble of ``baselines.seeds``
+models); the scaling with the best session CV is chosen. Members are scored at their final epoch.
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ def gcn_edge_index(k: int | None, graph_root: str | Path) -> torch.Tensor:
     return load_graphs(k, "train", graph_root).edge_index
 
 
+def _idx(a: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.asarray(a, dtype=np.int64))
+
+
 def run_gcn(
     method: str,
     data: Data,
@@ -43,7 +48,12 @@ def run_gcn(
     graph_root: str | Path,
     device: torch.device,
 ) -> dict[str, Any]:
-    """One GCN baseline (``b``: ``pipeline.baselines``): its selection, folds, test and cross."""
+    """One GCN baseline (``b``: ``pipeline.baselines``) under every scaling, then the chosen.
+
+    Per scaling, one stack: the leave-one-session-out fold-models (``cv_session``) and
+    ``baselines.seeds`` test models (their ensemble scored, each seed too). The chosen scaling
+    (best ``cv_session``) is also scored on random and grouped folds and across orientations.
+    """
     seed, n_folds, rounds = tcfg.seed, tcfg.folds, int(b["rounds"])
     model_cfg = replace(model, depth=int(b["gcn_depth"]))
     k = GCN_GRAPHS[method]
@@ -51,52 +61,65 @@ def run_gcn(
         data.train_readings,
         torch.from_numpy(data.train_labels),
         gcn_edge_index(k, graph_root),
+        data.train_sessions,
     )
     start = time.perf_counter()
     labels = data.train_labels
-
-    def idx(a: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.asarray(a, dtype=np.int64))
-
-    selection = folds_of(data, 1, n_folds, int(b["selection_seed"]), "grouped")
-    scores = []
+    n_boot, n_seeds = int(b["bootstrap"]), int(b["seeds"])
+    everything = np.arange(len(labels))
+    sessions = folds_of(data, 1, n_folds, seed, "session")
+    by_scaling, members = {}, {}
     for scaling in b["scalings"]:
         fitted = fit_members(
             graph,
-            [idx(f.train_idx) for f in selection],
-            [idx(f.val_idx) for f in selection],
+            [_idx(f.train_idx) for f in sessions] + [_idx(everything)] * n_seeds,
+            [_idx(f.val_idx) for f in sessions] + [_idx(everything)] * n_seeds,
             model_cfg,
             replace(tcfg, scaling=scaling),
             device,
         )
-        final = fitted.history.val_acc[-1].double().numpy()
-        scores.append({"scaling": scaling, "selection_acc": float(final.mean())})
-    best = max(range(len(scores)), key=lambda i: (scores[i]["selection_acc"], -i))
-    scaling = scores[best]["scaling"]
-    # one stack: the reported folds, the test models (one per seed) and the cross-orientation
-    # models, all with the chosen recipe
+        final = fitted.history.val_acc[-1].double().numpy()[: len(sessions)]
+        proba = fitted.log_proba(data.test_readings, data.test_sessions).exp().numpy()
+        test_members = proba[len(sessions) :]
+        ensemble = test_members.mean(0)
+        members[scaling] = (test_members, ensemble)
+        by_scaling[scaling] = {
+            "params": {},
+            "cv_session": float(final.mean()),
+            "cv_session_folds": [float(a) for a in final],
+            "test": test_scores(
+                data.test_labels,
+                ensemble.argmax(-1),
+                data.test_orientations,
+                data.test_objects,
+                n_boot,
+                seed,
+            ),
+            "test_per_model": _per_model(test_members.argmax(-1), data),
+        }
+    scaling = max(b["scalings"], key=lambda s: by_scaling[s]["cv_session"])
+    # one stack with the chosen scaling: the reported folds and the cross-orientation models
     reported = {
         "cv_random": folds_of(data, rounds, n_folds, seed, "random"),
         "cv_grouped": folds_of(data, rounds, n_folds, seed, "grouped"),
     }
-    everything = np.arange(len(labels))
-    n_test = tcfg.rounds
+    n_cross = int(b["cross_seeds"])
     cross = cross_splits(data) if method in b["cross_orientation"] else []
     train_idx = [f.train_idx for folds in reported.values() for f in folds]
     val_idx = [f.val_idx for folds in reported.values() for f in folds]
-    train_idx += [everything] * n_test + [tr for _, tr, _ in cross for _ in range(n_test)]
-    val_idx += [everything] * n_test + [tr for _, tr, _ in cross for _ in range(n_test)]
+    train_idx += [tr for _, tr, _ in cross for _ in range(n_cross)]
+    val_idx += [tr for _, tr, _ in cross for _ in range(n_cross)]
     fitted = fit_members(
         graph,
-        [idx(a) for a in train_idx],
-        [idx(a) for a in val_idx],
+        [_idx(a) for a in train_idx],
+        [_idx(a) for a in val_idx],
         model_cfg,
         replace(tcfg, scaling=scaling),
         device,
     )
     final_acc = fitted.history.val_acc[-1].double().numpy()
     pos_rate = fitted.history.val_pos_rate[-1].numpy()
-    out: dict[str, Any] = {"scaling": scaling, "params": {}, "selection": scores}
+    out: dict[str, Any] = {"scaling": scaling, "params": {}, "selection": []}
     m = 0
     for name, folds in reported.items():
         n = len(folds)
@@ -107,13 +130,30 @@ def run_gcn(
             collapsed(final_acc[m : m + n], pos_rate[m : m + n], majority).sum()
         )
         m += n
-    proba = fitted.log_proba(data.test_readings).exp().numpy()  # [S, N_test, 2]
-    test_members = proba[m : m + n_test]
-    seed_preds = test_members.argmax(-1)
-    ensemble = test_members.mean(0).argmax(-1)
-    n_boot = int(b["bootstrap"])
-    out["test"] = test_scores(data.test_labels, ensemble, data.test_orientations, n_boot, seed)
-    out["test_per_model"] = {
+    for key in ("cv_session", "cv_session_folds", "test", "test_per_model"):
+        out[key] = by_scaling[scaling][key]
+    out["by_scaling"] = by_scaling
+    out["cross_orientation"] = {}
+    if cross:
+        proba = fitted.log_proba(data.test_readings, data.test_sessions).exp().numpy()
+        for j, (o, _, te) in enumerate(cross):
+            part = proba[m + n_cross * j : m + n_cross * (j + 1), te]
+            out["cross_orientation"][o] = float(
+                (part.mean(0).argmax(-1) == data.test_labels[te]).mean()
+            )
+    ensemble = members[scaling][1]
+    out["test_pred"] = [int(v) for v in ensemble.argmax(-1)]
+    out["test_p"] = [float(v) for v in ensemble[:, 1]]
+    out["seeds"] = n_seeds
+    out["members"] = len(train_idx) + len(b["scalings"]) * (len(sessions) + n_seeds)
+    out["epochs"] = tcfg.epochs
+    out["k"] = "none" if k is None else k
+    out["seconds"] = time.perf_counter() - start
+    return out
+
+
+def _per_model(seed_preds: np.ndarray, data: Data) -> dict[str, list[float]]:
+    return {
         g: [
             float((p[mask] == data.test_labels[mask]).mean())
             for p in seed_preds
@@ -121,14 +161,3 @@ def run_gcn(
         ]
         for g in TEST_GROUPS
     }
-    out["cross_orientation"] = {}
-    for j, (o, _, te) in enumerate(cross):
-        members = proba[m + n_test * (1 + j) : m + n_test * (2 + j), te]
-        out["cross_orientation"][o] = float(
-            (members.mean(0).argmax(-1) == data.test_labels[te]).mean()
-        )
-    out["members"] = len(train_idx)
-    out["epochs"] = tcfg.epochs
-    out["k"] = "none" if k is None else k
-    out["seconds"] = time.perf_counter() - start
-    return out

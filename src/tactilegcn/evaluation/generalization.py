@@ -1,24 +1,42 @@
-"""The generalization test: train the chosen network on all training grasps, score the test sets.
+"""The generalization test: train on all training grasps, score the three test sets.
 
-One model per round seed (``train.rounds`` of them, trained together as one stack) is trained
-for exactly ``train.epochs`` epochs: nothing about the test sets influences training or the
-choice of epoch. Each test orientation is scored with accuracy, precision, recall and F1, the
-positive class being slip (label 1), and a confusion matrix; mean and std over the models.
+Two GCNs are trained, each as ``pipeline.generalization.seeds`` models (one per seed, in one
+stack) for exactly ``train.epochs`` epochs, and scored alone and as their ensemble (mean slip
+probability); nothing about the test sets influences training, the recipe or the epoch:
+
+* the **reproduction** GCN: the profile's recipe (``train.scaling``) on the paper's hand-made
+  graph (``pipeline.generalization.k``), the paper's generalization experiment;
+* the **champion**: the recipe (scaling x graph) chosen among ``pipeline.generalization.candidates``
+  by leave-one-session-out validation on the training files
+  (:mod:`tactilegcn.evaluation.champion`); it is the registered model
+  ``models:/tactilegcn-stability@champion``.
+
+Each test orientation is scored with accuracy, precision, recall and F1 (slip, label 1, is the
+positive class) and a confusion matrix: mean and std over the seeds, each seed, and the
+ensemble with 95 % intervals from a bootstrap over test objects within each orientation.
 """
 
 from __future__ import annotations
 
 import logging
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from tactilegcn.config.views import resolve
-from tactilegcn.data.graphs import load_graphs
-from tactilegcn.evaluation.scoring import METRICS, evaluate
-from tactilegcn.files import progress_enabled
+from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.evaluation.champion import (
+    Candidate,
+    calibration_curve,
+    candidates_of,
+    select_recipe,
+)
+from tactilegcn.evaluation.scoring import METRICS, evaluate, test_scores
+from tactilegcn.files import atomic_path, progress_enabled
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.configuration import prepare
 from tactilegcn.tracking.identity import run_params, run_tags
@@ -26,78 +44,83 @@ from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_json
-from tactilegcn.training.cv import fit_members
+from tactilegcn.training.cv import FittedMembers, fit_members
 from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)
 
+PREDICTIONS = "test_predictions.csv"
+CALIBRATION = "calibration_size.csv"
 
-def generalize(cfg: Any) -> dict[str, Any]:
-    """Train on all training grasps, score each test orientation, log one MLflow run.
 
-    Writes ``{results_dir}/generalization/metrics.json`` naming the run. Returns its payload.
+def score_members(
+    fitted: FittedMembers, test: TactileGraphs, n_boot: int, seed: int
+) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+    """Every seed's metrics (mean, std, each) and the ensemble's, with object intervals.
+
+    Returns the per-group results, the ensemble's slip probability and its predictions.
     """
+    sessions = test.sessions
+    proba = fitted.log_proba(test.readings, sessions).exp()  # [S, N, 2]
+    results = evaluate(proba.argmax(-1), test)
+    mean = proba.mean(0)
+    ensemble = mean.argmax(-1).numpy()
+    labels, orient = test.labels.numpy(), np.asarray(test.orientations)
+    scored = test_scores(labels, ensemble, orient, np.asarray(test.objects), n_boot, seed)
+    for group, entry in scored.items():
+        results[group]["ensemble"] = {k: entry[k] for k in (*METRICS, "confusion", "ci95")}
+        results[group]["acc_per_seed"] = [
+            float(np.trace(np.asarray(c)) / np.sum(c))
+            for c in results[group]["confusion_per_model"]
+        ]
+    return results, mean[:, 1].double().numpy(), ensemble
+
+
+def _train(train_set: TactileGraphs, setup: Any, scaling: str, seeds: int, device) -> FittedMembers:
+    everything = torch.arange(len(train_set))
+    # the per-epoch "validation" here is accuracy on the training grasps themselves
+    return fit_members(
+        train_set,
+        [everything] * seeds,
+        [everything] * seeds,
+        setup.model,
+        replace(setup.train, scaling=scaling),
+        device,
+        progress=progress_enabled(),
+    )
+
+
+def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, results, extra):
     import mlflow  # lazy: mlflow only when the stage runs
 
-    conf = resolve(cfg)
-    gen = conf["pipeline"]["generalization"]
-    conf["model"] = {**conf["model"], "depth": int(gen["depth"])}
-    conf["graph"] = {**conf["graph"], "k": int(gen["k"])}
-    setup = prepare(conf)
-    tcfg = setup.train
-    device = resolve_device(tcfg.device)
-    train_set = load_graphs(setup.graph.k, "train", setup.graph.root)
-    test_set = load_graphs(setup.graph.k, "test", setup.graph.root)
-    members = tcfg.rounds
-    everything = torch.arange(len(train_set))
-    name = f"generalization-depth{gen['depth']}-k{gen['k']}"
-    experiment_id = setup_experiment(setup.tracking)
-    log.info(
-        "%s: %d model(s) on all %d training grasps, %d epochs",
-        name,
-        members,
-        len(train_set),
-        tcfg.epochs,
-    )
     with mlflow.start_run(
         experiment_id=experiment_id,
         run_name=name,
-        tags=run_tags(conf, setup.model.widths, train_set.meta["sources"], "generalization"),
+        tags=run_tags(conf, setup.model.widths, train_set.meta["sources"], kind),
     ) as run:
         mlflow.log_params(run_params(conf))
-        # the per-epoch "validation" here is accuracy on the training grasps themselves
-        fitted = fit_members(
-            train_set,
-            [everything] * members,
-            [everything] * members,
-            setup.model,
-            tcfg,
-            device,
-            progress=progress_enabled(),
-        )
-        results = evaluate(fitted.predict(test_set.readings), test_set)
-        # the registered model is the ensemble of the round models (mean slip probability)
-        ensemble = fitted.log_proba(test_set.readings).exp().mean(0).argmax(-1)
-        for group, entry in evaluate(ensemble.unsqueeze(0), test_set).items():
-            results[group]["ensemble"] = {k: entry[k] for k in (*METRICS, "confusion")}
         loss, acc = fitted.history.train_loss.numpy(), fitted.history.val_acc.numpy()
 
         def series():
-            yield "model.depth", gen["depth"], 0
-            yield "graph.k", gen["k"], 0
+            yield "model.depth", conf["model"]["depth"], 0
+            yield "graph.k", conf["graph"]["k"], 0
             for group, entry in results.items():
                 for key in METRICS:
                     yield f"test/{group}/{key}", entry[key], 0
                     yield f"test/{group}/{key}_std", entry[f"{key}_std"], 0
                     yield f"test/{group}/{key}_ensemble", entry["ensemble"][key], 0
+                lo, hi = entry["ensemble"]["ci95"]["acc"]
+                yield f"test/{group}/acc_ensemble_ci_low", lo, 0
+                yield f"test/{group}/acc_ensemble_ci_high", hi, 0
+            for c in extra.get("selection", {}).get("candidates", []):
+                yield f"selection/{c['scaling']}/k{c['k']}/cv_session", c["cv_session"], 0
             for epoch in range(loss.shape[0]):
                 yield "train/loss", loss[epoch].mean(), epoch + 1
                 yield "train/acc", acc[epoch].mean(), epoch + 1
 
-        client = mlflow.MlflowClient()
         log_metric_series(client, run.info.run_id, series())
         model = None
-        if gen["register_model"]:
+        if extra.get("register"):
             with tempfile.TemporaryDirectory() as tmp:
                 model = log_and_register(fitted, setup.model, tmp)
             log.info(
@@ -108,30 +131,139 @@ def generalize(cfg: Any) -> dict[str, Any]:
                 model["version"],
                 model["alias_uri"],
             )
-        payload = {
+        entry = {
             "run_id": run.info.run_id,
-            "profile": tcfg.profile,
-            "models": members,
-            "epochs": tcfg.epochs,
-            "depth": int(gen["depth"]),
-            "k": int(gen["k"]),
+            "profile": setup.train.profile,
+            "models": fitted.model.num_members,
+            "seeds": fitted.model.num_members,
+            "epochs": setup.train.epochs,
+            "depth": int(conf["model"]["depth"]),
+            "k": int(conf["graph"]["k"]),
+            "scaling": fitted.scaling,
             "positive_class": "slip (1)",
             "model": model,
             "test": results,
+            **{k: v for k, v in extra.items() if k != "register"},
         }
         with tempfile.TemporaryDirectory() as tmp:
-            write_json(Path(tmp) / "test_metrics.json", payload)
+            write_json(Path(tmp) / "test_metrics.json", entry)
             client.log_artifacts(run.info.run_id, tmp)
-    out = Path(conf["pipeline"]["results_dir"]) / "generalization" / "metrics.json"
-    write_json(out, payload)
-    export_runs(mlflow.MlflowClient(), [payload["run_id"]], out.parent / FILENAME)
-    for group, entry in results.items():
-        log.info(
-            "%s: acc %.3f precision %.3f recall %.3f f1 %.3f",
-            group,
-            entry["acc"],
-            entry["precision"],
-            entry["recall"],
-            entry["f1"],
+    return entry
+
+
+def generalize(cfg: Any) -> dict[str, Any]:
+    """Select the champion, train it and the reproduction GCN, score them, log two MLflow runs.
+
+    Writes ``{results_dir}/generalization/``: ``metrics.json`` (both models; the champion's
+    selection), ``test_predictions.csv`` (per test grasp) and ``calibration_size.csv``.
+    """
+    import mlflow  # lazy: mlflow only when the stage runs
+
+    conf = resolve(cfg)
+    gen = conf["pipeline"]["generalization"]
+    conf["model"] = {**conf["model"], "depth": int(gen["depth"])}
+    seeds, n_boot = int(gen["seeds"]), int(gen["bootstrap"])
+    candidates = candidates_of(gen["candidates"])
+    reproduction = Candidate(str(conf["train"]["scaling"]), int(gen["k"]))
+    setup = prepare({**conf, "graph": {**conf["graph"], "k": reproduction.k}})
+    device = resolve_device(setup.train.device)
+    ks = sorted({c.k for c in candidates} | {reproduction.k})
+    train_sets = {k: load_graphs(k, "train", setup.graph.root) for k in ks}
+    test_sets = {k: load_graphs(k, "test", setup.graph.root) for k in ks}
+    log.info("champion: session CV of %d candidate recipes", len(candidates))
+    selection = select_recipe(
+        train_sets, candidates, setup.model, setup.train, device, int(gen["selection_rounds"])
+    )
+    champion = Candidate(selection["winner"]["scaling"], selection["winner"]["k"])
+    log.info("champion: %s (%s)", champion.name, selection["protocol"])
+    experiment_id = setup_experiment(setup.tracking)
+    client = mlflow.MlflowClient()
+    out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
+    entries, fits, frames = {}, {}, {}
+    for role, cand in (("reproduction", reproduction), ("champion", champion)):
+        run_conf = {
+            **conf,
+            "graph": {**conf["graph"], "k": cand.k},
+            "train": {**conf["train"], "scaling": cand.scaling},
+        }
+        if cand not in fits:
+            log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
+            fits[cand] = _train(train_sets[cand.k], setup, cand.scaling, seeds, device)
+        fitted = fits[cand]
+        results, p_slip, pred = score_members(fitted, test_sets[cand.k], n_boot, setup.train.seed)
+        frames[role] = (p_slip, pred)
+        extra: dict[str, Any] = {"role": role}
+        if role == "champion":
+            extra |= {"selection": selection, "register": bool(gen["register_model"])}
+        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}"
+        kind = "generalization" if role == "reproduction" else "champion"
+        entries[role] = _log_run(
+            client,
+            experiment_id,
+            name,
+            kind,
+            run_conf,
+            setup,
+            train_sets[cand.k],
+            fitted,
+            results,
+            extra,
         )
+        for group in ("palm_down", "palm_45", "palm_side", "all"):
+            e = results[group]["ensemble"]
+            log.info(
+                "%s %s: ensemble acc %.3f [%.3f, %.3f]; seeds %.3f +- %.3f (n = %d seeds)",
+                role,
+                group,
+                e["acc"],
+                *e["ci95"]["acc"],
+                results[group]["acc"],
+                results[group]["acc_std"],
+                seeds,
+            )
+    test = test_sets[champion.k]
+    _write_predictions(out_dir / PREDICTIONS, test, frames)
+    rows = calibration_curve(
+        fits[champion],
+        test,
+        list(gen["calibration_sizes"]),
+        int(gen["calibration_draws"]),
+        setup.train.seed,
+    )
+    _write_csv(out_dir / CALIBRATION, rows, ("n", "draw", "orientation", "acc"))
+    payload = {
+        "profile": setup.train.profile,
+        "seeds": seeds,
+        "epochs": setup.train.epochs,
+        "depth": int(gen["depth"]),
+        "positive_class": "slip (1)",
+        "selection": selection,
+        "champion": entries["champion"],
+        "reproduction": entries["reproduction"],
+    }
+    write_json(out_dir / "metrics.json", payload)
+    run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
+    export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def _write_csv(path: Path, rows: Any, columns: tuple[str, ...]) -> None:
+    import pandas as pd  # lazy: pandas only for the stage's tables
+
+    with atomic_path(path) as tmp:
+        pd.DataFrame(rows, columns=list(columns)).to_csv(tmp, index=False)
+
+
+def _write_predictions(path: Path, test: TactileGraphs, frames: dict[str, Any]) -> None:
+    """Per test grasp: truth, the champion's ensemble ``p_slip``/``pred``, the reproduction's."""
+    columns = {
+        "grasp": np.arange(len(test)),
+        "orientation": np.asarray(test.orientations),
+        "object": np.asarray(test.objects),
+        "slipped": test.labels.numpy(),
+        "p_slip": frames["champion"][0],
+        "pred": frames["champion"][1],
+        "p:reproduction": frames["reproduction"][0],
+        "pred:reproduction": frames["reproduction"][1],
+    }
+    _write_csv(path, columns, tuple(columns))

@@ -51,15 +51,8 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
             "parent_run_id": meta["parent_run_id"],
         }
     gen_meta = read_json(results / "generalization" / "metrics.json", "generalization")
-    try:
-        run = client.get_run(gen_meta["run_id"])
-    except Exception as exc:
-        raise missing_run(client, gen_meta["run_id"], "generalization", "generalization") from exc
-    if run.info.status != "FINISHED":
-        raise MissingRunError(
-            f"generalization run {run.info.run_id} is {run.info.status}, not FINISHED: rerun "
-            "`dvc repro -f generalization`"
-        )
+    run = _finished_run(client, gen_meta["reproduction"]["run_id"])
+    champion = _finished_run(client, gen_meta["champion"]["run_id"])
     test: dict[str, dict[str, Any]] = {}
     for group in (*paper.GENERALIZATION, "all"):
         entry = {}
@@ -70,10 +63,7 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
                     raise MissingRunError(f"MLflow run {run.info.run_id} lacks metric {metric}")
                 entry[name] = run.data.metrics[metric]
         test[group] = entry
-    with tempfile.TemporaryDirectory() as tmp:
-        art = json.loads(
-            Path(client.download_artifacts(run.info.run_id, "test_metrics.json", tmp)).read_text()
-        )
+    art = _test_metrics(client, run.info.run_id)
     for group, entry in test.items():
         entry["n"] = art["test"][group]["n"]
         entry["confusion"] = art["test"][group]["confusion"]
@@ -93,8 +83,33 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
             "models": art["models"],
             "depth": art["depth"],
             "k": art["k"],
+            "scaling": art["scaling"],
+            "seeds": art["seeds"],
+            "ensemble": {g: art["test"][g]["ensemble"] for g in test},
+            "acc_per_seed": {g: art["test"][g]["acc_per_seed"] for g in test},
+            # the registered model, its recipe chosen by leave-one-session-out validation
+            "champion": _test_metrics(client, champion.info.run_id),
         },
     }
+
+
+def _finished_run(client: Any, run_id: str) -> Any:
+    try:
+        run = client.get_run(run_id)
+    except Exception as exc:
+        raise missing_run(client, run_id, "generalization", "generalization") from exc
+    if run.info.status != "FINISHED":
+        raise MissingRunError(
+            f"generalization run {run.info.run_id} is {run.info.status}, not FINISHED: rerun "
+            "`dvc repro -f generalization`"
+        )
+    return run
+
+
+def _test_metrics(client: Any, run_id: str) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = client.download_artifacts(run_id, "test_metrics.json", tmp)
+        return json.loads(Path(path).read_text())
 
 
 def load_details(client: Any, parent_run_id: str) -> dict[str, Any]:

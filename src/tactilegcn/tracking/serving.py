@@ -9,6 +9,14 @@ project's data folder nor its config.
 Input: a table with the dataset's 72 reading columns ``ff_biotac_1 .. ff_biotac_24,
 mf_biotac_1 .. mf_biotac_24, th_biotac_1 .. th_biotac_24`` (integers in 0..4095; other columns
 are ignored). Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
+
+A model trained with a per-session scaling (``per_session``, ``per_session_grasp``) standardises
+the readings of a recording session by statistics of that session's own unlabeled grasps
+(:func:`tactilegcn.training.scaling.session_stats`, at least
+:data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS` grasps). Give them as the MLflow
+params ``session_mean`` and ``session_std`` (72 values each, in column order:
+:func:`calibration_params`); without them the input table itself is taken as one session and
+calibrates itself, so it needs at least that many rows. Models of other scalings ignore both.
 """
 
 from __future__ import annotations
@@ -121,21 +129,42 @@ class Predictor:
 
         return cls(torch.load(path, map_location="cpu", weights_only=True))
 
-    def p_slip(self, readings: np.ndarray) -> np.ndarray:
-        """Ensemble slip probability for raw readings [N, 24, 3]."""
+    def p_slip(
+        self, readings: np.ndarray, calibration: tuple[Any, Any] | None = None
+    ) -> np.ndarray:
+        """Ensemble slip probability for raw readings [N, 24, 3].
+
+        ``calibration``: a session's (mean, std) [24, 3] for the per-session scalings; None
+        takes ``readings`` as one session calibrating itself.
+        """
         torch = self._torch
-        from tactilegcn.training.scaling import grasp_features  # lazy: as in __init__
+        from tactilegcn.training.scaling import (  # lazy: as in __init__
+            grasp_features,
+            needs_sessions,
+            session_stats,
+        )
 
         with torch.no_grad():
-            feats = grasp_features(torch.as_tensor(readings), self.scaling)
+            readings = torch.as_tensor(readings)
+            if needs_sessions(self.scaling) and calibration is None:
+                try:
+                    calibration = session_stats(readings)
+                except ValueError as exc:
+                    raise InputError(
+                        f"this model calibrates each recording session on its own grasps: {exc} "
+                        "(give a calibration set of the session: tactilegcn predict --calibrate)"
+                    ) from None
+            feats = grasp_features(readings, self.scaling, calibration=calibration)
             x = (feats.unsqueeze(0) - self.shift) * self.factor
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
 
-    def predict_frame(self, frame: Any, source: str = "input") -> Any:
+    def predict_frame(
+        self, frame: Any, source: str = "input", params: Mapping[str, Any] | None = None
+    ) -> Any:
         import pandas as pd  # lazy: pandas only for tables
 
-        p = self.p_slip(readings_from_frame(frame, source))
+        p = self.p_slip(readings_from_frame(frame, source), _calibration_from(params))
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
@@ -149,18 +178,55 @@ def _python_model_class():
             self._predictor = Predictor.load(context.artifacts["bundle"])
 
         def predict(self, context, model_input, params=None):
-            return self._predictor.predict_frame(model_input)
+            return self._predictor.predict_frame(model_input, params=params)
 
     return StabilityModel
 
 
+def calibration_params(readings: np.ndarray, source: str = "calibration") -> dict[str, list]:
+    """The MLflow params ``session_mean`` / ``session_std`` of a session's raw readings [N, 24, 3].
+
+    Raises:
+        InputError: fewer than ``MIN_SESSION_GRASPS`` grasps (names ``source``).
+    """
+    from tactilegcn.training.scaling import session_stats  # lazy: torch only when calibrating
+
+    try:
+        mean, std = session_stats(readings)
+    except ValueError as exc:
+        raise InputError(f"{source}: {exc}") from None
+    return {  # column order: ff 1..24, mf 1..24, th 1..24
+        "session_mean": mean.T.reshape(-1).tolist(),
+        "session_std": std.T.reshape(-1).tolist(),
+    }
+
+
+def _calibration_from(params: Mapping[str, Any] | None) -> tuple[Any, Any] | None:
+    mean = list((params or {}).get("session_mean") or [])  # the signature's default: []
+    std = list((params or {}).get("session_std") or [])
+    if not mean and not std:
+        return None
+    n = len(COLUMNS)
+    if len(mean) != n or len(std) != n:
+        raise InputError(f"params session_mean and session_std need {n} values each (column order)")
+    if not all(np.isfinite(std)) or min(std) <= 0:
+        raise InputError("params session_std: every value must be finite and > 0")
+    return (
+        np.asarray(mean, dtype=float).reshape(3, 24).T.copy(),
+        np.asarray(std, dtype=float).reshape(3, 24).T.copy(),
+    )
+
+
 def signature():
     from mlflow.models import ModelSignature  # lazy: mlflow only here
-    from mlflow.types import ColSpec, Schema
+    from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
     return ModelSignature(
         inputs=Schema([ColSpec("long", c) for c in COLUMNS]),
         outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
+        params=ParamSchema(
+            [ParamSpec(name, "double", [], (-1,)) for name in ("session_mean", "session_std")]
+        ),
     )
 
 
@@ -212,21 +278,37 @@ def log_and_register(
     }
 
 
-def predict_csv(model_uri: str, input_path: str, output_path: str | None) -> dict[str, Any]:
+def _read_csv(path: str) -> tuple[Any, str]:
+    import pandas as pd  # lazy: pandas only for tables
+
+    source = "stdin" if path == "-" else path
+    try:
+        return pd.read_csv(sys.stdin if path == "-" else path), source
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{source}: cannot read a CSV: {exc}") from None
+
+
+def predict_csv(
+    model_uri: str, input_path: str, output_path: str | None, calibrate: str | None = None
+) -> dict[str, Any]:
     """``tactilegcn predict``: score a CSV (``-`` for stdin) with an MLflow model URI.
 
     Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
     stdout when None). When the input has ``slipped``, returns (and the CLI prints) accuracy.
+    ``calibrate``: a CSV of unlabeled grasps of the input's recording session (at least
+    ``MIN_SESSION_GRASPS`` rows), whose statistics calibrate a per-session model; without it
+    such a model calibrates on the input itself. Every input is checked before anything is
+    loaded or written.
     """
     import mlflow  # lazy: mlflow, pandas: only when predicting
     import pandas as pd
 
-    source = "stdin" if input_path == "-" else input_path
-    try:
-        frame = pd.read_csv(sys.stdin if input_path == "-" else input_path)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"{source}: cannot read a CSV: {exc}") from None
+    frame, source = _read_csv(input_path)
     readings_from_frame(frame, source)  # clear errors before loading or writing anything
+    params = None
+    if calibrate is not None:
+        cal_frame, cal_source = _read_csv(calibrate)
+        params = calibration_params(readings_from_frame(cal_frame, cal_source), cal_source)
     truth = None
     if "slipped" in frame.columns:
         truth = pd.to_numeric(frame["slipped"], errors="coerce").to_numpy()
@@ -234,7 +316,7 @@ def predict_csv(model_uri: str, input_path: str, output_path: str | None) -> dic
             i = int(np.flatnonzero(~np.isin(truth, (0, 1)))[0])
             raise InputError(f"{source}: row {i + 1}, column slipped: expected 0 or 1")
     model = mlflow.pyfunc.load_model(model_uri)
-    pred = model.predict(frame[list(COLUMNS)].astype("int64"))
+    pred = model.predict(frame[list(COLUMNS)].astype("int64"), params=params)
     out = frame.copy()
     out["p_slip"] = np.asarray(pred["p_slip"], dtype=float)
     out["label"] = np.asarray(pred["label"], dtype=np.int64)

@@ -1,0 +1,128 @@
+"""The champion's recipe, chosen by leave-one-session-out validation, and its calibration curve.
+
+The test files were recorded in other sessions than the training files, and the sensor's
+electrode baselines moved between sessions; a validation that keeps every session on both sides
+(random or object-grouped folds) cannot see that shift. Leave-one-session-out validation
+(``train.cv=session``: train on two training files, validate on the third) can, so the champion's
+recipe — scaling and graph — is the candidate with the highest mean final validation accuracy
+over the held-out sessions (:func:`select_recipe`; ties go to the earlier candidate). Nothing
+about the test sets is used.
+
+:func:`calibration_curve` measures how many unlabeled grasps a new session needs: each test file
+calibrated by ``n`` of its own grasps drawn at random, several draws per ``n``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from tactilegcn.config.views import ModelConfig, TrainConfig
+from tactilegcn.data.graphs import TactileGraphs
+from tactilegcn.training.cv import FittedMembers, cross_validate_group
+from tactilegcn.training.scaling import check_method, needs_sessions, session_stats
+
+log = logging.getLogger(__name__)
+
+SELECTION_RULE = (
+    "the candidate (scaling x graph k) with the highest mean final-epoch validation accuracy "
+    "over leave-one-session-out folds (train on two training files, validate on the third; "
+    "train.cv=session), ties to the earlier candidate; the test sets are never used"
+)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    scaling: str
+    k: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.scaling} k={self.k}"
+
+
+def candidates_of(spec: Mapping[str, Any]) -> list[Candidate]:
+    """``pipeline.generalization.candidates`` ({scaling: [...], k: [...]}), scaling-major."""
+    return [Candidate(check_method(str(s)), int(k)) for s in spec["scaling"] for k in spec["k"]]
+
+
+def select_recipe(
+    train_sets: Mapping[int, TactileGraphs],
+    candidates: Sequence[Candidate],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
+    device: torch.device,
+    rounds: int,
+) -> dict[str, Any]:
+    """Session-CV every candidate (one stack per scaling, its k's as blocks); the winner.
+
+    Returns ``{"protocol": "session", "rule", "rounds", "winner": {scaling, k}, "candidates":
+    [{scaling, k, cv_session, cv_session_folds, sessions, best_epoch_acc}]}`` in candidate order.
+    """
+    cfg = replace(train_cfg, cv="session", rounds=rounds)
+    scored: dict[Candidate, dict[str, Any]] = {}
+    for scaling in dict.fromkeys(c.scaling for c in candidates):
+        ks = [c.k for c in candidates if c.scaling == scaling]
+        results = cross_validate_group(
+            [train_sets[k] for k in ks], model_cfg, replace(cfg, scaling=scaling), device
+        )
+        for k, result in zip(ks, results, strict=True):
+            final = result.history.val_acc[-1].double().numpy()
+            held = [train_sets[k].sessions[int(f.val_idx[0])] for f in result.folds]
+            scored[Candidate(scaling, k)] = {
+                "scaling": scaling,
+                "k": k,
+                "cv_session": float(final.mean()),
+                "cv_session_folds": [float(a) for a in final],
+                "sessions": held,
+                "collapsed": int(result.collapsed.sum()),
+            }
+            log.info("selection: %s k=%d: session CV %.4f", scaling, k, final.mean())
+    table = [scored[c] for c in candidates]
+    best = max(range(len(table)), key=lambda i: (table[i]["cv_session"], -i))
+    return {
+        "protocol": "session",
+        "rule": SELECTION_RULE,
+        "rounds": rounds,
+        "winner": {"scaling": table[best]["scaling"], "k": table[best]["k"]},
+        "candidates": table,
+    }
+
+
+def calibration_curve(
+    fitted: FittedMembers,
+    test: TactileGraphs,
+    sizes: Sequence[int | str],
+    draws: int,
+    seed: int,
+) -> list[dict[str, Any]]:
+    """Ensemble accuracy on each test file calibrated by ``n`` random grasps of that file.
+
+    ``sizes``: numbers of calibration grasps, or ``"all"`` (the whole file, one draw). Rows
+    ``{n, draw, orientation, acc}``; empty when the model's scaling is not per-session.
+    """
+    if not needs_sessions(fitted.scaling):
+        return []
+    rng = np.random.default_rng(seed)
+    sessions = np.asarray(test.sessions)
+    labels = test.labels.numpy()
+    rows = []
+    for name in dict.fromkeys(sessions.tolist()):
+        idx = np.flatnonzero(sessions == name)
+        readings = test.readings[idx]
+        for n in sizes:
+            if n == "all":
+                picks = [None]
+            else:
+                picks = [rng.choice(len(idx), int(n), replace=False) for _ in range(draws)]
+            for draw, pick in enumerate(picks):
+                cal = session_stats(readings if pick is None else readings[pick])
+                proba = fitted.log_proba(readings, calibration=cal).exp().mean(0)
+                acc = float((proba.argmax(-1).numpy() == labels[idx]).mean())
+                rows.append({"n": str(n), "draw": draw, "orientation": name, "acc": acc})
+    return rows
