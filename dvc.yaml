@@ -210,6 +210,7 @@ stages:
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -270,6 +271,7 @@ stages:
       - src/tactilegcn/evaluation/classical.py
       - src/tactilegcn/evaluation/gcn_baselines.py
       - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py

@@ -24,6 +24,7 @@ class Data:
     test_readings: torch.Tensor
     test_labels: np.ndarray
     test_orientations: np.ndarray
+    test_objects: np.ndarray
 
 
 def load_data(graph_root: str | Path) -> Data:
@@ -36,6 +37,7 @@ def load_data(graph_root: str | Path) -> Data:
         test.readings,
         test.labels.numpy(),
         np.asarray(test.orientations),
+        np.asarray(test.objects),
     )
 
 

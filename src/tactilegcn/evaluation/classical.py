@@ -159,7 +159,12 @@ def run_classical(
         i += len(folds)
     test_pred = preds[i]
     out["test"] = test_scores(
-        data.test_labels, test_pred, data.test_orientations, int(b["bootstrap"]), seed
+        data.test_labels,
+        test_pred,
+        data.test_orientations,
+        data.test_objects,
+        int(b["bootstrap"]),
+        seed,
     )
     out["cross_orientation"] = {
         o: float((preds[i + 1 + j] == data.test_labels[te]).mean())

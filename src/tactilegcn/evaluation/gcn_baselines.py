@@ -112,7 +112,9 @@ def run_gcn(
     seed_preds = test_members.argmax(-1)
     ensemble = test_members.mean(0).argmax(-1)
     n_boot = int(b["bootstrap"])
-    out["test"] = test_scores(data.test_labels, ensemble, data.test_orientations, n_boot, seed)
+    out["test"] = test_scores(
+        data.test_labels, ensemble, data.test_orientations, data.test_objects, n_boot, seed
+    )
     out["test_per_model"] = {
         g: [
             float((p[mask] == data.test_labels[mask]).mean())

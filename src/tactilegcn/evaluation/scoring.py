@@ -1,5 +1,5 @@
 """Scoring predictions on the test sets: metrics with slip as the positive class, per orientation,
-with percentile-bootstrap intervals."""
+with percentile-bootstrap intervals (over test objects: :mod:`tactilegcn.evaluation.stats`)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from sklearn.metrics import accuracy_score, confusion_matrix, precision_recall_f
 
 from tactilegcn.config.views import ORIENTATIONS, TEST_GROUPS
 from tactilegcn.data.graphs import TactileGraphs
+from tactilegcn.evaluation.stats import object_bootstrap_ci
 
 POSITIVE_LABEL = 1  # slip: a missed slip is the costly error for a robot
 METRICS = ("acc", "precision", "recall", "f1")
@@ -80,13 +81,26 @@ def group_mask(orientations: np.ndarray, group: str) -> np.ndarray:
 
 
 def test_scores(
-    y_true: np.ndarray, y_pred: np.ndarray, orientations: np.ndarray, n_boot: int, seed: int
+    y_true: np.ndarray,
+    y_pred: np.ndarray,
+    orientations: np.ndarray,
+    objects: np.ndarray,
+    n_boot: int,
+    seed: int,
 ) -> dict[str, dict[str, Any]]:
-    """Per test orientation and over all grasps: metrics, confusion matrix, bootstrap CIs."""
+    """Per test orientation and over all grasps: metrics, confusion matrix, bootstrap CIs.
+
+    95 % intervals: bootstrap over test objects within each orientation, n = 10 objects per
+    orientation (:func:`~tactilegcn.evaluation.stats.object_bootstrap_ci`): a grasp-level
+    bootstrap would treat the grasps of one object as independent and give too narrow intervals.
+    """
+    orientations, objects = np.asarray(orientations), np.asarray(objects)
     out = {}
     for group in TEST_GROUPS:
         mask = group_mask(orientations, group)
         entry: dict[str, Any] = {"n": int(mask.sum()), **score(y_true[mask], y_pred[mask])}
-        entry["ci95"] = bootstrap_ci(y_true[mask], y_pred[mask], n_boot, seed)
+        entry["ci95"] = object_bootstrap_ci(
+            y_true[mask], y_pred[mask], objects[mask], orientations[mask], n_boot, seed
+        )
         out[group] = entry
     return out
