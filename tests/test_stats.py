@@ -116,7 +116,8 @@ def test_paired_folds_against_scipy_and_a_hand_sign_test():
     assert res["t_p"] == pytest.approx(st.ttest_rel(a, b).pvalue)
     assert res["sign_p"] == pytest.approx(10 / 16)  # 2 * P(X >= 3), X ~ Bin(4, 1/2)
     same = paired_folds(a, a)
-    assert same["sign_p"] == 1.0 and np.isnan(same["t_p"])
+    assert same["sign_p"] == 1.0 and same["t_p"] == 1.0
+    assert paired_folds([1.0, 0.75, 0.5], [0.5, 0.25, 0.0])["t_p"] == 0.0  # every fold +0.5
     with pytest.raises(ValueError, match="equal-length"):
         paired_folds(a, b[:3])
 

@@ -129,8 +129,9 @@ def paired_folds(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
     """Two configurations' accuracies on the same folds (fold i of ``a`` is fold i of ``b``).
 
     Returns the mean and SD of the differences a - b, n, wins/losses/ties of a, the paired
-    t-test's p (NaN when every difference is the same) and the sign test's p (exact binomial
-    on wins against losses, ties dropped; 1 when every fold ties).
+    t-test's p and the sign test's p (exact binomial on wins against losses, ties dropped; 1
+    when every fold ties). Where every difference is the same, scipy's t is undefined; its
+    limit is taken: p = 1 when they are all 0, p = 0 otherwise (t grows without bound).
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.shape != b.shape or a.ndim != 1:
@@ -139,7 +140,12 @@ def paired_folds(a: Sequence[float], b: Sequence[float]) -> dict[str, Any]:
         )
     d = a - b
     wins, losses = int((d > 0).sum()), int((d < 0).sum())
-    t_p = float(st.ttest_rel(a, b).pvalue) if len(d) > 1 and np.ptp(d) > 0 else float("nan")
+    if len(d) < 2:
+        t_p = float("nan")
+    elif np.ptp(d) == 0:
+        t_p = 1.0 if d[0] == 0 else 0.0
+    else:
+        t_p = float(st.ttest_rel(a, b).pvalue)
     sign_p = float(st.binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else 1.0
     return {
         "diff": float(d.mean()),
