@@ -463,6 +463,8 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
@@ -476,6 +478,7 @@ stages:
       - src/tactilegcn/report/sections.py
       - src/tactilegcn/report/sections_beyond.py
       - src/tactilegcn/report/tables.py
+      - src/tactilegcn/report/verdicts.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/runs.py

@@ -172,6 +172,7 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
     assert list(frame["method"])[:3] == ["logreg", "gcn_no_edges", "gcn"]
     text = "\n".join(baselines_section(loaded, frame))
     assert "Does the graph help?" in text and loaded.parent_run_id in text
+    assert "Not available (run the baselines stage)" in text  # no test_predictions.csv yet
 
 
 def test_report_names_a_missing_baselines_run(tmp_path, project_params):

@@ -15,7 +15,7 @@ ACC = {1: 0.81, 2: 0.83, 5: 0.86}  # made-up accuracies for the store
 COLLAPSED = {(2, 0): 1}  # made-up: one of depth 2's five fold-models collapsed
 
 
-def log_configuration(client, exp, parent, depth, k, acc):
+def log_configuration(client, exp, parent, depth, k, acc, folds_dir):
     run = client.create_run(
         exp,
         run_name=f"depth{depth}-k{k}",
@@ -37,8 +37,23 @@ def log_configuration(client, exp, parent, depth, k, acc):
         "val/members": 5,
     }.items():
         client.log_metric(run.info.run_id, key, value)
+    rows = ["round,fold,val_acc_best,val_acc_final"] + [
+        f"0,{f},{a + 0.02:.6f},{a:.6f}" for f, a in enumerate(fold_accuracies(depth, k, acc))
+    ]
+    folds = folds_dir / f"folds-{run.info.run_id}" / "folds.csv"
+    folds.parent.mkdir(parents=True)
+    folds.write_text("\n".join(rows) + "\n")
+    client.log_artifact(run.info.run_id, str(folds))
     client.set_terminated(run.info.run_id)
     return run.info.run_id
+
+
+def fold_accuracies(depth, k, acc):
+    """Made-up final accuracies of 1 round x 5 fold-models: acc + offsets of SD 0.01 (-2..2 x
+    0.01 / sqrt(2.5)), in an order that differs between configurations."""
+    offsets = [o * 0.01 / 2.5**0.5 for o in (-2, -1, 0, 1, 2)]
+    shift = (depth + k) % 5
+    return [acc + o for o in offsets[shift:] + offsets[:shift]]
 
 
 # the made-up search's winner, which the params of the made-up pipeline run use
@@ -103,7 +118,8 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     for name, configs in (("depth", [(1, 0), (2, 0), (5, 0)]), ("connectivity", [(5, 0), (5, 1)])):
         parent = client.create_run(exp, tags={"tactilegcn.kind": "sweep"}).info.run_id
         ids[name] = [
-            log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k) for d, k in configs
+            log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k, tmp_path)
+            for d, k in configs
         ]
         write_sweep_summary(client, parent, name, "ci", results / f"sweep_{name}")
         client.set_terminated(parent)  # the report uses FINISHED runs only
@@ -168,9 +184,27 @@ def test_report_renders_from_mlflow(store):
     assert headline["test_accuracy"]["palm_45"] == {"paper": 0.774, "ours": pytest.approx(0.72)}
     readme = (out / "README.md").read_text()
     assert "profile: **ci**" in readme and "Warning:** profile `ci`" in readme
-    assert "| 5 | 32 | 0.927 | 0.880 | 0.010 | 0.860 | 0.015 | 0 | 5 |" in readme
-    assert "| 2 | 8 | 0.862 | 0.850 | 0.010 | 0.830 | 0.015 | 1 | 5 |" in readme
+    assert "| 5 | 32 | 0.927 | 0.880 | 0.010 | 0.860 | 0.010 | 0 | 5 |" in readme
+    assert "| 2 | 8 | 0.862 | 0.850 | 0.010 | 0.830 | 0.010 | 1 | 5 |" in readme
     assert "Identical to the paper's table." in readme
+    # the sweeps' verdicts, each with its test, n and p (expected: scipy on the made-up folds)
+    from scipy import stats as st
+
+    anova = st.f_oneway(*(fold_accuracies(d, 0, ACC[d]) for d in ACC))
+    assert f"(n = 5 per depth): F = {anova.statistic:.2f}" in readme
+    best = headline["best_depth_by_final"]
+    assert best["p"] == pytest.approx(anova.pvalue, rel=1e-3) and best["n_per_depth"] == 5
+    assert best["optimum"] == 5 and best["depths_within_noise_of_best"] == [5]
+    assert readme.count("`_std`: SD over n = 5 fold-models (1 round(s) × 5 folds).") == 2
+    t = st.ttest_rel(fold_accuracies(5, 1, 0.76), fold_accuracies(5, 0, 0.86))
+    assert "k = 1 is higher on 0 of 5 folds (0 ties)" in readme
+    assert (
+        "k = 0 (hand-made) beats k = 1 by 0.100 (paired t-test over the same folds, n = 5, "
+        f"p = {t.pvalue:.1e})." in readme
+    )
+    assert "≈ 2.3–3.0 h per configuration" in readme and "about 4 h" not in readme
+    assert "per-grasp inputs: 1 of 2" in readme  # lr 0.01 + Glorot in the made-up search
+    assert "so the paper likely selects the epoch on the test set" in readme
     assert json.loads((out / "metrics.json").read_text()) == headline
     assert headline["collapsed"] == {"sweep_depth": 1, "sweep_connectivity": 0}
     # the frozen stages' sections, from their committed summaries

@@ -5,7 +5,8 @@ and the frozen stages' summaries (:mod:`tactilegcn.report.frozen`), writes the t
 (:mod:`tactilegcn.report.tables`, :mod:`tactilegcn.report.frames`) and figures
 (:mod:`tactilegcn.report.figures_graphs`, :mod:`tactilegcn.report.figures_results`), then the
 headline metrics and the README (:mod:`tactilegcn.report.sections`,
-:mod:`tactilegcn.report.sections_beyond`). A run that is not in the store stops the report, before
+:mod:`tactilegcn.report.sections_beyond`), whose claims carry their tests
+(:mod:`tactilegcn.report.verdicts`). A run that is not in the store stops the report, before
 anything is written, with a message naming it.
 """
 
@@ -53,6 +54,15 @@ from tactilegcn.report.tables import (
     taxel_table,
     write_table,
 )
+from tactilegcn.report.verdicts import (
+    depth_optimum,
+    depth_sentences,
+    fold_spread,
+    k1_sentence,
+    k1_vs_k0,
+    load_predictions,
+    spread_label,
+)
 from tactilegcn.tracking.runs import git_commit
 from tactilegcn.tracking.summaries import write_json
 
@@ -75,8 +85,11 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     mismatches = dataset_mismatches(dataset)
     write_table(dataset, tables / "dataset", index=True)
     write_table(taxel_table(), tables / "taxel_coordinates", digits=9)
-    depth = depth_table(found["sweeps"]["sweep_depth"]["points"])
-    conn = connectivity_table(found["sweeps"]["sweep_connectivity"]["points"])
+    # the sweeps' spread over their fold-models (the runs log the SD of the round means)
+    depth_points = fold_spread(found["sweeps"]["sweep_depth"]["points"])
+    conn_points = fold_spread(found["sweeps"]["sweep_connectivity"]["points"])
+    depth = depth_table(depth_points)
+    conn = connectivity_table(conn_points)
     gen = generalization_table(found["generalization"]["test"])
     write_table(depth, tables / "depth_sweep")
     write_table(conn, tables / "connectivity_sweep")
@@ -96,12 +109,8 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             figures / f"sample_graphs_{name}.png",
             title=f"{first.orientation}, row {n + 1}: {grasps.objects[n]} ({name})",
         )
-    plot_accuracy_vs_depth(
-        found["sweeps"]["sweep_depth"]["points"], figures / "accuracy_vs_depth.png"
-    )
-    plot_accuracy_vs_k(
-        found["sweeps"]["sweep_connectivity"]["points"], figures / "accuracy_vs_k.png"
-    )
+    plot_accuracy_vs_depth(depth_points, figures / "accuracy_vs_depth.png")
+    plot_accuracy_vs_k(conn_points, figures / "accuracy_vs_k.png")
 
     if search is not None:
         write_table(recipe_table(search.ranked), tables / "recipe_search")
@@ -160,10 +169,18 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             method: baselines.metrics[method]["test/all/acc"] for method in baselines.run_ids
         }
     write_json(out / "metrics.json", headline)
+    rounds = int(params["train"]["rounds"])
     sections = {
         "baselines": baselines_section(
-            baselines, base_frame, None if baselines is None else baseline_drift(data)
+            baselines,
+            base_frame,
+            None if baselines is None else baseline_drift(data),
+            predictions=load_predictions(results_dir),
+            seed=int(params["train"]["seed"]),
         ),
+        "spread": spread_label(found["sweeps"]["sweep_depth"]["points"], rounds),
+        "depth_verdict": depth_sentences(depth_optimum(found["sweeps"]["sweep_depth"]["points"])),
+        "k_verdict": k1_sentence(k1_vs_k0(found["sweeps"]["sweep_connectivity"]["points"])),
         "recipe": recipe_section(search, params["train"]),
         "authors": authors_section(authors),
         "differences": differences_section(found, search, authors, params["train"]),
@@ -182,7 +199,7 @@ def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[st
     ref = next((p for p in conn_points if p["depth"] == 5 and p["k"] == 0), None) or next(
         (p for p in depth_points if p["depth"] == 5 and p["k"] == 0), None
     )
-    best = max(depth_points, key=lambda p: p["acc_final"])
+    optimum = depth_optimum(depth_points)
     test = found["generalization"]["test"]
     return {
         "profile": found["profile"],
@@ -194,7 +211,17 @@ def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[st
             "val_acc_best_epoch": ref["acc_best_epoch"],
             "val_acc_final": ref["acc_final"],
         },
-        "best_depth_by_final": {"depth": best["depth"], "val_acc_final": best["acc_final"]},
+        # a depth is named only when the ANOVA over depths says the curve is not flat
+        "best_depth_by_final": None
+        if optimum is None
+        else {
+            "test": "one-way ANOVA over depths, fold-models' final validation accuracy",
+            "F": optimum["F"],
+            "p": optimum["p"],
+            "n_per_depth": optimum["n_per_depth"],
+            "optimum": optimum["optimum"],
+            "depths_within_noise_of_best": optimum["within_noise"],
+        },
         "test_accuracy": {
             name: {"paper": paper.GENERALIZATION[name].accuracy, "ours": test[name]["acc"]}
             for name in paper.GENERALIZATION

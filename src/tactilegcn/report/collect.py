@@ -9,6 +9,7 @@ details) is read from the MLflow store; a run that is not there raises
 
 from __future__ import annotations
 
+import csv
 import json
 import tempfile
 from collections.abc import Mapping
@@ -40,6 +41,8 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
     for stage in ("sweep_depth", "sweep_connectivity"):
         meta = read_json(results / stage / "metrics.json", stage)
         points = sweep_points(child_runs(client, meta["parent_run_id"], require_finished=True))
+        for point in points:
+            point.update(fold_accuracies(client, point["run_id"]))
         if len(points) != meta["runs"]:
             raise MissingRunError(
                 f"{stage}: MLflow holds {len(points)} run(s) under parent {meta['parent_run_id']}, "
@@ -94,6 +97,29 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
             "depth": art["depth"],
             "k": art["k"],
         },
+    }
+
+
+FOLDS_ARTIFACT = "folds.csv"  # one row per fold-model: round, fold, val_acc_best, val_acc_final
+
+
+def fold_accuracies(client: Any, run_id: str) -> dict[str, list[float]]:
+    """A configuration run's per-fold-model validation accuracies, in (round, fold) order.
+
+    ``fold_final`` and ``fold_best`` (final and best epoch) and ``fold_round`` (each fold-model's
+    round), from the run's ``folds.csv`` artifact; empty when the run has none (then the report
+    can only give the spread of the round means).
+    """
+    if FOLDS_ARTIFACT not in {a.path for a in client.list_artifacts(run_id)}:
+        return {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(client.download_artifacts(run_id, FOLDS_ARTIFACT, tmp))
+        with path.open(newline="") as fh:
+            rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["round"]), int(r["fold"])))
+    return {
+        "fold_round": [int(r["round"]) for r in rows],
+        "fold_best": [float(r["val_acc_best"]) for r in rows],
+        "fold_final": [float(r["val_acc_final"]) for r in rows],
     }
 
 

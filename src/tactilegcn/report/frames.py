@@ -10,10 +10,11 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.config.views import TEST_GROUPS
 from tactilegcn.report import paper
 
-# the baselines stage's test groups (each orientation's test file, then all of them)
+# the baselines stage's test groups in the report's order (the paper's: palm_down, palm_45,
+# palm_side), then all of them
+REPORT_GROUPS = (*paper.GENERALIZATION, "all")
 
 # test grasps per orientation, from the paper's dataset table (the size weights of its test_all)
 PAPER_TEST_N = {
@@ -33,7 +34,7 @@ def baselines_frame(b: Any) -> pd.DataFrame:
             "cv_random": m["cv_random"],
             "cv_grouped": m["cv_grouped"],
         }
-        for g in TEST_GROUPS:
+        for g in REPORT_GROUPS:
             row[f"test_{g}"] = m[f"test/{g}/acc"]
         row["test_all_ci95"] = f"{m['test/all/acc_ci_low']:.3f}-{m['test/all/acc_ci_high']:.3f}"
         rows.append(row)
@@ -42,7 +43,7 @@ def baselines_frame(b: Any) -> pd.DataFrame:
     )
     rows.append(
         {
-            "method": "paper (GCN, best epoch; test epoch chosen on the test set)",
+            "method": "paper (GCN, best epoch; test epoch likely chosen on the test set)",
             "scaling": "-",
             "chosen": "-",
             "cv_random": paper.BEST_VALIDATION_ACC,
@@ -61,7 +62,7 @@ def baselines_test_frame(b: Any) -> pd.DataFrame:
     rows = []
     for method in b.run_ids:
         m = b.metrics[method]
-        for g in TEST_GROUPS:
+        for g in REPORT_GROUPS:
             row = {"method": method, "test": g}
             for key in ("acc", "precision", "recall", "f1"):
                 row[key] = m[f"test/{g}/{key}"]

@@ -16,6 +16,26 @@ from tactilegcn.report.frozen import AuthorsResults, SearchResults, recipe_misma
 from tactilegcn.report.tables import authors_table, factor_table, recipe_table, to_markdown
 from tactilegcn.tracking.trials import RECIPE_BUDGET_S
 
+# the authors' protocol's speed here: 16.1-21.1 s per epoch of the 50 stacked fold-models at
+# batch size 1 (benchmarks/throughput.py, 4 runs on the 2-core CPU, 2026-12-15; README.md)
+AUTHORS_EPOCH_S = (16.1, 21.1)
+AUTHORS_EPOCHS = 512
+
+
+def authors_hours() -> str:
+    lo, hi = (s * AUTHORS_EPOCHS / 3600.0 for s in AUTHORS_EPOCH_S)
+    return f"≈ {lo:.1f}–{hi:.1f} h"
+
+
+def lr01_glorot_collapses(trials: list[dict[str, Any]]) -> dict[str, tuple[int, int]]:
+    """Per input scaling: (runs with a collapsed fold-model, runs) at lr 0.01 with Glorot."""
+    sel = _trials_where(trials, lr=0.01, init="glorot")
+    return {
+        sc: (sum(t["collapsed"] > 0 for t in runs), len(runs))
+        for sc in sorted({t["scaling"] for t in sel})
+        for runs in [[t for t in sel if t["scaling"] == sc]]
+    }
+
 
 def _pm(mean: float, std: float | None) -> str:
     return f"{mean:.3f}" if not std else f"{mean:.3f} ± {std:.3f}"
@@ -116,14 +136,38 @@ def authors_section(authors: AuthorsResults | None) -> list[str]:
         f"and 512), both learning rates side by side, {minutes:.0f} min of training each on "
         "a 2-core CPU (`authors_protocol` stage, parent run "
         f"`{authors.meta['parent_run_id']}`, measured once). The full protocol is "
-        "`python train.py train=authors` (about 4 h per configuration on that CPU, see "
-        "benchmarks/README.md).",
+        f"`python train.py train=authors` ({authors_hours()} per configuration on that CPU: "
+        f"{AUTHORS_EPOCH_S[0]}–{AUTHORS_EPOCH_S[1]} s per epoch x {AUTHORS_EPOCHS} epochs, "
+        "measured by benchmarks/throughput.py, see README.md).",
         "",
         "![authors' protocol](figures/authors_protocol.png)",
         "",
         to_markdown(authors_table(authors.trials)),
     ]
     return lines
+
+
+def _lr_measured(trials: list[dict[str, Any]]) -> str:
+    """What the search measured at lr 0.01 with Glorot, per input scaling."""
+    counts = lr01_glorot_collapses(trials)
+    if not counts:
+        return ""
+    parts = [f"{SCALING_WORDS.get(sc, sc)}: {dead} of {n}" for sc, (dead, n) in counts.items()]
+    text = (
+        "Measured in the search (runs with a collapsed fold-model, Adam at lr 0.01 with Glorot "
+        f"initialisation, per input scaling): {'; '.join(parts)}. "
+    )
+    others = [dead for sc, (dead, _) in counts.items() if sc != "zscore"]
+    if counts.get("zscore", (1, 0))[0] == 0 and counts["zscore"][1] and any(others):
+        text += (
+            "So lr 0.01 with Glorot trains with z-score inputs; the collapses came with the "
+            "other input scalings. "
+        )
+    return text
+
+
+SCALING_WORDS = {"zscore": "z-score inputs", "none": "raw inputs", "minmax": "min-max inputs",
+                 "per_grasp": "per-grasp inputs"}  # fmt: skip
 
 
 def differences_section(
@@ -152,18 +196,20 @@ def differences_section(
         f"- **Batch size.** The authors' code trains with batch size 1 (its flattening works "
         f"for no other); ours is {train['batch_size']}, chosen by the search. At batch size 1 "
         "an epoch is 3746 optimiser steps per fold-model.",
-        f"- **Learning rate.** The paper states 0.01, the authors' code defaults to 1e-4. Adam "
-        "at lr 0.01 on mini-batches kills Glorot-initialised ReLU networks (the search's "
-        f"counts below). Ours: {train['lr']:g} with a {train['lr_schedule']} schedule after a "
+        "- **Learning rate.** The paper states 0.01, the authors' code defaults to 1e-4. "
+        + (_lr_measured(search.trials) if search is not None else "")
+        + f"Ours: {train['lr']:g} with a {train['lr_schedule']} schedule after a "
         f"{train['warmup_epochs']}-epoch warm-up.",
-        f"- **Initialisation.** GCNConv's Glorot initialisation shrinks the signal through a "
-        f"ReLU stack; ours is {train['init']}.",
+        f"- **Initialisation.** GCNConv's default is Glorot; ours is {train['init']}, chosen by "
+        "the search (that Glorot shrinks the signal through a deep ReLU stack is a hypothesis, "
+        "not measured here; the search's depth-10 counts are below).",
         f"- **Input scaling.** The authors' code feeds raw readings (its min-max flag is off "
         f"unless given, and then scales each split with its own statistics, the test set "
         f"included); ours is `{train['scaling']}`, fitted on each fold's training part only.",
-        "- **Test-set use.** The authors' code reports the maximum test accuracy over epochs, "
-        "i.e. it selects the epoch on the test set. Our generalization models train for a "
-        "fixed number of epochs and the test sets influence nothing.",
+        "- **Test-set use.** The paper does not say which epoch its test accuracies are from; "
+        "the authors' code reports the maximum test accuracy over epochs, so the paper likely "
+        "selects the epoch on the test set. Our generalization models train for a fixed number "
+        "of epochs and the test sets influence nothing.",
     ]
     if search is not None:
         trials = search.trials
@@ -237,7 +283,8 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
     lines += [
         "Two protocols are shown for validation accuracy: **best epoch** (the paper's: per fold "
         "the maximum over epochs, which selects on the validation data) and **final** "
-        "(last epoch, selection-free). ± is the standard deviation over CV rounds.",
+        "(last epoch, selection-free). In the sweep tables and figures, ± (the `_std` columns, "
+        f"the error bars) is the {sections['spread']}.",
         "",
         "## Dataset",
         "",
@@ -258,11 +305,19 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
         "![accuracy vs depth](figures/accuracy_vs_depth.png)",
         "",
         to_markdown(depth),
+        f"`_std`: {sections['spread']}.",
+        "",
+        *[f"- {line}" for line in sections["depth_verdict"]],
+        "",
         "## Graph connectivity (depth 5, 8-8-16-16-32)",
         "",
         "![accuracy vs k](figures/accuracy_vs_k.png)",
         "",
         to_markdown(conn),
+        f"`_std`: {sections['spread']}.",
+        "",
+        f"- {sections['k_verdict']}",
+        "",
         f"## Generalization (depth {g['depth']}, k = {g['k']})",
         "",
         f"Trained on all training grasps for a fixed {g['epochs']} epochs ({g['models']} "
@@ -280,6 +335,8 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
             f"- {name}: [[{a:.1f}, {b:.1f}], [{c:.1f}, {d:.1f}]] (n = {entry['n']}), "
             f"accuracy {_pm(entry['acc'], entry['acc_std'])}"
         )
+    if g["models"] > 1:
+        lines.append(f"- ± and the `_std` columns: SD over the n = {g['models']} models.")
     lines += ["", *sections["differences"], *sections["baselines"], *sections["recipe"]]
     lines += sections["authors"]
     lines += [

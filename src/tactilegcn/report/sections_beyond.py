@@ -1,8 +1,9 @@
 """The report's "beyond the paper" section: baselines, object-grouped validation, test results.
 
 Rendered from the baselines stage's runs (:class:`~tactilegcn.report.collect.BaselineResults`),
-the frames built from them (:mod:`tactilegcn.report.frames`) and the sensor's baseline drift
-between recording sessions (:func:`tactilegcn.data.drift.baseline_drift`).
+the frames built from them (:mod:`tactilegcn.report.frames`), the sensor's baseline drift
+between recording sessions (:func:`tactilegcn.data.drift.baseline_drift`) and the per-grasp test
+predictions, whose paired tests (:mod:`tactilegcn.report.verdicts`) decide what beats what.
 """
 
 from __future__ import annotations
@@ -10,18 +11,31 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from tactilegcn.report.frames import cross_orientation_frame
+from tactilegcn.report.frames import REPORT_GROUPS, cross_orientation_frame
 from tactilegcn.report.tables import to_markdown
+from tactilegcn.report.verdicts import (
+    PROTOCOLS,
+    cross_orientation_sentence,
+    graph_comparisons,
+    graph_sentences,
+    protocol_agreement,
+    protocol_sentence,
+)
 
 
-def _spearman(a: list[float], b: list[float]) -> float:
-    from scipy.stats import spearmanr  # lazy: scipy only where the baselines stage has run
+def baselines_section(
+    b: Any,
+    frame: Any,
+    drift: Mapping[str, float] | None = None,
+    predictions: Any = None,
+    seed: int = 0,
+) -> list[str]:
+    """ "Beyond the paper": does the graph help, and what generalizes to new objects.
 
-    return float(spearmanr(a, b).statistic)
-
-
-def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = None) -> list[str]:
-    """ "Beyond the paper": does the graph help, and what generalizes to new objects."""
+    ``predictions``: the per-test-grasp predictions table (``results/baselines/
+    test_predictions.csv``), None when the baselines stage wrote none; the paired tests of the
+    GCN against its graph ablations need it.
+    """
     lines = ["## Beyond the paper: baselines, object-grouped validation, honest test results", ""]
     if b is None:
         return lines + [
@@ -44,16 +58,22 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
         "round) and object-grouped folds, and one model trained on all training grasps scored "
         "on the test sets (10 objects never seen in training); a GCN's test model is the "
         "ensemble (mean probability) of the profile's round models, one per seed. The test "
-        "sets influenced nothing. 95 % intervals: "
-        f"percentile bootstrap over test grasps ({cfg['bootstrap']} resamples).",
+        f"sets influenced nothing. 95 % intervals: percentile bootstrap ({cfg['bootstrap']} "
+        + (
+            "resamples) over test objects within each orientation (n = 10 objects per orientation)."
+            # the per-grasp predictions come from the same baselines run as the object intervals
+            if predictions is not None
+            else "resamples) as logged by these runs, which predate the object bootstrap "
+            "(they resample test grasps, too narrow: rerun the baselines stage)."
+        ),
         "",
         "![baselines](figures/baselines.png)",
         "",
         to_markdown(frame),
         "The paper's `test_all` is the mean of its three orientations weighted by their sizes; its "
-        "test accuracies take the best epoch on the test set (the authors' code logs the "
-        "maximum test accuracy over epochs). Per test set with precision, recall and F1: "
-        "[tables/baselines_test.md](tables/baselines_test.md).",
+        "test accuracies likely take the best epoch on the test set (the paper does not say; "
+        "the authors' code logs the maximum test accuracy over epochs). Per test set with "
+        "precision, recall and F1: [tables/baselines_test.md](tables/baselines_test.md).",
         "",
     ]
     reading = []
@@ -65,16 +85,6 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
     ablations = [m for m in ("gcn_no_edges", "gcn_complete") if m in ours.index]
     if "gcn" in ours.index and ablations:
         shown = ["gcn", *ablations]
-        g = ours.loc["gcn"]
-        verdicts = []
-        for m in ablations:
-            a = ours.loc[m]
-            diff = g["cv_grouped"] - a["cv_grouped"]
-            verdicts.append(
-                f"{names[m]} is {abs(diff):.3f} {'below' if diff > 0 else 'above'} the hand-made "
-                f"graph on grouped CV and {abs(g['test_all'] - a['test_all']):.3f} "
-                f"{'below' if g['test_all'] > a['test_all'] else 'above'} it on the test"
-            )
         reading.append(
             "**Does the graph help?** The GCN on "
             + ", ".join(names[m] for m in shown)
@@ -82,9 +92,11 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
             + " / ".join(f"{ours.loc[m, 'cv_grouped']:.3f}" for m in shown)
             + ", test "
             + " / ".join(f"{ours.loc[m, 'test_all']:.3f}" for m in shown)
-            + ". So "
-            + "; ".join(verdicts)
             + "."
+        )
+        n_boot = int(cfg["bootstrap"])
+        reading += graph_sentences(
+            graph_comparisons(predictions, n_boot, seed), predictions is not None
         )
     classical = [m for m in ours.index if not m.startswith("gcn")]
     if classical and "gcn" in ours.index:
@@ -100,11 +112,6 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
         )
     gap_rg = (ours["cv_random"] - ours["cv_grouped"]).mean()
     gap_gt = (ours["cv_grouped"] - ours["test_all"]).mean()
-    rho = (
-        _spearman(list(ours["cv_grouped"]), list(ours["test_all"]))
-        if len(ours) > 2
-        else float("nan")
-    )
     reading.append(
         "**What costs generalization.** Random folds put grasps of one object on both sides: "
         f"they score {gap_rg:.3f} higher than object-grouped folds on average over the methods. "
@@ -117,17 +124,20 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
             if drift
             else ""
         )
-        + ", which no selection on the training objects sees. Across methods the rank "
-        f"correlation of grouped CV with test accuracy is {rho:.2f} (Spearman), so grouped CV "
-        f"is {'a poor' if not rho > 0.5 else 'a fair'} guide to the test; per-grasp "
-        "standardisation, which removes each grasp's baseline, is the "
-        "scaling the grouped CV chose for "
+        + ", which no selection on the training objects sees. Per-grasp standardisation, "
+        "which removes each grasp's baseline, is the scaling the grouped CV chose for "
         + (
             ", ".join(f"`{m}`" for m in ours.index if ours.loc[m, "scaling"] == "per_grasp")
             or "no method"
         )
         + "."
     )
+    per_method = {
+        m: {p: float(ours.loc[m, p]) for p in (*PROTOCOLS, "test_all") if p in ours.columns}
+        for m in ours.index
+    }
+    agreement = protocol_agreement(per_method)
+    reading.append(protocol_sentence(agreement))
     gcn = b.details["methods"].get("gcn")
     if gcn is not None and gcn.get("test_per_model"):
         per = gcn["test_per_model"]["all"]
@@ -137,6 +147,13 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
             + f"; their ensemble {gcn['test']['all']['acc']:.3f}."
         )
     lines += [f"- {r}" for r in reading] + [""]
+    if len(agreement):
+        lines += [
+            "Rank agreement of each validation protocol with `test_all` across methods "
+            "(Spearman; n: methods):",
+            "",
+            to_markdown(agreement),
+        ]
     cross = cross_orientation_frame(b)
     if len(cross):
         lines += [
@@ -145,6 +162,14 @@ def baselines_section(b: Any, frame: Any, drift: Mapping[str, float] | None = No
             "trained on all three, all test grasps).",
             "",
             to_markdown(cross),
+            cross_orientation_sentence(
+                cross,
+                {
+                    m: {o: b.metrics[m][f"test/{o}/acc"] for o in REPORT_GROUPS if o != "all"}
+                    for m in b.run_ids
+                },
+            ),
+            "",
         ]
     show = [m for m in ("gcn",) if m in b.details["methods"]]
     if classical:
