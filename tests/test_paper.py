@@ -14,6 +14,7 @@ from tactilegcn.report.paper import (
     CONNECTIVITY,
     DATASET,
     DEPTH_WIDTH,
+    EPOCHS,
     GENERALIZATION,
     DepthWidthPoint,
     GeneralizationMetrics,
@@ -101,6 +102,10 @@ def test_dataset_equals_paper_table(tex):
 def test_best_validation_accuracy_is_quoted_in_text(tex):
     quoted = re.findall(r"\(\$?(\d+\.\d+)\\%\$?\)", tex)  # "($92.7\%$)"
     assert f"{BEST_VALIDATION_ACC * 100:.1f}" in quoted
+
+
+def test_epochs_are_quoted_in_text(tex):
+    assert re.findall(r"train our models for \$(\d+)\$ epochs", tex) == [str(EPOCHS)]
 
 
 # -- internal consistency (no LaTeX needed) -------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The report's result plots: the paper's two accuracy studies, training curves and baselines.
+"""The report's plots of the paper's two accuracy studies: accuracy vs depth and vs connectivity.
 
 Every function renders one PNG (:mod:`tactilegcn.report.figures_common`) and returns the labels
 of the series it plotted, in legend order, so callers and tests can check what was drawn. Titles
@@ -329,120 +329,8 @@ def plot_accuracy_vs_k(
     return labels
 
 
-def plot_training_curves(
-    curves: Any,
-    labels: Mapping[str, str],
-    path: str | os.PathLike,
-    title: str,
-    reference: float | None = None,
-    reference_label: str = PAPER_LABEL,
-) -> list[str]:
-    """Mean validation accuracy per epoch of several runs, one line each.
-
-    Args:
-        curves: mappings (or a DataFrame) with keys ``run_id``, ``epoch`` and ``val_acc``.
-        labels: run id -> legend label; runs not named here are left out.
-        path: the PNG to write.
-        title: the figure's title.
-        reference: a horizontal line (e.g. the paper's number) to draw, or None.
-
-    Returns:
-        The legend labels, in drawing order.
-
-    Raises:
-        ValueError: no curve of a named run.
-    """
-    what = "plot_training_curves"
-    records = as_records(curves, ("run_id", "epoch", "val_acc"), what)
-    plt = pyplot()
-    drawn = []
-    with plt.rc_context(FONT):
-        fig, ax = plt.subplots(figsize=(8.0, 4.2))
-        for run_id, label in labels.items():
-            pts = sorted(
-                (int(r["epoch"]), float(r["val_acc"])) for r in records if r["run_id"] == run_id
-            )
-            if not pts:
-                raise ValueError(f"{what}: no curve for run {run_id}")
-            ax.plot(*zip(*pts, strict=True), lw=1.4, label=label)
-            drawn.append(label)
-        if reference is not None:
-            ax.axhline(reference, color="0.25", linestyle="--", lw=1.0, label=reference_label)
-            drawn.append(reference_label)
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("validation accuracy (mean over folds)")
-        ax.set_title(title)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", frameon=False)
-        save_png(fig, path)
-    return drawn
-
-
-def plot_baselines(
-    rows: Sequence[Mapping[str, Any]],
-    path: str | os.PathLike,
-    paper_cv: float | None = None,
-    paper_test: float | None = None,
-) -> list[str]:
-    """Every method's random-CV, grouped-CV and test accuracy side by side, test with its CI.
-
-    Args:
-        rows: mappings with ``method``, ``cv_random``, ``cv_grouped``, ``test_all`` and
-            ``test_all_ci`` (low, high).
-        path: the PNG to write.
-        paper_cv, paper_test: the paper's validation and test accuracy, drawn as lines.
-
-    Returns:
-        The methods, in drawing order.
-    """
-    if not rows:
-        raise ValueError("plot_baselines: no methods")
-    plt = pyplot()
-    names = [str(r["method"]) for r in rows]
-    x = np.arange(len(rows))
-    width = 0.27
-    with plt.rc_context(FONT):
-        fig, ax = plt.subplots(figsize=(9.5, 4.2))
-        bars = (
-            ("cv_random", "CV, random folds", "#9ecae1"),
-            ("cv_grouped", "CV, object-grouped folds", "#3182bd"),
-            ("test_all", "test (1149 grasps, 10 new objects)", "#e6550d"),
-        )
-        for i, (key, label, color) in enumerate(bars):
-            values = np.array([float(r[key]) for r in rows])
-            err = None
-            if key == "test_all":
-                lo = np.array([float(r["test_all_ci"][0]) for r in rows])
-                hi = np.array([float(r["test_all_ci"][1]) for r in rows])
-                err = np.vstack([values - lo, hi - values])
-            ax.bar(
-                x + (i - 1) * width,
-                values,
-                width,
-                label=label,
-                color=color,
-                yerr=err,
-                capsize=2,
-                error_kw={"lw": 0.8},
-            )
-        if paper_cv is not None:
-            ax.axhline(paper_cv, color="#3182bd", ls="--", lw=1.0, label="paper, validation")
-        if paper_test is not None:
-            ax.axhline(paper_test, color="#e6550d", ls="--", lw=1.0, label="paper, test")
-        ax.set_xticks(x, names, rotation=20, ha="right")
-        ax.set_ylim(0.45, 1.0)
-        ax.set_ylabel("accuracy")
-        ax.set_title("Baselines: random vs object-grouped CV vs the test objects (95 % CI)")
-        ax.grid(axis="y", alpha=0.3)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        save_png(fig, path)
-    return names
-
-
 __all__ = [
     "COLLAPSED_LABEL",
-    "plot_baselines",
     "plot_accuracy_vs_depth",
     "plot_accuracy_vs_k",
-    "plot_training_curves",
 ]

@@ -98,11 +98,15 @@ DATASET: Mapping[str, SplitCounts] = MappingProxyType(
 # The headline validation accuracy: depth 5 (width 32) on the hand-made graph (k = 0).
 BEST_VALIDATION_ACC: float = 0.927
 
+# Epochs of training per cross-validation split in the paper's protocol (its text).
+EPOCHS: int = 512
+
 __all__ = [
     "BEST_VALIDATION_ACC",
     "CONNECTIVITY",
     "DATASET",
     "DEPTH_WIDTH",
+    "EPOCHS",
     "GENERALIZATION",
     "DepthWidthPoint",
     "SplitCounts",
