@@ -11,16 +11,18 @@ import pytest
 
 from tactilegcn.data.graphs import edge_index_for
 from tactilegcn.data.sensor import taxel_coordinates_in
+from tactilegcn.report import figures_graphs
 from tactilegcn.report.figures_graphs import (
+    _directed,
     _undirected_pairs,
     plot_sample_graphs,
     plot_tactile_graph_3d,
+    shared_value_range,
 )
 from tactilegcn.report.figures_results import (
     COLLAPSED_LABEL,
     plot_accuracy_vs_depth,
     plot_accuracy_vs_k,
-    plot_training_curves,
 )
 from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH
 
@@ -197,14 +199,72 @@ def test_collapsed_configurations_are_flagged_only_when_present(tmp_path):
         plot_accuracy_vs_k([dict(r, collapsed=-1) for r in k_rows()], tmp_path / "c.png")
 
 
-def test_training_curves(tmp_path):
-    curves = [{"run_id": r, "epoch": e, "val_acc": 0.5 + 0.1 * e} for r in "ab" for e in (1, 2)]
-    out = tmp_path / "curves.png"
-    assert plot_training_curves(curves, {"a": "lr 0.01", "b": "lr 1e-4"}, out, "t", 0.927) == [
-        "lr 0.01",
-        "lr 1e-4",
-        PAPER,
-    ]
-    assert_png(out)
-    with pytest.raises(ValueError, match="no curve for run c"):
-        plot_training_curves(curves, {"c": "x"}, tmp_path / "x.png", "t")
+# -- what the graph figures draw ------------------------------------------------------------------
+def drawn_figures(monkeypatch, module) -> list:
+    """The figures ``module`` saves, kept open for inspection (saved as usual)."""
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        fig.savefig(path, format="png")  # save_png would close it
+
+    monkeypatch.setattr(module, "save_png", keep)
+    return figs
+
+
+def test_tactile_graph_3d_has_equal_scale(coords, tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_graphs)
+    plot_tactile_graph_3d(coords, edge_index_for(0), tmp_path / "g.png")
+    ax = figs[0].axes[0]
+    spans = np.array([np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()), np.ptp(ax.get_zlim())])
+    aspect = np.asarray(ax.get_box_aspect())
+    # the box's sides in proportion to the axes' spans: one inch is as long on every axis
+    np.testing.assert_allclose(aspect / aspect[0], spans / spans[0], rtol=1e-6)
+    assert spans.max() / spans.min() > 1.5  # the sensor is not a cube: the test can fail
+
+
+def test_knn_edges_are_arrows_to_the_nearest_and_k0_lines(coords, tmp_path, monkeypatch):
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import FancyArrowPatch
+
+    # hand-made: 0 -> 1 and 1 -> 0 (one pair), 2 -> 1 only (one way)
+    both, one_way = _directed(np.array([[0, 1, 2, 3], [1, 0, 1, 3]]), 4)
+    assert both == [(0, 1)] and one_way == [(2, 1)]
+    figs = drawn_figures(monkeypatch, figures_graphs)
+    edges = {0: edge_index_for(0), 1: edge_index_for(1)}
+    plot_sample_graphs(np.full((24, 3), 2000.0), coords, edges, tmp_path / "s.png")
+    axes = figs[0].axes
+    k0, k1 = axes[0], axes[3]
+    assert not [p for p in k0.patches if isinstance(p, FancyArrowPatch)]
+    (lines,) = [c for c in k0.collections if isinstance(c, LineCollection)]
+    assert len(lines.get_segments()) == len(_undirected_pairs(edges[0], 24))
+    arrows = [p for p in k1.patches if isinstance(p, FancyArrowPatch)]
+    mutual, single = _directed(edges[1], 24)
+    assert len(arrows) == len(mutual) + len(single) and single  # k = 1 has one-way edges
+    # each one-way arrow starts at a taxel and points at its nearest (edge_index[0] -> [1])
+    tails = sorted(
+        tuple(np.round(a._posA_posB[0], 9))
+        for a in arrows
+        if a.get_arrowstyle().__class__.__name__ == "CurveFilledB"
+    )
+    expected = sorted(tuple(np.round(coords[i][[0, 2]], 9)) for i, _ in single)
+    assert tails == expected
+    assert "sensor X" in k1.get_xlabel() and "sensor Z" in axes[0].get_ylabel()
+    assert "X–Z plane of the sensor frame" in figs[0].get_suptitle()
+
+
+def test_stable_and_slip_share_one_colour_scale(coords, tmp_path, monkeypatch):
+    a, b = np.full((24, 3), 1000.0), np.full((24, 3), 3000.0)
+    a[0, 0], b[5, 2] = 900.0, 3500.0
+    assert shared_value_range(a, b) == (900.0, 3500.0)
+    figs = drawn_figures(monkeypatch, figures_graphs)
+    for name, r in (("a", a), ("b", b)):
+        plot_sample_graphs(
+            r,
+            coords,
+            {0: edge_index_for(0)},
+            tmp_path / f"{name}.png",
+            value_range=shared_value_range(a, b),
+        )
+    bars = [f.axes[-1] for f in figs]  # the colour bar is each figure's last axes
+    assert [bar.get_ylim() for bar in bars] == [(900.0, 3500.0)] * 2

@@ -28,6 +28,47 @@ def _undirected_pairs(edge_index: Any, num_nodes: int) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
+def _directed(edge_index: Any, num_nodes: int) -> tuple[list, list]:
+    """(pairs connected both ways, one-way edges (i, j)) of an ``edge_index``; loops dropped."""
+    edges = {(s, t) for s, t in np.asarray(edge_index).T.tolist() if s != t}
+    both = [p for p in _undirected_pairs(edge_index, num_nodes) if p[::-1] in edges and p in edges]
+    return both, sorted(e for e in edges if e[::-1] not in edges)
+
+
+def _draw_edges(ax, xz: np.ndarray, edge_index: Any) -> None:
+    """Lines for a symmetric graph; otherwise arrows i -> j (j one of i's nearest), two-headed
+    where i and j are each among the other's nearest."""
+    from matplotlib.collections import LineCollection  # lazy: matplotlib only when drawing
+    from matplotlib.patches import FancyArrowPatch  # lazy: matplotlib only when drawing
+
+    both, one_way = _directed(edge_index, len(xz))
+    if not one_way:
+        segments = [xz[[i, j]] for i, j in both]
+        ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8, zorder=2))
+        return
+    for style, edges in (("<|-|>", both), ("-|>", one_way)):
+        for i, j in edges:
+            ax.add_patch(
+                FancyArrowPatch(
+                    xz[i],
+                    xz[j],
+                    arrowstyle=style,
+                    mutation_scale=7,
+                    shrinkA=4,
+                    shrinkB=4,
+                    color="black",
+                    linewidth=0.7,
+                    zorder=2,
+                )
+            )
+
+
+def shared_value_range(*readings: np.ndarray) -> tuple[float, float]:
+    """(min, max) over several grasps' readings: one colour scale for all their figures."""
+    values = np.concatenate([np.asarray(r, dtype=np.float64).ravel() for r in readings])
+    return float(values.min()), float(values.max())
+
+
 def _check_coords(coords_in: np.ndarray) -> np.ndarray:
     coords = np.asarray(coords_in, dtype=np.float64)
     if coords.ndim != 2 or coords.shape[1] != 3 or len(coords) == 0:
@@ -82,8 +123,12 @@ def plot_tactile_graph_3d(
         ax.set_xlabel("X (in)")
         ax.set_ylabel("Y (in)")
         ax.set_zlabel("Z (in)")
-        # Equal scale on the three axes: the sensor's shape must not be distorted.
-        ax.set_box_aspect(np.maximum(np.ptp(coords, axis=0), 1e-9))
+        # Equal scale on the three axes: the sensor's shape must not be distorted. The limits
+        # are set (one absolute pad on each axis) so the box's sides equal the axes' spans.
+        lo, hi = coords.min(axis=0) - offset, coords.max(axis=0) + offset
+        hi = np.maximum(hi, lo + 1e-9)
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]))
+        ax.set_box_aspect(hi - lo)
         # Y is the sensor's shallow axis: few ticks, or their labels run into one another.
         ax.yaxis.set_major_locator(MaxNLocator(3, steps=[1, 2, 5, 10]))
         ax.yaxis.labelpad = 8
@@ -104,9 +149,12 @@ def plot_sample_graphs(
 ) -> list[str]:
     """One grasp's readings as tactile graphs: one row per k, one column per finger.
 
-    Each panel shows the finger's readings as a contour plot over the taxel plane (X horizontal,
-    Z vertical, the plane the kNN graphs are built in), the taxels as blue semi-transparent
-    circles and the graph's edges as black lines (a kNN edge and its reverse drawn once).
+    Each panel shows the finger's readings as a contour plot over the X-Z plane of the sensor
+    frame (X horizontal, Z vertical, the plane the kNN graphs are built in), the taxels as blue
+    semi-transparent circles and the graph's edges in black: a symmetric graph (the hand-made
+    k = 0) as lines, a kNN graph as arrows from each taxel to its k nearest (``edge_index[0]``
+    to ``edge_index[1]``, the direction messages flow), two-headed where two taxels are each
+    among the other's nearest.
 
     Circle area grows with ``|reading - median|``, the reading's deviation from that finger's
     median over its 24 taxels, on one scale for all panels. The raw value is not used because its
@@ -119,14 +167,14 @@ def plot_sample_graphs(
         edge_indices: k -> ``edge_index`` [2, E], in the row order wanted (e.g. k = 0, 2, 4, 8).
         path: the PNG to write.
         title: optional figure title.
-        value_range: colour scale (vmin, vmax); default the readings' own range. The paper uses
-            (0, 4096), the full ADC range, which leaves little contrast on typical grasps.
+        value_range: colour scale (vmin, vmax); default the readings' own range. Give the same
+            range (:func:`shared_value_range`) to grasps that are to be compared. The paper
+            uses (0, 4096), the full ADC range, which leaves little contrast on typical grasps.
 
     Returns:
         The panel titles, row by row (``len(edge_indices) * 3`` of them), e.g. "k = 2 · index (ff)".
     """
     plt = pyplot()
-    from matplotlib.collections import LineCollection  # lazy: matplotlib only when drawing
     from matplotlib.ticker import MaxNLocator  # lazy: matplotlib only when drawing
     from matplotlib.tri import Triangulation  # lazy: matplotlib only when drawing
 
@@ -141,15 +189,17 @@ def plot_sample_graphs(
         raise ValueError("readings contain NaN or infinite values")
     if not edge_indices:
         raise ValueError("edge_indices is empty: give at least one k -> edge_index")
-    pairs = {k: _undirected_pairs(e, len(coords)) for k, e in edge_indices.items()}
+    for e in edge_indices.values():
+        _undirected_pairs(e, len(coords))  # checks shape and node range
 
     vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
     if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
         vmin, vmax = vmin - 1.0, vmax + 1.0
     # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
     levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
-    if value_range is not None:
-        levels = levels[(levels >= vmin) & (levels <= vmax)]
+    if value_range is not None:  # round boundaries inside the range, its ends exact
+        inner = levels[(levels > vmin) & (levels < vmax)]
+        levels = np.concatenate([[vmin], inner, [vmax]])
     extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
 
     deviation = np.abs(values - np.median(values, axis=0))
@@ -160,27 +210,26 @@ def plot_sample_graphs(
 
     x, z = coords[:, 0], coords[:, 2]
     tri = Triangulation(x, z)
-    n_rows = len(pairs)
+    n_rows = len(edge_indices)
     titles: list[str] = []
     with plt.rc_context(FONT):
         fig, axes = plt.subplots(
             n_rows,
             len(FINGER_NAMES),
-            figsize=(11.0, 2.75 * n_rows + (0.5 if title else 0.2)),
+            figsize=(11.0, 2.75 * n_rows + (0.8 if title else 0.5)),
             squeeze=False,
             sharex=True,
             sharey=True,
             layout="constrained",
         )
         mappable = None
-        for row, (k, k_pairs) in enumerate(pairs.items()):
-            segments = [coords[[i, j]][:, [0, 2]] for i, j in k_pairs]
+        for row, (k, edge_index) in enumerate(edge_indices.items()):
             for col, finger in enumerate(FINGER_NAMES):
                 ax = axes[row, col]
                 mappable = ax.tricontourf(
                     tri, values[:, col], levels=levels, cmap="YlOrRd", extend=extend
                 )
-                ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8))
+                _draw_edges(ax, coords[:, [0, 2]], edge_index)
                 ax.scatter(
                     x,
                     z,
@@ -198,12 +247,15 @@ def plot_sample_graphs(
                 ax.set_xlim(x.min() - pad, x.max() + pad)
                 ax.set_ylim(z.min() - pad, z.max() + pad)
                 if row == n_rows - 1:
-                    ax.set_xlabel("X (in)")
+                    ax.set_xlabel("sensor X (in)")
                 if col == 0:
-                    ax.set_ylabel("Z (in)")
+                    ax.set_ylabel("sensor Z (in)")
         fig.colorbar(mappable, ax=axes, label="raw electrode reading", shrink=0.9, aspect=30)
-        if title:
-            fig.suptitle(title)
+        plane = (
+            "taxels in the X–Z plane of the sensor frame; "
+            "k = 0 lines, k > 0 arrows to the k nearest"
+        )
+        fig.suptitle(f"{title}\n{plane}" if title else plane)
         save_png(fig, path)
     return titles
 
@@ -212,4 +264,5 @@ __all__ = [
     "FINGER_NAMES",
     "plot_sample_graphs",
     "plot_tactile_graph_3d",
+    "shared_value_range",
 ]
