@@ -465,9 +465,12 @@ stages:
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
       - src/tactilegcn/report/collect.py
+      - src/tactilegcn/report/figures_baselines.py
       - src/tactilegcn/report/figures_common.py
+      - src/tactilegcn/report/figures_curves.py
       - src/tactilegcn/report/figures_graphs.py
       - src/tactilegcn/report/figures_results.py
+      - src/tactilegcn/report/figures_test.py
       - src/tactilegcn/report/frames.py
       - src/tactilegcn/report/frozen.py
       - src/tactilegcn/report/paper.py

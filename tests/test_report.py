@@ -225,3 +225,48 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     with pytest.raises(MissingRunError, match=r"run `dvc repro generalization`"):
         build_report(params)
     assert not out.exists()
+
+
+def test_report_draws_learning_curves_and_test_diagnostics_when_their_files_exist(store):
+    import pandas as pd
+
+    params, client, ids, out = store
+    build_report(params)
+    assert not (out / "figures" / "learning_curves.png").exists()  # no fold_curves.csv logged
+    assert "test_roc.png" not in (out / "README.md").read_text()
+    art = out.parent / "curves_art"
+    art.mkdir()
+    pd.DataFrame(
+        [
+            {"member": m, "round": 0, "fold": m, "epoch": e, "val_acc": 0.8, "train_loss": 1.0 / e}
+            for m in range(2)
+            for e in (1, 2, 3)
+        ]
+    ).to_csv(art / "fold_curves.csv", index=False)
+    client.log_artifacts(ids["connectivity"][0], str(art))  # depth 5, k = 0
+    results = out.parent / "results"
+    rows = [
+        {
+            "grasp": i,
+            "orientation": o,
+            "object": "o",
+            "slipped": i % 2,
+            "p_slip": 0.3 + 0.4 * (i % 2),
+            "pred": i % 2,
+        }
+        for o in ("palm_down", "palm_45")
+        for i in range(4)
+    ]
+    pd.DataFrame(rows).to_csv(results / "generalization" / "test_predictions.csv", index=False)
+    pd.DataFrame(
+        [
+            {"n": n, "draw": d, "orientation": "palm_45", "acc": 0.7 + 0.01 * d}
+            for n in (5, "all")
+            for d in range(2)
+        ]
+    ).to_csv(results / "generalization" / "calibration_size.csv", index=False)
+    build_report(params)
+    readme = (out / "README.md").read_text()
+    for name in ("learning_curves", "test_roc", "test_reliability", "calibration_size"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 0, name
+        assert f"(figures/{name}.png)" in readme

@@ -3,7 +3,7 @@
 :func:`build_report` is the orchestration: it reads the runs back (:mod:`tactilegcn.report.collect`)
 and the frozen stages' summaries (:mod:`tactilegcn.report.frozen`), writes the tables
 (:mod:`tactilegcn.report.tables`, :mod:`tactilegcn.report.frames`) and figures
-(:mod:`tactilegcn.report.figures_graphs`, :mod:`tactilegcn.report.figures_results`), then the
+(``tactilegcn.report.figures_*``), then the
 headline metrics and the README (:mod:`tactilegcn.report.sections`,
 :mod:`tactilegcn.report.sections_beyond`). A run that is not in the store stops the report, before
 anything is written, with a message naming it.
@@ -24,13 +24,20 @@ from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import taxel_coordinates_in
 from tactilegcn.files import atomic_path
 from tactilegcn.report import paper
-from tactilegcn.report.collect import collect, collect_baselines
-from tactilegcn.report.figures_graphs import plot_sample_graphs, plot_tactile_graph_3d
-from tactilegcn.report.figures_results import (
-    plot_accuracy_vs_depth,
-    plot_accuracy_vs_k,
-    plot_baselines,
-    plot_training_curves,
+from tactilegcn.report.collect import collect, collect_baselines, collect_fold_curves
+from tactilegcn.report.figures_baselines import baseline_rows, plot_baselines
+from tactilegcn.report.figures_curves import plot_learning_curves, plot_training_curves
+from tactilegcn.report.figures_graphs import (
+    plot_sample_graphs,
+    plot_tactile_graph_3d,
+    shared_value_range,
+)
+from tactilegcn.report.figures_results import plot_accuracy_vs_depth, plot_accuracy_vs_k
+from tactilegcn.report.figures_test import (
+    plot_calibration_size,
+    plot_reliability,
+    plot_test_roc,
+    read_test_predictions,
 )
 from tactilegcn.report.frames import baselines_frame, baselines_test_frame, cross_orientation_frame
 from tactilegcn.report.frozen import load_authors, load_search, recipe_mismatches
@@ -59,6 +66,8 @@ from tactilegcn.tracking.summaries import write_json
 log = logging.getLogger(__name__)
 
 SAMPLE_KS = (0, 2, 4, 8)
+SAMPLES = ((0, "stable"), (1, "slip"))
+LEARNING_CURVE_KS = (0, 1, 23)  # the hand-made graph, the sparsest and the complete kNN graph
 
 
 def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
@@ -87,14 +96,16 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     plot_tactile_graph_3d(coords, edges[0], figures / "tactile_graph_3d.png")
     first = data.files_of("train")[0]
     grasps = read_grasps(data.raw_dir / first.name)
-    for label, name in ((0, "stable"), (1, "slip")):
-        n = int((grasps.labels == label).nonzero()[0][0])
+    rows = {name: int((grasps.labels == label).nonzero()[0][0]) for label, name in SAMPLES}
+    scale = shared_value_range(*(grasps.readings[n] for n in rows.values()))  # one colour scale
+    for name, n in rows.items():
         plot_sample_graphs(
             grasps.readings[n],
             coords,
             edges,
             figures / f"sample_graphs_{name}.png",
             title=f"{first.orientation}, row {n + 1}: {grasps.objects[n]} ({name})",
+            value_range=scale,
         )
     plot_accuracy_vs_depth(
         found["sweeps"]["sweep_depth"]["points"], figures / "accuracy_vs_depth.png"
@@ -102,6 +113,8 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     plot_accuracy_vs_k(
         found["sweeps"]["sweep_connectivity"]["points"], figures / "accuracy_vs_k.png"
     )
+
+    extra = diagnostics_figures(params, found, figures)
 
     if search is not None:
         write_table(recipe_table(search.ranked), tables / "recipe_search")
@@ -114,6 +127,7 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             figures / "authors_protocol.png",
             title="Authors' protocol (partial): depth 5, k = 0, batch 1, raw readings",
             reference=paper.BEST_VALIDATION_ACC,
+            protocol_epochs=paper.EPOCHS,
         )
 
     base_frame = None
@@ -124,21 +138,9 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         cross = cross_orientation_frame(baselines)
         if len(cross):
             write_table(cross, tables / "cross_orientation")
-        plot_rows = []
-        for method in baselines.run_ids:
-            m = baselines.metrics[method]
-            plot_rows.append(
-                {
-                    "method": method,
-                    "cv_random": m["cv_random"],
-                    "cv_grouped": m["cv_grouped"],
-                    "test_all": m["test/all/acc"],
-                    "test_all_ci": (m["test/all/acc_ci_low"], m["test/all/acc_ci_high"]),
-                }
-            )
         paper_row = base_frame.iloc[-1]
         plot_baselines(
-            plot_rows,
+            baseline_rows(baselines),
             figures / "baselines.png",
             paper_cv=paper.BEST_VALIDATION_ACC,
             paper_test=float(paper_row["test_all"]),
@@ -169,10 +171,49 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         "differences": differences_section(found, search, authors, params["train"]),
     }
     text = render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections)
+    text += "\n".join(extra)
     with atomic_path(out / "README.md") as tmp:
         tmp.write_text(text)
     log.info("report written to %s (profile %s)", out, found["profile"])
     return headline
+
+
+def diagnostics_figures(
+    params: Mapping[str, Any], found: Mapping[str, Any], figures: Path
+) -> list[str]:
+    """Learning curves and, where their files exist, the test-set diagnostics; returns the
+    README lines that show them."""
+    results = Path(params["pipeline"]["results_dir"])
+    points = found["sweeps"]["sweep_connectivity"]["points"]
+    shown = []
+    curves = collect_fold_curves(params, points, LEARNING_CURVE_KS)
+    if curves:
+        plot_learning_curves(curves, figures / "learning_curves.png")
+        shown.append(("learning curves", "learning_curves.png"))
+    else:
+        log.info("no fold_curves.csv in the connectivity sweep's runs: no learning curves")
+    gen_csv = results / "generalization" / "test_predictions.csv"
+    base_csv = results / "baselines" / "test_predictions.csv"
+    found_csv = [p if p.is_file() else None for p in (gen_csv, base_csv)]
+    if any(found_csv):
+        frames = read_test_predictions(*found_csv)
+        plot_test_roc(frames, figures / "test_roc.png")
+        plot_reliability(frames, figures / "test_reliability.png")
+        shown += [("ROC", "test_roc.png"), ("reliability", "test_reliability.png")]
+    else:
+        log.info("no %s or %s: no ROC or reliability figures", gen_csv, base_csv)
+    size_csv = results / "generalization" / "calibration_size.csv"
+    if size_csv.is_file():
+        plot_calibration_size(size_csv, figures / "calibration_size.png")
+        shown.append(("accuracy vs calibration-set size", "calibration_size.png"))
+    else:
+        log.info("no %s: no calibration-size figure", size_csv)
+    if not shown:
+        return []
+    lines = ["## Learning curves and test-set diagnostics", ""]
+    for alt, name in shown:
+        lines += [f"![{alt}](figures/{name})", ""]
+    return lines
 
 
 def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import mlflow
+import pandas as pd
 
 from tactilegcn.config.views import tracking_config
 from tactilegcn.report import paper
@@ -143,3 +144,21 @@ def collect_baselines(params: Mapping[str, Any]) -> BaselineResults | None:
     """:func:`load_results` from the store ``params["tracking"]`` names."""
     client = mlflow.MlflowClient(tracking_uri(tracking_config(params["tracking"])))
     return load_results(client, params["pipeline"]["results_dir"])
+
+
+def collect_fold_curves(
+    params: Mapping[str, Any], points: list[dict[str, Any]], ks: tuple[int, ...]
+) -> dict[str, pd.DataFrame]:
+    """The ``fold_curves.csv`` artifact of the configuration runs with k in ``ks``, in that
+    order, labelled "depth d, k = k"; a run logged without it (``tracking.log_fold_curves``
+    off) is left out."""
+    client = mlflow.MlflowClient(tracking_uri(tracking_config(params["tracking"])))
+    out = {}
+    for k in ks:
+        for p in (p for p in points if p["k"] == k):
+            if "fold_curves.csv" not in {a.path for a in client.list_artifacts(p["run_id"])}:
+                continue
+            with tempfile.TemporaryDirectory() as tmp:
+                path = client.download_artifacts(p["run_id"], "fold_curves.csv", tmp)
+                out[f"depth {p['depth']}, k = {k}"] = pd.read_csv(path)
+    return out
