@@ -491,6 +491,7 @@ stages:
       - src/tactilegcn/report/paper.py
       - src/tactilegcn/report/sections.py
       - src/tactilegcn/report/sections_beyond.py
+      - src/tactilegcn/report/sections_champion.py
       - src/tactilegcn/report/tables.py
       - src/tactilegcn/report/verdicts.py
       - src/tactilegcn/runner.py

@@ -69,6 +69,62 @@ RECIPE = {
 }
 
 
+SELECTION = {
+    "protocol": "session",
+    "rule": "the best mean session CV",
+    "rounds": 1,
+    "winner": {"scaling": "per_session", "k": 1},
+    "candidates": [
+        {"scaling": s, "k": k, "cv_session": 0.6 + 0.1 * i + 0.01 * k,
+         "cv_session_folds": [0.6 + 0.1 * i] * 3, "sessions": ["palm_down", "palm_side", "palm_45"],
+         "collapsed": 0}
+        for i, s in enumerate(("zscore", "per_session")) for k in (0, 1)
+    ],
+}  # fmt: skip
+
+
+def log_generalization(client, exp, role, tmp_path, acc):
+    """A generalization run of ``role`` (reproduction, champion) as the stage logs it."""
+    kind = "generalization" if role == "reproduction" else "champion"
+    run = client.create_run(exp, tags={"tactilegcn.kind": kind, "tactilegcn.profile": "ci"})
+    run_id = run.info.run_id
+    test = {}
+    for i, (group, n) in enumerate(
+        (("palm_down", 316), ("palm_side", 322), ("palm_45", 511), ("all", 1149))
+    ):
+        a = acc + 0.01 * i
+        ensemble = {"acc": a + 0.01, "ci95": {"acc": [a - 0.05, a + 0.05]}}
+        test[group] = {
+            "n": n,
+            "confusion": [[100.0, 50.0], [60.0, n - 210.0]],
+            "acc": a,
+            "acc_std": 0.01,
+            "acc_per_seed": [a - 0.01, a + 0.01],
+            "ensemble": ensemble,
+        }
+        for m in ("acc", "precision", "recall", "f1"):
+            client.log_metric(run_id, f"test/{group}/{m}", a)
+            client.log_metric(run_id, f"test/{group}/{m}_std", 0.0)
+    client.set_terminated(run_id)
+    payload = {
+        "run_id": run_id,
+        "profile": "ci",
+        "models": 2,
+        "seeds": 2,
+        "epochs": 12,
+        "depth": 5,
+        "k": 0 if role == "reproduction" else 1,
+        "scaling": "zscore" if role == "reproduction" else "per_session",
+        "test": test,
+    }
+    if role == "champion":
+        payload["selection"] = SELECTION
+    art = tmp_path / f"gen_art_{role}"
+    write_json(art / "test_metrics.json", payload)
+    client.log_artifacts(run_id, str(art))
+    return payload
+
+
 def write_frozen_results(results):
     """Hand-made summaries of the two frozen stages, as their sweeps write them."""
     import pandas as pd
@@ -123,31 +179,11 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
         ]
         write_sweep_summary(client, parent, name, "ci", results / f"sweep_{name}")
         client.set_terminated(parent)  # the report uses FINISHED runs only
-    gen = client.create_run(
-        exp, tags={"tactilegcn.kind": "generalization", "tactilegcn.profile": "ci"}
-    ).info.run_id
-    test = {}
-    for i, (group, n) in enumerate(
-        (("palm_down", 316), ("palm_side", 322), ("palm_45", 511), ("all", 1149))
-    ):
-        test[group] = {"n": n, "confusion": [[100.0, 50.0], [60.0, n - 210.0]]}
-        for m in ("acc", "precision", "recall", "f1"):
-            client.log_metric(gen, f"test/{group}/{m}", 0.7 + 0.01 * i)
-            client.log_metric(gen, f"test/{group}/{m}_std", 0.0)
-    client.set_terminated(gen)
-    art = tmp_path / "gen_art"
-    payload = {
-        "run_id": gen,
-        "profile": "ci",
-        "models": 1,
-        "epochs": 12,
-        "depth": 5,
-        "k": 0,
-        "test": test,
+    entries = {
+        role: log_generalization(client, exp, role, tmp_path, 0.7 + 0.05 * j)
+        for j, role in enumerate(("reproduction", "champion"))
     }
-    write_json(art / "test_metrics.json", payload)
-    client.log_artifacts(gen, str(art))
-    write_json(results / "generalization" / "metrics.json", payload)
+    write_json(results / "generalization" / "metrics.json", {"seeds": 2, **entries})
     write_frozen_results(results)
     params = copy.deepcopy(project_params)
     params["train"].update(RECIPE)
@@ -222,6 +258,12 @@ def test_report_renders_from_mlflow(store):
     assert (out / "figures" / "authors_protocol.png").stat().st_size > 0
     assert (out / "tables" / "recipe_search.md").stat().st_size > 0
     assert "## Where we differ from the paper, and why" in readme
+    # the champion's section: its selection by session CV and its test beside the reproduction
+    assert "chosen by **session** validation: the best mean session CV" in readme
+    assert "| per_session | 1 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
+    assert "**Champion: per_session, k = 1**, 2 seeds" in readme
+    assert "| palm_45 | 511 | 0.780 [0.720, 0.820] | 0.770 ± 0.010 | 0.760 0.780 |" in readme
+    assert "all grasps 0.790 (not reached); below on palm_down (0.760)" in readme
 
 
 def test_report_says_when_frozen_stages_never_ran_or_the_recipe_differs(store):
@@ -251,7 +293,7 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     params, client, _, out = store
     gen_file = tmp_path / "results" / "generalization" / "metrics.json"
     payload = json.loads(gen_file.read_text())
-    payload["run_id"] = "0" * 32
+    payload["reproduction"]["run_id"] = "0" * 32
     gen_file.write_text(json.dumps(payload))
     with pytest.raises(MissingRunError, match=r"no generalization run 0{32}"):
         build_report(params)

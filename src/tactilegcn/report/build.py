@@ -18,6 +18,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from tactilegcn.config.views import data_config, graph_config
 from tactilegcn.data.drift import baseline_drift
 from tactilegcn.data.graphs import edge_index_for
@@ -39,6 +41,7 @@ from tactilegcn.report.figures_test import (
     plot_reliability,
     plot_test_roc,
     read_test_predictions,
+    scores_by_orientation,
 )
 from tactilegcn.report.frames import baselines_frame, baselines_test_frame, cross_orientation_frame
 from tactilegcn.report.frozen import load_authors, load_search, recipe_mismatches
@@ -49,6 +52,7 @@ from tactilegcn.report.sections import (
     render_readme,
 )
 from tactilegcn.report.sections_beyond import baselines_section
+from tactilegcn.report.sections_champion import champion_section
 from tactilegcn.report.tables import (
     authors_table,
     connectivity_table,
@@ -123,7 +127,7 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     plot_accuracy_vs_depth(depth_points, figures / "accuracy_vs_depth.png")
     plot_accuracy_vs_k(conn_points, figures / "accuracy_vs_k.png")
 
-    extra = diagnostics_figures(params, found, figures)
+    extra, scores = diagnostics_figures(params, found, figures)
 
     if search is not None:
         write_table(recipe_table(search.ranked), tables / "recipe_search")
@@ -183,6 +187,15 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         "spread": spread_label(found["sweeps"]["sweep_depth"]["points"], rounds),
         "depth_verdict": depth_sentences(depth_optimum(found["sweeps"]["sweep_depth"]["points"])),
         "k_verdict": k1_sentence(k1_vs_k0(found["sweeps"]["sweep_connectivity"]["points"])),
+        "champion": champion_section(
+            found["generalization"],
+            results_dir,
+            baselines,
+            list(params["pipeline"]["baselines"]["scalings"]),
+            scores,
+            int(params["pipeline"]["generalization"]["bootstrap"]),
+            int(params["train"]["seed"]),
+        ),
         "recipe": recipe_section(search, params["train"]),
         "authors": authors_section(authors),
         "differences": differences_section(found, search, authors, params["train"]),
@@ -197,40 +210,44 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
 
 def diagnostics_figures(
     params: Mapping[str, Any], found: Mapping[str, Any], figures: Path
-) -> list[str]:
-    """Learning curves and, where their files exist, the test-set diagnostics; returns the
-    README lines that show them."""
+) -> tuple[list[str], dict[str, Any] | None]:
+    """Learning curves and, where their files exist, the test-set diagnostics (ROC,
+    reliability, calibration size); returns the learning curves' README lines and the per-model,
+    per-test-file AUC / ECE / accuracy (None without prediction files)."""
     results = Path(params["pipeline"]["results_dir"])
     points = found["sweeps"]["sweep_connectivity"]["points"]
-    shown = []
+    lines = []
     curves = collect_fold_curves(params, points, LEARNING_CURVE_KS)
     if curves:
         plot_learning_curves(curves, figures / "learning_curves.png")
-        shown.append(("learning curves", "learning_curves.png"))
+        lines = [
+            "## Learning curves",
+            "",
+            "Validation accuracy and training loss per epoch of the connectivity sweep's "
+            "fold-models (thin: each fold-model, thick: their mean):",
+            "",
+            "![learning curves](figures/learning_curves.png)",
+            "",
+        ]
     else:
         log.info("no fold_curves.csv in the connectivity sweep's runs: no learning curves")
     gen_csv = results / "generalization" / "test_predictions.csv"
     base_csv = results / "baselines" / "test_predictions.csv"
     found_csv = [p if p.is_file() else None for p in (gen_csv, base_csv)]
+    scores = None
     if any(found_csv):
         frames = read_test_predictions(*found_csv)
         plot_test_roc(frames, figures / "test_roc.png")
         plot_reliability(frames, figures / "test_reliability.png")
-        shown += [("ROC", "test_roc.png"), ("reliability", "test_reliability.png")]
+        scores = scores_by_orientation(frames)
     else:
         log.info("no %s or %s: no ROC or reliability figures", gen_csv, base_csv)
     size_csv = results / "generalization" / "calibration_size.csv"
-    if size_csv.is_file():
+    if size_csv.is_file() and len(pd.read_csv(size_csv)):
         plot_calibration_size(size_csv, figures / "calibration_size.png")
-        shown.append(("accuracy vs calibration-set size", "calibration_size.png"))
     else:
-        log.info("no %s: no calibration-size figure", size_csv)
-    if not shown:
-        return []
-    lines = ["## Learning curves and test-set diagnostics", ""]
-    for alt, name in shown:
-        lines += [f"![{alt}](figures/{name})", ""]
-    return lines
+        log.info("no rows in %s: no calibration-size figure", size_csv)
+    return lines, scores
 
 
 def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[str, Any]:

@@ -318,11 +318,13 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
         "",
         f"- {sections['k_verdict']}",
         "",
-        f"## Generalization (depth {g['depth']}, k = {g['k']})",
+        f"## Generalization: the paper's reproduction GCN (depth {g['depth']}, k = {g['k']}, "
+        f"{g['scaling']})",
         "",
         f"Trained on all training grasps for a fixed {g['epochs']} epochs ({g['models']} "
         "model(s), one per seed; nothing about the test sets influences training). Positive "
-        "class: slip (1).",
+        "class: slip (1). This is the paper's experiment with our recipe; the model we register "
+        "is the champion of the next section.",
         "",
         to_markdown(gen),
         "Confusion matrices (rows: true stable, slip; columns: predicted stable, slip; mean over "
@@ -337,7 +339,8 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
         )
     if g["models"] > 1:
         lines.append(f"- ± and the `_std` columns: SD over the n = {g['models']} models.")
-    lines += ["", *sections["differences"], *sections["baselines"], *sections["recipe"]]
+    lines += ["", *sections["champion"], ""]
+    lines += [*sections["differences"], *sections["baselines"], *sections["recipe"]]
     lines += sections["authors"]
     lines += [
         "## Tactile graphs",

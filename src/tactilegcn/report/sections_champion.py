@@ -1,0 +1,254 @@
+"""The report's champion section: the model we register, chosen where the test shift is.
+
+Everything here reads what the generalization and baselines stages logged (their MLflow runs,
+read back by :mod:`tactilegcn.report.collect`) and their per-grasp test predictions; the paired
+tests come from :mod:`tactilegcn.evaluation.stats`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from tactilegcn.config.views import ORIENTATIONS
+from tactilegcn.evaluation.stats import mcnemar_exact, paired_object_bootstrap, verdict
+from tactilegcn.report.figures_test import calibration_size_summary
+from tactilegcn.report.tables import to_markdown
+
+TARGET_ALL, TARGET_EACH = 0.82, 0.78  # what the champion is asked to reach (issue's target)
+GROUPS = (*ORIENTATIONS, "all")
+
+
+def _ci(entry: Mapping[str, Any]) -> str:
+    lo, hi = entry["ci95"]["acc"]
+    return f"{entry['acc']:.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def selection_table(selection: Mapping[str, Any]) -> pd.DataFrame:
+    rows = []
+    for c in selection["candidates"]:
+        row = {"scaling": c["scaling"], "k": c["k"], "cv_session": c["cv_session"]}
+        for name, acc in zip(c["sessions"], c["cv_session_folds"], strict=False):
+            row[f"held_out_{name}"] = acc
+        row["collapsed"] = c["collapsed"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def champion_test_table(champion: Mapping[str, Any], reproduction: Mapping[str, Any]):
+    rows = []
+    for g in GROUPS:
+        c, r = champion["test"][g], reproduction["test"][g]
+        rows.append(
+            {
+                "test set": g,
+                "n": c["n"],
+                "champion ensemble [95 % CI]": _ci(c["ensemble"]),
+                "champion seeds (mean ± SD)": f"{c['acc']:.3f} ± {c['acc_std']:.3f}",
+                "champion each seed": " ".join(f"{a:.3f}" for a in c["acc_per_seed"]),
+                "reproduction ensemble [95 % CI]": _ci(r["ensemble"]),
+                "reproduction seeds (mean ± SD)": f"{r['acc']:.3f} ± {r['acc_std']:.3f}",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def paired_champion(frame: pd.DataFrame, n_boot: int, seed: int) -> dict[str, dict[str, Any]]:
+    """Champion against the reproduction GCN on the same test grasps, per orientation and all."""
+    out = {}
+    for g in GROUPS:
+        f = frame if g == "all" else frame[frame["orientation"] == g]
+        y, a, b = f["slipped"].to_numpy(), f["pred"].to_numpy(), f["pred:reproduction"].to_numpy()
+        objects, orient = f["object"].to_numpy(), f["orientation"].to_numpy()
+        out[g] = {
+            "bootstrap": paired_object_bootstrap(y, a, b, objects, orient, n_boot, seed),
+            "mcnemar": mcnemar_exact(y, a, b),
+        }
+    return out
+
+
+def per_object_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per test object and orientation: grasps, slip share, champion and reproduction accuracy."""
+    rows = []
+    for (o, obj), f in frame.groupby(["orientation", "object"], sort=False):
+        rows.append(
+            {
+                "orientation": o,
+                "object": obj,
+                "grasps": len(f),
+                "slip share": float(f["slipped"].mean()),
+                "champion": float((f["pred"] == f["slipped"]).mean()),
+                "reproduction": float((f["pred:reproduction"] == f["slipped"]).mean()),
+            }
+        )
+    out = pd.DataFrame(rows)
+    out["orientation"] = pd.Categorical(out["orientation"], list(ORIENTATIONS))
+    return out.sort_values(["orientation", "object"]).reset_index(drop=True)
+
+
+def scaling_table(baselines: Any, scalings: list[str]) -> pd.DataFrame:
+    """Every baseline method under every scaling: session CV and test accuracy (all grasps)."""
+    rows = []
+    for method in baselines.run_ids:
+        m = baselines.metrics[method]
+        row: dict[str, Any] = {"method": method}
+        for s in scalings:
+            row[f"{s} cv_session"] = m.get(f"scaling/{s}/cv_session", math.nan)
+            row[f"{s} test_all"] = m.get(f"scaling/{s}/test/all/acc", math.nan)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def champion_section(
+    gen: Mapping[str, Any],
+    results_dir: str | Path,
+    baselines: Any,
+    scalings: list[str],
+    diagnostics: Mapping[str, Any] | None,
+    n_boot: int,
+    seed: int,
+) -> list[str]:
+    """The markdown lines of the champion section (``gen``: the collected generalization)."""
+    champion = gen["champion"]
+    reproduction = {  # the collected run: MLflow's metrics plus its artifact's ensemble
+        "test": {
+            g: {
+                **gen["test"][g],
+                "ensemble": gen["ensemble"][g],
+                "acc_per_seed": gen["acc_per_seed"][g],
+            }
+            for g in GROUPS
+        }
+    }
+    selection = champion["selection"]
+    results = Path(results_dir) / "generalization"
+    lines = [
+        "## The champion: each recording session calibrated on itself, chosen by "
+        "leave-one-session-out validation",
+        "",
+        "The test files were recorded in other sessions than the training files, and the "
+        "sensor's electrode baselines moved between sessions (see *What costs generalization* "
+        "below). Random and object-grouped folds keep every session on both sides and cannot "
+        "see that shift; leaving one training file (session) out can. The registered model "
+        "`models:/tactilegcn-stability@champion` is therefore chosen by "
+        f"**{selection['protocol']}** validation: {selection['rule']}. Per-session scalings "
+        "standardise every electrode of a session by the mean and SD of that session's own "
+        "unlabeled grasps (no labels, ever); a new session needs at least 10 of them "
+        "(`tactilegcn predict --calibrate SESSION.csv INPUT.csv`).",
+        "",
+        f"Candidates (depth {gen['depth']}, {gen['epochs']} epochs, final-epoch accuracy of "
+        f"each held-out session, {selection['rounds']} round(s) of 3 folds):",
+        "",
+        to_markdown(selection_table(selection)),
+        f"**Champion: {champion['scaling']}, k = {champion['k']}**, {champion['seeds']} seeds "
+        "trained on all training grasps, registered as their ensemble (mean slip probability). "
+        f"The reproduction GCN (the paper's recipe as our profile runs it: {gen['scaling']}, "
+        f"k = {gen['k']}, {gen['seeds']} seeds) beside it:",
+        "",
+        to_markdown(champion_test_table(champion, reproduction)),
+        "95 % intervals: bootstrap over the test objects within each orientation (n = 10 objects "
+        "per orientation, 30 for all), 2000 resamples; ± : SD over the n = "
+        f"{champion['seeds']} seeds.",
+        "",
+    ]
+    ens = champion["test"]
+    reached_all = ens["all"]["ensemble"]["acc"] >= TARGET_ALL
+    low = [o for o in ORIENTATIONS if ens[o]["ensemble"]["acc"] < TARGET_EACH]
+    lines += [
+        f"**Target** (≥ {TARGET_ALL} on all 1149 test grasps, ≥ {TARGET_EACH} on each "
+        f"orientation, nothing chosen on the test sets): all grasps "
+        f"{ens['all']['ensemble']['acc']:.3f} ({'reached' if reached_all else 'not reached'}); "
+        + (
+            "every orientation reached."
+            if not low
+            else "below on "
+            + ", ".join(f"{o} ({ens[o]['ensemble']['acc']:.3f})" for o in low)
+            + "."
+        ),
+        "",
+    ]
+    pred_path = results / "test_predictions.csv"
+    frame = pd.read_csv(pred_path) if pred_path.is_file() else None
+    if frame is not None and "pred:reproduction" in frame:
+        paired = paired_champion(frame, n_boot, seed)
+        lines += ["**Champion against the reproduction GCN, paired on the same test grasps:**", ""]
+        for g, res in paired.items():
+            boot, mc = res["bootstrap"], res["mcnemar"]
+            n_text = f"{boot['n_objects']} objects, {boot['n']} grasps"
+            lines.append(
+                f"- {g}: "
+                + verdict(boot["p"], boot["diff"], "the champion", "the reproduction GCN",
+                          "paired object bootstrap", n_text, floor=1 / boot["n_boot"])
+                + " "
+                + verdict(mc["p"], boot["diff"], "the champion", "the reproduction GCN",
+                          f"exact McNemar, {mc['a_only']} : {mc['b_only']} discordant", mc["n"])
+            )  # fmt: skip
+        lines += ["", "Per test object (accuracy over its grasps):", ""]
+        lines += [to_markdown(per_object_table(frame))]
+    if diagnostics:
+        lines += _diagnostics_lines(diagnostics)
+    size_path = results / "calibration_size.csv"
+    if size_path.is_file():
+        rows = pd.read_csv(size_path, dtype={"n": str})
+        if len(rows):
+            summary = calibration_size_summary(rows)
+            lines += [
+                "**How many unlabeled grasps a new session needs.** Each test file calibrated by "
+                "n of its own grasps drawn at random (median, min and max over the draws), then "
+                "the whole file scored:",
+                "",
+                to_markdown(summary.drop(columns=["order"])),
+                "![accuracy vs calibration-set size](figures/calibration_size.png)",
+                "",
+            ]
+    if baselines is not None:
+        lines += [
+            "**Every method under every scaling** (baselines stage; session CV and test accuracy "
+            "on all 1149 grasps; GCNs: the ensemble of their seeds):",
+            "",
+            to_markdown(scaling_table(baselines, scalings)),
+        ]
+    return lines
+
+
+def _diagnostics_lines(scores: Mapping[str, Any]) -> list[str]:
+    """AUC, ECE and accuracy per model and test file: is it the ranking or the threshold?"""
+    rows = []
+    for model, per in scores.items():
+        for o in ORIENTATIONS:
+            if o in per:
+                rows.append({"model": model, "test set": o, **per[o]})
+    if not rows:
+        return []
+    frame = pd.DataFrame(rows)
+    lines = [
+        "**Ranking or threshold?** ROC-AUC (ranking; 0.5 = chance), expected calibration error "
+        "(ECE, 10 equal-width bins of p(slip)) and accuracy per test file:",
+        "",
+        to_markdown(frame),
+    ]
+    gap = frame.assign(gap=frame["auc"] - frame["acc"]).dropna(subset=["auc"])
+    if len(gap):
+        worst = gap.sort_values("gap").iloc[-1]
+        kind = (
+            "the threshold (its ranking is good, its calibration is off)"
+            if (worst["auc"] >= 0.75 and worst["acc"] < 0.65)
+            else "the ranking as much as the threshold"
+        )
+        lines += [
+            f"The largest AUC-over-accuracy gap: {worst['model']} on {worst['test set']} "
+            f"(AUC {worst['auc']:.3f}, accuracy {worst['acc']:.3f}, ECE {worst['ece']:.3f}): "
+            f"there it is {kind}.",
+            "",
+        ]
+    lines += [
+        "![ROC](figures/test_roc.png)",
+        "",
+        "![reliability](figures/test_reliability.png)",
+        "",
+    ]
+    return lines
