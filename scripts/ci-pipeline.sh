@@ -23,10 +23,11 @@ assert len(cited) >= 5, cited
 for path, rid in cited:
     assert client.get_run(rid).info.status == "FINISHED", (path, rid)
 champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
-gen = json.load(open("results/generalization/metrics.json"))
+gen = json.load(open("results/generalization/metrics.json"))["champion"]
 assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
 out = "/tmp/tactilegcn-ci-restored-predictions.csv"
-subprocess.run(["tactilegcn", "predict", "data/raw/bts3v2_palm_45_test.csv", "-o", out], check=True)
+test = "data/raw/bts3v2_palm_45_test.csv"  # calibrated on its own session (the whole file)
+subprocess.run(["tactilegcn", "predict", "--calibrate", test, test, "-o", out], check=True)
 logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble"]
 pred = pd.read_csv(out)
 acc = (pred["label"] == pred["slipped"]).mean()
@@ -49,7 +50,8 @@ for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxe
          figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png \
          tables/recipe_search.md tables/recipe_factors.md tables/authors_protocol.md \
          figures/authors_protocol.png tables/baselines.md tables/baselines.csv \
-         tables/baselines_test.md tables/cross_orientation.md figures/baselines.png; do
+         tables/baselines_test.md tables/cross_orientation.md figures/baselines.png \
+         figures/learning_curves.png figures/test_roc.png figures/test_reliability.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
 python - <<'PY'
@@ -71,11 +73,16 @@ python - <<'PY'
 # every run in the store, and the report's section
 import json, os, mlflow
 m = json.load(open("results/baselines/metrics.json"))
-keys = {"cv_random", "cv_grouped", "test_palm_down", "test_palm_45", "test_palm_side", "test_all"}
+keys = {"cv_random", "cv_grouped", "cv_session", "test_palm_down", "test_palm_45",
+        "test_palm_side", "test_all"}
 expected = {"logreg", "svm_rbf", "random_forest", "hist_gb", "mlp", "gcn_no_edges", "gcn_complete",
             "gcn"}
+scalings = {"zscore", "per_grasp", "per_session", "per_session_grasp"}
 assert expected <= set(m), sorted(m)
-assert all(set(v) == keys and all(0 <= x <= 1 for x in v.values()) for v in m.values()), m
+for v in m.values():  # every method under every scaling, the reported one by session CV
+    assert set(v) == keys | {"scaling", "by_scaling"} and all(0 <= v[k] <= 1 for k in keys), v
+    assert set(v["by_scaling"]) == scalings, v
+    assert v["scaling"] == max(v["by_scaling"], key=lambda s: v["by_scaling"][s]["cv_session"])
 runs = json.load(open("results/baselines/runs.json"))
 client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
 for method, run_id in runs["run_ids"].items():
@@ -85,13 +92,14 @@ for method, run_id in runs["run_ids"].items():
 assert "## Beyond the paper" in open("reports/README.md").read()
 PY
 echo "ci-pipeline: the registered model predicts what its run logged"
-tactilegcn predict --model models:/tactilegcn-stability@champion data/raw/bts3v2_palm_45_test.csv \
+tactilegcn predict --model models:/tactilegcn-stability@champion \
+  --calibrate data/raw/bts3v2_palm_45_test.csv data/raw/bts3v2_palm_45_test.csv \
   -o /tmp/tactilegcn-ci-predictions.csv
 python - <<'PY'
 import json, os, mlflow, pandas as pd
 client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
 champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
-gen = json.load(open("results/generalization/metrics.json"))
+gen = json.load(open("results/generalization/metrics.json"))["champion"]
 assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
 logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble"]
 pred = pd.read_csv("/tmp/tactilegcn-ci-predictions.csv")

@@ -25,6 +25,7 @@ CHAMPION = "gcn (champion ensemble)"
 GENERALIZATION_COLUMNS = ("grasp", "orientation", "object", "slipped", "p_slip", "pred")
 BASELINE_COLUMNS = ("grasp", "orientation", "object", "slipped")
 BINS = 10
+REPRODUCTION = "reproduction GCN (paper's recipe)"
 
 
 def _read(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
@@ -52,7 +53,8 @@ def _model(frame: pd.DataFrame, pred: str, p: str | None, path: Path) -> pd.Data
 def read_test_predictions(
     generalization_csv: str | os.PathLike | None, baselines_csv: str | os.PathLike | None = None
 ) -> dict[str, pd.DataFrame]:
-    """Per model (the champion first, then each baseline method) its test predictions.
+    """Per model (the champion first, the reproduction GCN, then each baseline method) its test
+    predictions.
 
     Args:
         generalization_csv: the champion's ``test_predictions.csv`` (columns
@@ -70,6 +72,8 @@ def read_test_predictions(
         path = Path(generalization_csv)
         frame = _read(path, GENERALIZATION_COLUMNS)
         frames[CHAMPION] = _model(frame, "pred", "p_slip", path)
+        if "pred:reproduction" in frame.columns:  # the paper's reproduction GCN, same grasps
+            frames[REPRODUCTION] = _model(frame, "pred:reproduction", "p:reproduction", path)
     if baselines_csv is not None:
         path = Path(baselines_csv)
         frame = _read(path, BASELINE_COLUMNS)

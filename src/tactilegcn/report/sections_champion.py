@@ -14,12 +14,13 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.config.views import ORIENTATIONS
 from tactilegcn.evaluation.stats import mcnemar_exact, paired_object_bootstrap, verdict
+from tactilegcn.report import paper
 from tactilegcn.report.figures_test import calibration_size_summary
 from tactilegcn.report.tables import to_markdown
 
 TARGET_ALL, TARGET_EACH = 0.82, 0.78  # what the champion is asked to reach (issue's target)
+ORIENTATIONS = tuple(paper.GENERALIZATION)  # the paper's order: palm_down, palm_45, palm_side
 GROUPS = (*ORIENTATIONS, "all")
 
 
@@ -69,6 +70,33 @@ def paired_champion(frame: pd.DataFrame, n_boot: int, seed: int) -> dict[str, di
             "mcnemar": mcnemar_exact(y, a, b),
         }
     return out
+
+
+def against_baselines(
+    champion: pd.DataFrame, baselines: pd.DataFrame, n_boot: int, seed: int
+) -> pd.DataFrame:
+    """The champion against every baseline method on the same 1149 test grasps (paired object
+    bootstrap over all 30 test objects)."""
+    if not (champion["slipped"].to_numpy() == baselines["slipped"].to_numpy()).all():
+        raise ValueError("champion and baselines predictions are not of the same test grasps")
+    y, objects = champion["slipped"].to_numpy(), champion["object"].to_numpy()
+    orient, mine = champion["orientation"].to_numpy(), champion["pred"].to_numpy()
+    rows = []
+    for column in [c for c in baselines.columns if c.startswith("pred:")]:
+        other = baselines[column].to_numpy()
+        boot = paired_object_bootstrap(y, mine, other, objects, orient, n_boot, seed)
+        lo, hi = boot["ci95"]
+        better = "champion" if boot["diff"] > 0 else column.removeprefix("pred:")
+        rows.append(
+            {
+                "method": column.removeprefix("pred:"),
+                "test_all": float((other == y).mean()),
+                "champion minus method [95 % CI]": f"{boot['diff']:+.3f} [{lo:+.3f}, {hi:+.3f}]",
+                "p": boot["p"],
+                "verdict": f"{better} better" if boot["p"] < 0.05 else "tie",
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def per_object_table(frame: pd.DataFrame) -> pd.DataFrame:
@@ -175,7 +203,12 @@ def champion_section(
     frame = pd.read_csv(pred_path) if pred_path.is_file() else None
     if frame is not None and "pred:reproduction" in frame:
         paired = paired_champion(frame, n_boot, seed)
-        lines += ["**Champion against the reproduction GCN, paired on the same test grasps:**", ""]
+        lines += [
+            "**Champion against the reproduction GCN, paired on the same test grasps** (the "
+            "verdict rests on the object bootstrap: objects are the independent units; McNemar "
+            "treats every grasp as independent and is shown beside it):",
+            "",
+        ]
         for g, res in paired.items():
             boot, mc = res["bootstrap"], res["mcnemar"]
             n_text = f"{boot['n_objects']} objects, {boot['n']} grasps"
@@ -183,10 +216,20 @@ def champion_section(
                 f"- {g}: "
                 + verdict(boot["p"], boot["diff"], "the champion", "the reproduction GCN",
                           "paired object bootstrap", n_text, floor=1 / boot["n_boot"])
-                + " "
+                + " McNemar: "
                 + verdict(mc["p"], boot["diff"], "the champion", "the reproduction GCN",
                           f"exact McNemar, {mc['a_only']} : {mc['b_only']} discordant", mc["n"])
             )  # fmt: skip
+        base_path = Path(results_dir) / "baselines" / "test_predictions.csv"
+        if base_path.is_file():
+            table = against_baselines(frame, pd.read_csv(base_path), n_boot, seed)
+            lines += [
+                "",
+                "**The champion against every baseline** (all 1149 test grasps, paired object "
+                f"bootstrap over the 30 test objects, {n_boot} resamples; `tie`: p ≥ 0.05):",
+                "",
+                to_markdown(table),
+            ]
         lines += ["", "Per test object (accuracy over its grasps):", ""]
         lines += [to_markdown(per_object_table(frame))]
     if diagnostics:

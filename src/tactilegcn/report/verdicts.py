@@ -204,6 +204,12 @@ def graph_comparisons(
     return out
 
 
+def sentence(*args: Any, **kwargs: Any) -> str:
+    """:func:`~tactilegcn.evaluation.stats.verdict` as a sentence of its own (capitalised)."""
+    text = verdict(*args, **kwargs)
+    return text[:1].upper() + text[1:]
+
+
 def graph_sentences(comparisons: list[dict[str, Any]], available: bool) -> list[str]:
     names = {"gcn": "the hand-made graph", "gcn_no_edges": "no edges",
              "gcn_complete": "the complete graph (k = 23)"}  # fmt: skip
@@ -222,7 +228,7 @@ def graph_sentences(comparisons: list[dict[str, Any]], available: bool) -> list[
             f"**Does the graph help? {a} against {b}:** test accuracy difference "
             f"{boot['diff']:+.3f} (95 % object-bootstrap interval {boot['ci95'][0]:+.3f} to "
             f"{boot['ci95'][1]:+.3f}). "
-            + verdict(
+            + sentence(
                 boot["p"],
                 boot["diff"],
                 a,
@@ -232,7 +238,7 @@ def graph_sentences(comparisons: list[dict[str, Any]], available: bool) -> list[
                 floor=1 / boot["n_boot"],
             )  # fmt: skip
             + " "
-            + verdict(mc["p"], boot["diff"], a, b, mc_test, mc["n"])
+            + sentence(mc["p"], boot["diff"], a, b, mc_test, mc["n"])
         )
     return lines
 
