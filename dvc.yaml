@@ -321,6 +321,9 @@ stages:
       # per test grasp: each method's prediction (and slip probability where it has one)
       - ${pipeline.results_dir}/baselines/test_predictions.csv:
           cache: false
+      # per training grasp: each method's out-of-fold prediction in object-grouped CV
+      - ${pipeline.results_dir}/baselines/cv_grouped_predictions.csv:
+          cache: false
 
   # The two long measurements below are frozen: `dvc repro` (also -f) never reruns them, the
   # report renders their committed results (results/recipe_search, results/authors_protocol:
@@ -511,6 +514,7 @@ stages:
       - ${pipeline.results_dir}/generalization/calibration_size.csv
       - ${pipeline.results_dir}/baselines/runs.json
       - ${pipeline.results_dir}/baselines/test_predictions.csv
+      - ${pipeline.results_dir}/baselines/cv_grouped_predictions.csv
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
     params:

@@ -170,6 +170,19 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
             part = frame[frame.orientation == group]
             acc = (part[f"pred:{method}"] == part.slipped).mean()
             assert acc == pytest.approx(entry[f"test_{group}"])
+    # grouped CV's out-of-fold predictions: per fold, the accuracy the stage reported
+    oof = pd.read_csv(tmp_path / "results" / "baselines" / "cv_grouped_predictions.csv")
+    data = baseline_data.load_data(params["graph"]["root"])
+    assert len(oof) == len(data.train_labels) and (oof.slipped == data.train_labels).all()
+    folds = baseline_data.folds_of(
+        data, 1, params["train"]["folds"], params["train"]["seed"], "grouped"
+    )
+    for method in metrics:
+        accs = [
+            (oof[f"pred:{method}"].to_numpy()[f.val_idx] == data.train_labels[f.val_idx]).mean()
+            for f in folds
+        ]
+        assert accs == pytest.approx(details["methods"][method]["cv_grouped_folds"])
     assert set(gcn["cross_orientation"]) == {"palm_down", "palm_side", "palm_45"}
     assert gcn["test"]["all"]["n"] == 1149
     assert sum(map(sum, gcn["test"]["all"]["confusion"])) == 1149

@@ -73,9 +73,9 @@ SELECTION = {
     "protocol": "session",
     "rule": "the best mean session CV",
     "rounds": 1,
-    "winner": {"scaling": "per_session", "k": 1},
+    "winner": {"scaling": "per_session", "k": 1, "epochs": 12},
     "candidates": [
-        {"scaling": s, "k": k, "cv_session": 0.6 + 0.1 * i + 0.01 * k,
+        {"scaling": s, "k": k, "epochs": 12, "cv_session": 0.6 + 0.1 * i + 0.01 * k,
          "cv_session_folds": [0.6 + 0.1 * i] * 3, "sessions": ["palm_down", "palm_side", "palm_45"],
          "collapsed": 0}
         for i, s in enumerate(("zscore", "per_session")) for k in (0, 1)
@@ -260,8 +260,8 @@ def test_report_renders_from_mlflow(store):
     assert "## Where we differ from the paper, and why" in readme
     # the champion's section: its selection by session CV and its test beside the reproduction
     assert "chosen by **session** validation: the best mean session CV" in readme
-    assert "| per_session | 1 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
-    assert "**Champion: per_session, k = 1**, 2 seeds" in readme
+    assert "| per_session | 1 | 12 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
+    assert "**Champion: per_session, k = 1, 12 epochs**, 2 seeds" in readme
     assert "| palm_45 | 511 | 0.780 [0.720, 0.820] | 0.770 ± 0.010 | 0.760 0.780 |" in readme
     assert "all grasps 0.790 (not reached); below on palm_down (0.760)" in readme
 

@@ -16,6 +16,7 @@ generalization:          # trained on all training grasps, scored on the three t
   candidates:
     scaling: [zscore, per_grasp, per_session, per_session_grasp]
     k: [0, 1]
+    epochs_share: [0.25, 1.0]   # of train.epochs (laptop: 16 and 64), rounded
   selection_rounds: 1    # repeats of the 3 session folds (models differ by initialisation only)
   calibration_sizes: [10, 25, 50, 100, all]   # unlabeled grasps calibrating a test session
   calibration_draws: 10  # random draws per size

@@ -34,7 +34,9 @@ with it fixed, it also gets
 * for ``baselines.cross_orientation`` methods: trained on the training grasps of two
   orientations, tested on the third orientation's test grasps (GCNs: the ensemble of
   ``baselines.cross_seeds`` models);
-* its test predictions, per grasp, in ``test_predictions.csv`` (the paired comparisons).
+* its test predictions, per grasp, in ``test_predictions.csv`` (the paired comparisons), and its
+  grouped-CV out-of-fold predictions per training grasp in ``cv_grouped_predictions.csv``
+  (per-object accuracy on the training objects).
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ log = logging.getLogger(__name__)
 
 METHODS = CLASSICAL + tuple(GCN_GRAPHS)
 PREDICTIONS = "test_predictions.csv"
+GROUPED_PREDICTIONS = "cv_grouped_predictions.csv"
 METRIC_KEYS = (
     "cv_random",
     "cv_grouped",
@@ -108,6 +111,22 @@ def predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> An
         columns[f"pred:{method}"] = r["test_pred"]
         if r["test_p"] is not None:
             columns[f"p:{method}"] = r["test_p"]
+    return pd.DataFrame(columns)
+
+
+def grouped_predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> Any:
+    """Per training grasp: its session, object, truth and each method's out-of-fold prediction
+    by the object-grouped fold-model (round 0) that held it out (``pred:<method>``)."""
+    import pandas as pd  # lazy: pandas only for the table
+
+    columns: dict[str, Any] = {
+        "grasp": range(len(data.train_labels)),
+        "orientation": data.train_orientations,
+        "object": data.train_objects,
+        "slipped": data.train_labels,
+    }
+    for method, r in results.items():
+        columns[f"pred:{method}"] = r["cv_grouped_pred"]
     return pd.DataFrame(columns)
 
 
@@ -236,6 +255,8 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     write_json(out_dir / "metrics.json", summary_metrics(results))
     with atomic_path(out_dir / PREDICTIONS) as tmp:
         predictions_frame(data, results).to_csv(tmp, index=False)
+    with atomic_path(out_dir / GROUPED_PREDICTIONS) as tmp:
+        grouped_predictions_frame(data, results).to_csv(tmp, index=False)
     write_json(out_dir / "runs.json", {"parent_run_id": pid, "run_ids": run_ids})
     export_runs(client, [pid], out_dir / FILENAME)
     return details

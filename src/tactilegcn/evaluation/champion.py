@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilegcn.config.views import ModelConfig, TrainConfig
+from tactilegcn.config.views import ConfigError, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.training.cv import FittedMembers, cross_validate_group
 from tactilegcn.training.scaling import check_method, needs_sessions, session_stats
@@ -30,9 +30,9 @@ from tactilegcn.training.scaling import check_method, needs_sessions, session_st
 log = logging.getLogger(__name__)
 
 SELECTION_RULE = (
-    "the candidate (scaling x graph k) with the highest mean final-epoch validation accuracy "
-    "over leave-one-session-out folds (train on two training files, validate on the third; "
-    "train.cv=session), ties to the earlier candidate; the test sets are never used"
+    "the candidate (scaling x graph k x epochs) with the highest mean final-epoch validation "
+    "accuracy over leave-one-session-out folds (train on two training files, validate on the "
+    "third; train.cv=session), ties to the earlier candidate; the test sets are never used"
 )
 
 
@@ -40,15 +40,29 @@ SELECTION_RULE = (
 class Candidate:
     scaling: str
     k: int
+    epochs: int
 
     @property
     def name(self) -> str:
-        return f"{self.scaling} k={self.k}"
+        return f"{self.scaling} k={self.k} {self.epochs} epochs"
 
 
-def candidates_of(spec: Mapping[str, Any]) -> list[Candidate]:
-    """``pipeline.generalization.candidates`` ({scaling: [...], k: [...]}), scaling-major."""
-    return [Candidate(check_method(str(s)), int(k)) for s in spec["scaling"] for k in spec["k"]]
+def candidates_of(spec: Mapping[str, Any], epochs: int) -> list[Candidate]:
+    """``pipeline.generalization.candidates`` ({scaling: [...], k: [...], epochs_share: [...]}),
+    scaling-major; a share of the profile's ``epochs`` (``train.epochs``) is rounded, at least 1."""
+    shares = [float(f) for f in spec["epochs_share"]]
+    if not shares or any(not 0 < f <= 1 for f in shares):
+        raise ConfigError(
+            f"pipeline.generalization.candidates.epochs_share: shares of train.epochs in (0, 1], "
+            f"got {spec['epochs_share']}"
+        )
+    counts = list(dict.fromkeys(max(1, round(f * epochs)) for f in shares))
+    return [
+        Candidate(check_method(str(s)), int(k), n)
+        for s in spec["scaling"]
+        for k in spec["k"]
+        for n in counts
+    ]
 
 
 def select_recipe(
@@ -61,35 +75,42 @@ def select_recipe(
 ) -> dict[str, Any]:
     """Session-CV every candidate (one stack per scaling, its k's as blocks); the winner.
 
-    Returns ``{"protocol": "session", "rule", "rounds", "winner": {scaling, k}, "candidates":
-    [{scaling, k, cv_session, cv_session_folds, sessions, best_epoch_acc}]}`` in candidate order.
+    Returns ``{"protocol": "session", "rule", "rounds", "winner": {scaling, k, epochs},
+    "candidates": [{scaling, k, epochs, cv_session, cv_session_folds, sessions, collapsed}]}`` in
+    candidate order.
     """
     cfg = replace(train_cfg, cv="session", rounds=rounds)
     scored: dict[Candidate, dict[str, Any]] = {}
-    for scaling in dict.fromkeys(c.scaling for c in candidates):
-        ks = [c.k for c in candidates if c.scaling == scaling]
+    for scaling, epochs in dict.fromkeys((c.scaling, c.epochs) for c in candidates):
+        ks = [c.k for c in candidates if (c.scaling, c.epochs) == (scaling, epochs)]
         results = cross_validate_group(
-            [train_sets[k] for k in ks], model_cfg, replace(cfg, scaling=scaling), device
+            [train_sets[k] for k in ks],
+            model_cfg,
+            replace(cfg, scaling=scaling, epochs=epochs),
+            device,
         )
         for k, result in zip(ks, results, strict=True):
             final = result.history.val_acc[-1].double().numpy()
             held = [train_sets[k].sessions[int(f.val_idx[0])] for f in result.folds]
-            scored[Candidate(scaling, k)] = {
+            scored[Candidate(scaling, k, epochs)] = {
                 "scaling": scaling,
                 "k": k,
+                "epochs": epochs,
                 "cv_session": float(final.mean()),
                 "cv_session_folds": [float(a) for a in final],
                 "sessions": held,
                 "collapsed": int(result.collapsed.sum()),
             }
-            log.info("selection: %s k=%d: session CV %.4f", scaling, k, final.mean())
+            log.info(
+                "selection: %s k=%d %d epochs: session CV %.4f", scaling, k, epochs, final.mean()
+            )
     table = [scored[c] for c in candidates]
     best = max(range(len(table)), key=lambda i: (table[i]["cv_session"], -i))
     return {
         "protocol": "session",
         "rule": SELECTION_RULE,
         "rounds": rounds,
-        "winner": {"scaling": table[best]["scaling"], "k": table[best]["k"]},
+        "winner": {key: table[best][key] for key in ("scaling", "k", "epochs")},
         "candidates": table,
     }
 

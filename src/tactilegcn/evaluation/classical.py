@@ -24,6 +24,7 @@ from sklearn.svm import SVC
 from tactilegcn.config.views import ConfigError, TrainConfig
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
 from tactilegcn.evaluation.scoring import test_scores
+from tactilegcn.training.folds import Fold
 from tactilegcn.training.scaling import apply_scaler, check_method, fit_scaler, grasp_features
 
 CLASSICAL = ("logreg", "svm_rbf", "random_forest", "hist_gb", "mlp")
@@ -108,6 +109,17 @@ def fit_predict(
     pred = np.asarray(model.predict(x_eval), dtype=np.int64)
     proba = model.predict_proba(x_eval)[:, 1] if hasattr(model, "predict_proba") else None
     return pred, proba
+
+
+def out_of_fold(folds: list[Fold], preds: list[np.ndarray], n: int) -> list[int]:
+    """Every training grasp's prediction by the first round's fold-model that validated it."""
+    out = np.full(n, -1, dtype=np.int64)
+    for f, pred in zip(folds, preds, strict=True):
+        if f.round == 0:
+            out[f.val_idx] = pred
+    if (out < 0).any():
+        raise ValueError(f"{int((out < 0).sum())} grasp(s) in no validation fold of round 0")
+    return out.tolist()
 
 
 def _accuracy(pred: tuple[np.ndarray, Any], truth: np.ndarray) -> float:
@@ -210,6 +222,10 @@ def run_classical(
         accs = [_accuracy(preds[i + j], labels[f.val_idx]) for j, f in enumerate(folds)]
         out[name] = float(np.mean(accs))
         out[f"{name}_folds"] = accs
+        if name == "cv_grouped":
+            out["cv_grouped_pred"] = out_of_fold(
+                folds, [preds[i + j][0] for j in range(len(folds))], len(labels)
+            )
         i += len(folds)
     out["cv_session"] = by_scaling[scaling]["cv_session"]
     out["cv_session_folds"] = by_scaling[scaling]["cv_session_folds"]

@@ -21,6 +21,7 @@ import torch
 from tactilegcn.config.views import TEST_GROUPS, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
+from tactilegcn.evaluation.classical import out_of_fold
 from tactilegcn.evaluation.scoring import group_mask, test_scores
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.cv import Arrays, fit_members
@@ -130,6 +131,15 @@ def run_gcn(
             collapsed(final_acc[m : m + n], pos_rate[m : m + n], majority).sum()
         )
         m += n
+    # out-of-fold predictions of the grouped folds' fold-models (round 0) on their held-out grasps
+    grouped = reported["cv_grouped"]
+    start_grouped = len(reported["cv_random"])
+    train_proba = fitted.log_proba(data.train_readings, data.train_sessions).numpy()
+    out["cv_grouped_pred"] = out_of_fold(
+        grouped,
+        [train_proba[start_grouped + j, f.val_idx].argmax(-1) for j, f in enumerate(grouped)],
+        len(labels),
+    )
     for key in ("cv_session", "cv_session_folds", "test", "test_per_model"):
         out[key] = by_scaling[scaling][key]
     out["by_scaling"] = by_scaling

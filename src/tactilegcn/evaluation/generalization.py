@@ -1,13 +1,13 @@
 """The generalization test: train on all training grasps, score the three test sets.
 
 Two GCNs are trained, each as ``pipeline.generalization.seeds`` models (one per seed, in one
-stack) for exactly ``train.epochs`` epochs, and scored alone and as their ensemble (mean slip
-probability); nothing about the test sets influences training, the recipe or the epoch:
+stack) for a fixed number of epochs, and scored alone and as their ensemble (mean slip
+probability); nothing about the test sets influences training, the recipe or the epochs:
 
-* the **reproduction** GCN: the profile's recipe (``train.scaling``) on the paper's hand-made
-  graph (``pipeline.generalization.k``), the paper's generalization experiment;
-* the **champion**: the recipe (scaling x graph) chosen among ``pipeline.generalization.candidates``
-  by leave-one-session-out validation on the training files
+* the **reproduction** GCN: the profile's recipe (``train.scaling``, ``train.epochs``) on the
+  paper's hand-made graph (``pipeline.generalization.k``), the paper's generalization experiment;
+* the **champion**: the recipe (scaling x graph x epochs) chosen among
+  ``pipeline.generalization.candidates`` by leave-one-session-out validation on the training files
   (:mod:`tactilegcn.evaluation.champion`); it is the registered model
   ``models:/tactilegcn-stability@champion``.
 
@@ -76,7 +76,9 @@ def score_members(
     return results, mean[:, 1].double().numpy(), ensemble
 
 
-def _train(train_set: TactileGraphs, setup: Any, scaling: str, seeds: int, device) -> FittedMembers:
+def _train(
+    train_set: TactileGraphs, setup: Any, cand: Candidate, seeds: int, device
+) -> FittedMembers:
     everything = torch.arange(len(train_set))
     # the per-epoch "validation" here is accuracy on the training grasps themselves
     return fit_members(
@@ -84,7 +86,7 @@ def _train(train_set: TactileGraphs, setup: Any, scaling: str, seeds: int, devic
         [everything] * seeds,
         [everything] * seeds,
         setup.model,
-        replace(setup.train, scaling=scaling),
+        replace(setup.train, scaling=cand.scaling, epochs=cand.epochs),
         device,
         progress=progress_enabled(),
     )
@@ -136,7 +138,7 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
             "profile": setup.train.profile,
             "models": fitted.model.num_members,
             "seeds": fitted.model.num_members,
-            "epochs": setup.train.epochs,
+            "epochs": int(conf["train"]["epochs"]),
             "depth": int(conf["model"]["depth"]),
             "k": int(conf["graph"]["k"]),
             "scaling": fitted.scaling,
@@ -163,8 +165,10 @@ def generalize(cfg: Any) -> dict[str, Any]:
     gen = conf["pipeline"]["generalization"]
     conf["model"] = {**conf["model"], "depth": int(gen["depth"])}
     seeds, n_boot = int(gen["seeds"]), int(gen["bootstrap"])
-    candidates = candidates_of(gen["candidates"])
-    reproduction = Candidate(str(conf["train"]["scaling"]), int(gen["k"]))
+    candidates = candidates_of(gen["candidates"], int(conf["train"]["epochs"]))
+    reproduction = Candidate(
+        str(conf["train"]["scaling"]), int(gen["k"]), int(conf["train"]["epochs"])
+    )
     setup = prepare({**conf, "graph": {**conf["graph"], "k": reproduction.k}})
     device = resolve_device(setup.train.device)
     ks = sorted({c.k for c in candidates} | {reproduction.k})
@@ -174,7 +178,7 @@ def generalize(cfg: Any) -> dict[str, Any]:
     selection = select_recipe(
         train_sets, candidates, setup.model, setup.train, device, int(gen["selection_rounds"])
     )
-    champion = Candidate(selection["winner"]["scaling"], selection["winner"]["k"])
+    champion = Candidate(**selection["winner"])
     log.info("champion: %s (%s)", champion.name, selection["protocol"])
     experiment_id = setup_experiment(setup.tracking)
     client = mlflow.MlflowClient()
@@ -184,18 +188,18 @@ def generalize(cfg: Any) -> dict[str, Any]:
         run_conf = {
             **conf,
             "graph": {**conf["graph"], "k": cand.k},
-            "train": {**conf["train"], "scaling": cand.scaling},
+            "train": {**conf["train"], "scaling": cand.scaling, "epochs": cand.epochs},
         }
         if cand not in fits:
             log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
-            fits[cand] = _train(train_sets[cand.k], setup, cand.scaling, seeds, device)
+            fits[cand] = _train(train_sets[cand.k], setup, cand, seeds, device)
         fitted = fits[cand]
         results, p_slip, pred = score_members(fitted, test_sets[cand.k], n_boot, setup.train.seed)
         frames[role] = (p_slip, pred)
         extra: dict[str, Any] = {"role": role}
         if role == "champion":
             extra |= {"selection": selection, "register": bool(gen["register_model"])}
-        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}"
+        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}-{cand.epochs}ep"
         kind = "generalization" if role == "reproduction" else "champion"
         entries[role] = _log_run(
             client,

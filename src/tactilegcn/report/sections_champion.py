@@ -31,7 +31,8 @@ def _ci(entry: Mapping[str, Any]) -> str:
 def selection_table(selection: Mapping[str, Any]) -> pd.DataFrame:
     rows = []
     for c in selection["candidates"]:
-        row = {"scaling": c["scaling"], "k": c["k"], "cv_session": c["cv_session"]}
+        row = {"scaling": c["scaling"], "k": c["k"], "epochs": c["epochs"]}
+        row["cv_session"] = c["cv_session"]
         for name, acc in zip(c["sessions"], c["cv_session_folds"], strict=False):
             row[f"held_out_{name}"] = acc
         row["collapsed"] = c["collapsed"]
@@ -90,6 +91,39 @@ def per_object_table(frame: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(["orientation", "object"]).reset_index(drop=True)
 
 
+def grouped_object_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per training object (all its orientations): grasps and each method's out-of-fold accuracy
+    in object-grouped CV (the fold-model that never saw the object), sorted by the GCN's."""
+    methods = [c.removeprefix("pred:") for c in frame.columns if c.startswith("pred:")]
+    rows = []
+    for obj, f in frame.groupby("object", sort=True):
+        row: dict[str, Any] = {"object": obj, "grasps": len(f)}
+        for m in methods:
+            row[m] = float((f[f"pred:{m}"] == f["slipped"]).mean())
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    key = "gcn" if "gcn" in methods else methods[0]
+    return out.sort_values([key, "object"]).reset_index(drop=True)
+
+
+def grouped_object_lines(results_dir: str | Path) -> list[str]:
+    path = Path(results_dir) / "baselines" / "cv_grouped_predictions.csv"
+    if not path.is_file():
+        return []
+    table = grouped_object_table(pd.read_csv(path))
+    key = "gcn" if "gcn" in table else table.columns[2]
+    worst, best = table.iloc[0], table.iloc[-1]
+    below = int((table[key] < 0.7).sum())
+    return [
+        f"**Per training object in object-grouped CV** (each grasp predicted by the fold-model "
+        f"that never saw its object; round 0 of the baselines' grouped folds, n = {len(table)} "
+        f"objects): `{key}` ranges from {worst[key]:.3f} ({worst['object']}) to "
+        f"{best[key]:.3f} ({best['object']}); {below} of {len(table)} objects below 0.7.",
+        "",
+        to_markdown(table),
+    ]
+
+
 def scaling_table(baselines: Any, scalings: list[str]) -> pd.DataFrame:
     """Every baseline method under every scaling: session CV and test accuracy (all grasps)."""
     rows = []
@@ -140,14 +174,15 @@ def champion_section(
         "unlabeled grasps (no labels, ever); a new session needs at least 10 of them "
         "(`tactilegcn predict --calibrate SESSION.csv INPUT.csv`).",
         "",
-        f"Candidates (depth {gen['depth']}, {gen['epochs']} epochs, final-epoch accuracy of "
-        f"each held-out session, {selection['rounds']} round(s) of 3 folds):",
+        f"Candidates (depth {gen['depth']}; final-epoch accuracy of each held-out session, "
+        f"{selection['rounds']} round(s) of 3 folds):",
         "",
         to_markdown(selection_table(selection)),
-        f"**Champion: {champion['scaling']}, k = {champion['k']}**, {champion['seeds']} seeds "
+        f"**Champion: {champion['scaling']}, k = {champion['k']}, {champion['epochs']} epochs**, "
+        f"{champion['seeds']} seeds "
         "trained on all training grasps, registered as their ensemble (mean slip probability). "
         f"The reproduction GCN (the paper's recipe as our profile runs it: {gen['scaling']}, "
-        f"k = {gen['k']}, {gen['seeds']} seeds) beside it:",
+        f"k = {gen['k']}, {gen['epochs']} epochs, {gen['seeds']} seeds) beside it:",
         "",
         to_markdown(champion_test_table(champion, reproduction)),
         "95 % intervals: bootstrap over the test objects within each orientation (n = 10 objects "
@@ -205,6 +240,7 @@ def champion_section(
                 "![accuracy vs calibration-set size](figures/calibration_size.png)",
                 "",
             ]
+    lines += grouped_object_lines(results_dir)
     if baselines is not None:
         lines += [
             "**Every method under every scaling** (baselines stage; session CV and test accuracy "
