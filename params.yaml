@@ -108,6 +108,7 @@ pipeline:
     candidates:
       scaling: [zscore, per_grasp, per_session, per_session_grasp]
       k: [0, 1]
+      epochs_share: [0.25, 1.0]
     selection_rounds: 1
     calibration_sizes: [10, 25, 50, 100, all]
     calibration_draws: 10

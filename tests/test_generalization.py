@@ -83,24 +83,29 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
             role, "champion"
         )
         assert run.data.metrics["test/palm_45/f1"] == pytest.approx(entry["test"]["palm_45"]["f1"])
-        assert len(loss_curve(entry["run_id"])) == 2
+        assert len(loss_curve(entry["run_id"])) == entry["epochs"]
     # the reproduction GCN: the profile's scaling on the hand-made graph, not registered
     assert (written["reproduction"]["scaling"], written["reproduction"]["k"]) == ("zscore", 0)
     assert written["reproduction"]["model"] is None
     # the champion: the candidate with the best session CV, registered
     table = written["selection"]["candidates"]
-    assert [(c["scaling"], c["k"]) for c in table] == [
-        (s, k) for s in ("zscore", "per_grasp", "per_session", "per_session_grasp") for k in (0, 3)
+    scalings = ("zscore", "per_grasp", "per_session", "per_session_grasp")
+    # epochs_share 0.25 and 1 of train.epochs=2: 0.5 rounds to 0, raised to 1 epoch
+    assert [(c["scaling"], c["k"], c["epochs"]) for c in table] == [
+        (s, k, e) for s in scalings for k in (0, 3) for e in (1, 2)
     ]
     for c in table:
         assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]  # one fold per file
         assert c["cv_session"] == pytest.approx(np.mean(c["cv_session_folds"]))
     best = max(table, key=lambda c: c["cv_session"])
-    assert written["selection"]["winner"] == {"scaling": best["scaling"], "k": best["k"]}
-    assert (written["champion"]["scaling"], written["champion"]["k"]) == (
+    assert written["selection"]["winner"] == {k: best[k] for k in ("scaling", "k", "epochs")}
+    chosen = written["champion"]
+    assert (chosen["scaling"], chosen["k"], chosen["epochs"]) == (
         best["scaling"],
         best["k"],
+        best["epochs"],
     )
+    assert len(loss_curve(chosen["run_id"])) == chosen["epochs"]
     assert written["champion"]["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
     # per-grasp predictions: the ensemble's accuracy per orientation, as in metrics.json
     frame = pd.read_csv(out / "test_predictions.csv")

@@ -50,13 +50,14 @@ def test_paired_champion_is_mcnemar_on_the_same_grasps():
 def test_selection_table_has_one_column_per_held_out_session():
     selection = {
         "candidates": [
-            {"scaling": "zscore", "k": 0, "cv_session": 0.6, "cv_session_folds": [0.5, 0.6, 0.7],
-             "sessions": ["palm_down", "palm_side", "palm_45"], "collapsed": 1},
+            {"scaling": "zscore", "k": 0, "epochs": 4, "cv_session": 0.6,
+             "cv_session_folds": [0.5, 0.6, 0.7], "sessions": ["palm_down", "palm_side", "palm_45"],
+             "collapsed": 1},
         ]
     }  # fmt: skip
     table = sc.selection_table(selection)
     assert list(table.columns) == [
-        "scaling", "k", "cv_session", "held_out_palm_down", "held_out_palm_side",
+        "scaling", "k", "epochs", "cv_session", "held_out_palm_down", "held_out_palm_side",
         "held_out_palm_45", "collapsed",
     ]  # fmt: skip
     assert table.iloc[0]["held_out_palm_side"] == 0.6
@@ -74,7 +75,8 @@ def _gen(accs: dict[str, float]) -> dict:
         "depth": 5, "epochs": 4, "scaling": "zscore", "k": 0, "seeds": 1,
         "test": repro, "ensemble": {g: e["ensemble"] for g, e in repro.items()},
         "acc_per_seed": {g: e["acc_per_seed"] for g, e in repro.items()},
-        "champion": {"scaling": "per_session", "k": 1, "seeds": 1, "selection": selection,
+        "champion": {"scaling": "per_session", "k": 1, "epochs": 4, "seeds": 1,
+                     "selection": selection,
                      "test": test(accs)},
     }  # fmt: skip
 
@@ -96,3 +98,25 @@ def test_ranking_or_threshold_names_the_largest_gap():
     text = "\n".join(sc._diagnostics_lines(scores))
     assert "reproduction on palm_side (AUC 0.850, accuracy 0.500, ECE 0.300)" in text
     assert "it is the threshold" in text
+
+
+def test_grouped_object_table_by_hand():
+    f = pd.DataFrame(
+        {"object": ["a"] * 4 + ["b"] * 2, "slipped": [0, 1, 0, 1, 1, 1],
+         "pred:gcn": [0, 1, 1, 1, 0, 0], "pred:logreg": [0, 1, 0, 1, 1, 0]}
+    )  # fmt: skip
+    table = sc.grouped_object_table(f)
+    assert list(table["object"]) == ["b", "a"]  # sorted by the GCN's accuracy
+    assert list(table["gcn"]) == [0.0, 0.75] and list(table["logreg"]) == [0.5, 1.0]
+    assert list(table["grasps"]) == [2, 4]
+
+
+def test_champion_against_baselines_refuses_other_grasps():
+    f = frame()
+    base = f[["orientation", "object", "slipped"]].assign(**{"pred:logreg": f["slipped"]})
+    table = sc.against_baselines(f, base, n_boot=200, seed=0)
+    row = table.iloc[0]
+    assert row["method"] == "logreg" and row["test_all"] == 1.0
+    assert row["champion minus method [95 % CI]"].startswith("-0.250")  # 18 of 24 right
+    with pytest.raises(ValueError, match="same test grasps"):
+        sc.against_baselines(f, base.assign(slipped=1 - base["slipped"]), 200, 0)

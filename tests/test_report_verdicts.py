@@ -136,7 +136,14 @@ def fake_baselines():
         metrics[m] = entry
         details[m] = {"scaling": "zscore", "params": {}, "test": {g: {"confusion": [[1, 0], [0, 1]]}
                       for g in ("palm_down", "palm_45", "palm_side", "all")}}  # fmt: skip
-    cfg = {"train_folds": 5, "selection_seed": 1, "rounds": 1, "bootstrap": 400}
+    cfg = {
+        "train_folds": 5,
+        "selection_seed": 1,
+        "rounds": 1,
+        "bootstrap": 400,
+        "seeds": 5,
+        "scalings": ["zscore", "per_session"],
+    }
     return BaselineResults("p" * 32, {m: m for m in methods}, {"config": cfg, "methods": details},
                            metrics)  # fmt: skip
 

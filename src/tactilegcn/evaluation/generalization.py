@@ -115,7 +115,8 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
                 yield f"test/{group}/acc_ensemble_ci_low", lo, 0
                 yield f"test/{group}/acc_ensemble_ci_high", hi, 0
             for c in extra.get("selection", {}).get("candidates", []):
-                yield f"selection/{c['scaling']}/k{c['k']}/cv_session", c["cv_session"], 0
+                name = f"selection/{c['scaling']}/k{c['k']}/epochs{c['epochs']}/cv_session"
+                yield name, c["cv_session"], 0
             for epoch in range(loss.shape[0]):
                 yield "train/loss", loss[epoch].mean(), epoch + 1
                 yield "train/acc", acc[epoch].mean(), epoch + 1
