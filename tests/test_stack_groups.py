@@ -191,7 +191,7 @@ def conf_for(depth, k, lr=0.003, rounds=2, folds=5):
         "data": {"raw_dir": "data/raw"},
         "graph": {"k": k, "root": "data/graphs"},
         "model": {"depth": depth},
-        "train": {"lr": lr, "rounds": rounds, "folds": folds},
+        "train": {"lr": lr, "rounds": rounds, "folds": folds, "cv": "random"},
         "tracking": {"uri": "sqlite:///mlflow.db"},
     }
 
