@@ -174,11 +174,11 @@ def test_baselines_section_renders_the_verdicts(tmp_path):
     preds = load_predictions(predictions_csv(tmp_path))
     text = "\n".join(baselines_section(b, frame, predictions=preds, seed=0))
     assert (
-        "the hand-made graph beats no edges by 0.200 (paired object bootstrap, n = 12 objects, "
+        "). The hand-made graph beats no edges by 0.200 (paired object bootstrap, n = 12 objects, "
         "120 grasps, p < 0.0025)." in text
     )
     assert "(exact McNemar, 24 : 0 discordant grasps, n = 120, p = 1.2e-07)" in text
-    assert "the hand-made graph and the complete graph (k = 23) tie (within noise)" in text
+    assert "The hand-made graph and the complete graph (k = 23) tie (within noise)" in text
     assert "over test objects within each orientation (n = 10 objects per orientation)" in text
     assert "| cv_grouped | " in text and "cannot rank methods for the test" in text
     assert "within 0.1 of chance" in text

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from tactilegcn.evaluation.stats import paired_object_bootstrap, verdict
 from tactilegcn.report.frames import REPORT_GROUPS, cross_orientation_frame
 from tactilegcn.report.tables import to_markdown
 from tactilegcn.report.verdicts import (
@@ -104,17 +105,28 @@ def baselines_section(
             graph_comparisons(predictions, n_boot, seed), predictions is not None
         )
     classical = [m for m in ours.index if not m.startswith("gcn")]
-    if classical and "gcn" in ours.index:
-        pick = max(classical, key=lambda m: ours.loc[m, "cv_grouped"])
-        best_test = max(ours.index, key=lambda m: ours.loc[m, "test_all"])
-        p, g, t = ours.loc[pick], ours.loc["gcn"], ours.loc[best_test]
-        reading.append(
-            "**GCN against classical models.** By grouped CV (the choice one can make without "
-            f"the test) the best classical model is `{pick}` ({p['cv_grouped']:.3f}; test "
-            f"{p['test_all']:.3f}); the GCN has {g['cv_grouped']:.3f} and test "
-            f"{g['test_all']:.3f}. In hindsight the best test accuracy is `{best_test}`'s, "
-            f"{t['test_all']:.3f} ({t['test_all_ci95']})."
+    session = {m: b.metrics[m].get("cv_session") for m in ours.index}
+    if classical and "gcn" in ours.index and all(v is not None for v in session.values()):
+        pick = max(classical, key=lambda m: session[m])
+        p, g = ours.loc[pick], ours.loc["gcn"]
+        text = (
+            "**GCN against classical models.** By leave-one-session-out CV (the choice one can "
+            f"make without the test, and the protocol that sees the session shift) the top "
+            f"classical model is `{pick}` ({session[pick]:.3f}; test {p['test_all']:.3f}); the "
+            f"GCN has {session['gcn']:.3f} and test {g['test_all']:.3f}."
         )
+        if predictions is not None and f"pred:{pick}" in predictions:
+            y = predictions["slipped"].to_numpy()
+            boot = paired_object_bootstrap(
+                y, predictions["pred:gcn"].to_numpy(), predictions[f"pred:{pick}"].to_numpy(),
+                predictions["object"].to_numpy(), predictions["orientation"].to_numpy(),
+                int(cfg["bootstrap"]), seed,
+            )  # fmt: skip
+            text += " On the same test grasps: " + verdict(
+                boot["p"], boot["diff"], "the GCN", f"`{pick}`", "paired object bootstrap",
+                f"{boot['n_objects']} objects, {boot['n']} grasps", floor=1 / boot["n_boot"],
+            )  # fmt: skip
+        reading.append(text)
     gap_rg = (ours["cv_random"] - ours["cv_grouped"]).mean()
     gap_gt = (ours["cv_grouped"] - ours["test_all"]).mean()
     reading.append(
