@@ -193,3 +193,22 @@ def test_lr01_glorot_collapses_are_counted_per_scaling():
         {"lr": 0.001, "init": "glorot", "scaling": "minmax", "collapsed": 5},
     ]
     assert lr01_glorot_collapses(trials) == {"none": (1, 1), "zscore": (0, 2)}
+
+
+def test_session_cv_is_ranked_against_the_test_over_every_method_and_scaling():
+    from scipy import stats as st
+
+    b = fake_baselines()
+    cv, test = [], []
+    for i, m in enumerate(b.run_ids):
+        b.metrics[m]["cv_session"] = 0.6 + 0.02 * i
+        for j, s in enumerate(("zscore", "per_session")):
+            c, t = 0.6 + 0.05 * j + 0.01 * i, 0.7 + 0.04 * j - 0.002 * i * i
+            b.metrics[m][f"scaling/{s}/cv_session"] = c
+            b.metrics[m][f"scaling/{s}/test/all/acc"] = t
+            cv.append(c)
+            test.append(t)
+    text = "\n".join(baselines_section(b, baselines_frame(b)))
+    rho = st.spearmanr(cv, test).statistic
+    assert f"Spearman rho = {rho:.2f}, n = 8 (method, scaling) pairs" in text
+    assert "| cv_session | " in text  # session CV in the per-method rank table too

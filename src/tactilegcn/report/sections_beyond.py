@@ -11,7 +11,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from tactilegcn.evaluation.stats import paired_object_bootstrap, verdict
+from tactilegcn.evaluation.stats import (
+    format_p,
+    paired_object_bootstrap,
+    significant,
+    spearman,
+    verdict,
+)
 from tactilegcn.report.frames import REPORT_GROUPS, cross_orientation_frame
 from tactilegcn.report.tables import to_markdown
 from tactilegcn.report.verdicts import (
@@ -153,13 +159,40 @@ def baselines_section(
         m: {p: float(ours.loc[m, p]) for p in (*PROTOCOLS, "test_all") if p in ours.columns}
         for m in ours.index
     }
+    for m in ours.index:  # session CV is logged by the runs, not in the frame
+        if b.metrics[m].get("cv_session") is not None:
+            per_method[m]["cv_session"] = float(b.metrics[m]["cv_session"])
     agreement = protocol_agreement(per_method)
     reading.append(protocol_sentence(agreement))
+    # across every (method, scaling) pair the baselines evaluated: session CV against the test
+    pairs = {
+        f"{m} {s}": {
+            "cv_session": b.metrics[m][f"scaling/{s}/cv_session"],
+            "test_all": b.metrics[m][f"scaling/{s}/test/all/acc"],
+        }
+        for m in ours.index
+        for s in cfg["scalings"]
+        if f"scaling/{s}/cv_session" in b.metrics[m]
+    }
+    if len(pairs) >= 3:
+        res = spearman(
+            [v["cv_session"] for v in pairs.values()], [v["test_all"] for v in pairs.values()]
+        )
+        reading.append(
+            "**Across every method and scaling** (the table *Every method under every scaling*): "
+            f"`cv_session` against `test_all`, Spearman rho = {res['rho']:.2f}, n = {res['n']} "
+            f"(method, scaling) pairs, {format_p(res['p'])}: leave-one-session-out CV "
+            + (
+                "ranks the recipes as the test does."
+                if significant(res["p"]) and res["rho"] > 0
+                else "cannot rank the recipes for the test."
+            )
+        )
     gcn = b.details["methods"].get("gcn")
     if gcn is not None and gcn.get("test_per_model"):
         per = gcn["test_per_model"]["all"]
         reading.append(
-            f"**Ensemble against single models.** The GCN's {len(per)} round models alone: test "
+            f"**Ensemble against single models.** The GCN's {len(per)} seed models alone: test "
             + ", ".join(f"{a:.3f}" for a in per)
             + f"; their ensemble {gcn['test']['all']['acc']:.3f}."
         )
