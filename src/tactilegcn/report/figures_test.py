@@ -177,12 +177,12 @@ def plot_test_roc(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike) -
                 fpr, tpr, _ = roc_curve(f["slipped"], f["p_slip"])
                 ax.plot(fpr, tpr, label=f"{m} (AUC {auc:.3f})", **style[m])
                 labels.append(f"{o}: {m} (AUC {auc:.3f})")
-            ax.set(xlim=(0, 1), ylim=(0, 1.01), aspect="equal", title=f"{o} test set")
+            # no suptitle: with equal aspect, constrained layout sets it over the middle title
+            ax.set(xlim=(0, 1), ylim=(0, 1.01), aspect="equal", title=f"ROC, {o} test set")
             ax.set_xlabel("false positive rate (stable called slip)")
             ax.set_ylabel("true positive rate (slip detected)")
             ax.grid(alpha=0.3)
             ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), frameon=False)
-        fig.suptitle("ROC on the test objects (positive class: slip)")
         save_png(fig, path)
     return labels
 
