@@ -20,9 +20,10 @@ BAD = [
     ("graph.k=0,1,24", "graph.k=24: expected an integer in 0..23"),
     (
         "train.scaling=robust",
-        "train.scaling=robust: expected one of minmax, zscore, none, per_grasp",
+        "train.scaling=robust: expected one of minmax, zscore, none, per_grasp, "
+        "per_session, per_session_grasp",
     ),
-    ("train.cv=loso", "train.cv=loso: expected one of random, grouped"),
+    ("train.cv=loso", "train.cv=loso: expected one of random, grouped, session"),
     ("train.init=xavier", "train.init=xavier: expected one of glorot, kaiming"),
     ("train.lr_schedule=step", "train.lr_schedule=step: expected one of constant, cosine"),
     ("train.batch_size=0", "train.batch_size=0: expected an integer >= 1"),
