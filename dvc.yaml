@@ -96,6 +96,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
@@ -163,6 +164,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
@@ -229,6 +231,7 @@ stages:
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
@@ -294,6 +297,7 @@ stages:
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
@@ -389,6 +393,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py
@@ -447,6 +452,7 @@ stages:
       - src/tactilegcn/tracking/sweep.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py
       - src/tactilegcn/training/collapse.py

@@ -80,6 +80,8 @@ train:
   weight_decay: 0.0005
   init: kaiming
   scaling: zscore
+  augment: none
+  noise_counts: [287, 197, 236]
   seed: 0
   checkpoint_every: 16
   checkpoint_dir: checkpoints
@@ -107,6 +109,7 @@ pipeline:
     bootstrap: 2000
     candidates:
       scaling: [zscore, per_grasp, per_session, per_session_grasp]
+      augment: [none, noise]
       k: [0, 1]
       epochs_share: [0.25, 1.0]
     selection_rounds: 1

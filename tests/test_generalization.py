@@ -91,20 +91,18 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
     table = written["selection"]["candidates"]
     scalings = ("zscore", "per_grasp", "per_session", "per_session_grasp")
     # epochs_share 0.25 and 1 of train.epochs=2: 0.5 rounds to 0, raised to 1 epoch
-    assert [(c["scaling"], c["k"], c["epochs"]) for c in table] == [
-        (s, k, e) for s in scalings for k in (0, 3) for e in (1, 2)
+    assert [(c["scaling"], c["augment"], c["k"], c["epochs"]) for c in table] == [
+        (s, a, k, e) for s in scalings for a in ("none", "noise") for k in (0, 3) for e in (1, 2)
     ]
     for c in table:
         assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]  # one fold per file
         assert c["cv_session"] == pytest.approx(np.mean(c["cv_session_folds"]))
     best = max(table, key=lambda c: c["cv_session"])
-    assert written["selection"]["winner"] == {k: best[k] for k in ("scaling", "k", "epochs")}
+    recipe = ("scaling", "augment", "k", "epochs")
+    assert written["selection"]["winner"] == {k: best[k] for k in recipe}
     chosen = written["champion"]
-    assert (chosen["scaling"], chosen["k"], chosen["epochs"]) == (
-        best["scaling"],
-        best["k"],
-        best["epochs"],
-    )
+    assert [chosen[k] for k in recipe] == [best[k] for k in recipe]
+    assert written["reproduction"]["augment"] == "none"  # the profile's train.augment
     assert len(loss_curve(chosen["run_id"])) == chosen["epochs"]
     assert written["champion"]["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
     # per-grasp predictions: the ensemble's accuracy per orientation, as in metrics.json

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats as st
 
 from tactilegcn.evaluation.stats import mcnemar_exact
 from tactilegcn.report import sections_champion as sc
@@ -50,17 +52,48 @@ def test_paired_champion_is_mcnemar_on_the_same_grasps():
 def test_selection_table_has_one_column_per_held_out_session():
     selection = {
         "candidates": [
-            {"scaling": "zscore", "k": 0, "epochs": 4, "cv_session": 0.6,
+            {"scaling": "zscore", "augment": "none", "k": 0, "epochs": 4, "cv_session": 0.6,
              "cv_session_folds": [0.5, 0.6, 0.7], "sessions": ["palm_down", "palm_side", "palm_45"],
              "collapsed": 1},
         ]
     }  # fmt: skip
     table = sc.selection_table(selection)
     assert list(table.columns) == [
-        "scaling", "k", "epochs", "cv_session", "held_out_palm_down", "held_out_palm_side",
-        "held_out_palm_45", "collapsed",
+        "scaling", "augment", "k", "epochs", "cv_session", "held_out_palm_down",
+        "held_out_palm_side", "held_out_palm_45", "collapsed",
     ]  # fmt: skip
     assert table.iloc[0]["held_out_palm_side"] == 0.6
+    assert table.iloc[0]["augment"] == "none"
+
+
+def _cand(scaling, augment, k, folds):
+    return {"scaling": scaling, "augment": augment, "k": k, "epochs": 4,
+            "cv_session": sum(folds) / 3, "cv_session_folds": folds,
+            "sessions": ["palm_down", "palm_side", "palm_45"], "collapsed": 0}  # fmt: skip
+
+
+def test_the_augmentation_is_compared_fold_by_fold_with_the_same_recipe_without_it():
+    selection = {
+        "candidates": [
+            _cand("zscore", "none", 0, [0.60, 0.70, 0.50]),
+            _cand("zscore", "noise", 0, [0.62, 0.71, 0.55]),
+            _cand("per_session", "none", 1, [0.80, 0.80, 0.80]),
+            _cand("per_session", "noise", 1, [0.81, 0.79, 0.82]),
+            _cand("per_grasp", "noise", 1, [0.9, 0.9, 0.9]),  # no partner: left out
+        ]
+    }
+    effect = sc.augmentation_effect(selection)
+    diffs = [0.02, 0.01, 0.05, 0.01, -0.01, 0.02]  # by hand, pair by pair, fold by fold
+    assert effect["recipes"] == 2 and effect["n"] == 6
+    assert effect["diff"] == pytest.approx(sum(diffs) / 6)
+    assert (effect["wins"], effect["losses"]) == (5, 1)
+    # paired t by hand: mean / (sd / sqrt(n)), two-sided, 5 degrees of freedom
+    d = np.array(diffs)
+    t = d.mean() / (d.std(ddof=1) / np.sqrt(6))
+    assert effect["t_p"] == pytest.approx(2 * st.t.sf(abs(t), 5), rel=1e-6)
+    text = sc.augmentation_sentence(selection)
+    assert "12 recipes" not in text and "6 held-out folds of 2 recipes" in text
+    assert sc.augmentation_effect({"candidates": selection["candidates"][:1]}) is None
 
 
 def _gen(accs: dict[str, float]) -> dict:

@@ -15,6 +15,7 @@ generalization:          # trained on all training grasps, scored on the three t
   # (train on two training files, validate on the third), never the test sets
   candidates:
     scaling: [zscore, per_grasp, per_session, per_session_grasp]
+    augment: [none, noise]      # train.augment: the authors' noise (each batch clean + noisy)
     k: [0, 1]
     epochs_share: [0.25, 1.0]   # of train.epochs (laptop: 16 and 64), rounded
   selection_rounds: 1    # repeats of the 3 session folds (models differ by initialisation only)

@@ -19,6 +19,9 @@ grad_clip: null
 weight_decay: 5.0e-4
 init: glorot
 scaling: none
+# Their noise augmentation came after the paper (train.augment=noise turns it on)
+augment: none
+noise_counts: [287, 197, 236]
 seed: 0
 # Every N epochs the stack's model, optimiser and RNG state go to
 # <checkpoint_dir>/<config key>.pt (atomically); a rerun of the same configuration, code and data

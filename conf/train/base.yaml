@@ -26,6 +26,11 @@ init: kaiming
 # it scored best at k = 0 but leaves the complete graph k = 23 no input: there every node averages
 # all 24 electrodes, and per_grasp makes that average 0 for every grasp)
 scaling: zscore
+# none | noise: the authors' later augmentation. Every batch is trained twice, once as it is and
+# once with uniform integer noise in [-a, a] added to each raw electrode reading (independently),
+# a = noise_counts per finger (index, middle, thumb); the scaling is applied after the noise.
+augment: none
+noise_counts: [287, 197, 236]
 seed: 0
 # Every N epochs the stack's model, optimiser and RNG state go to
 # <checkpoint_dir>/<config key>.pt (atomically); a rerun of the same configuration, code and data

@@ -15,7 +15,14 @@ from pathlib import Path
 from typing import Any
 
 from tactilegcn.config.overrides import expand_ranges
-from tactilegcn.config.views import CV_METHODS, INITS, LR_SCHEDULES, SCALINGS, ConfigError
+from tactilegcn.config.views import (
+    AUGMENTS,
+    CV_METHODS,
+    INITS,
+    LR_SCHEDULES,
+    SCALINGS,
+    ConfigError,
+)
 
 K_MAX = 23  # 24 electrodes: k = 23 is the complete graph
 DEPTH_MAX = 10  # the width schedule's length (conf/model/gcn.yaml)
@@ -69,6 +76,7 @@ def rules() -> dict[str, Callable[[Any], str | None]]:
         "train.lr": _positive_number,
         "train.scaling": _one_of(SCALINGS),
         "train.cv": _one_of(CV_METHODS),
+        "train.augment": _one_of(AUGMENTS),
         "train.init": _one_of(INITS),
         "train.lr_schedule": _one_of(LR_SCHEDULES),
     }

@@ -26,6 +26,9 @@ SPLITS = ("train", "test")
 # training.loop, models.gcn's head).
 SCALINGS = ("minmax", "zscore", "none", "per_grasp", "per_session", "per_session_grasp")
 CV_METHODS = ("random", "grouped", "session")
+# none | noise: the authors' augmentation, uniform integer noise on the raw readings, each batch
+# trained once clean and once noisy (training.augment)
+AUGMENTS = ("none", "noise")
 # glorot: PyG's GCNConv default, the authors'; kaiming: He uniform, variance 2 / fan_in (the heads
 # always use torch.nn.Linear's default)
 INITS = ("glorot", "kaiming")
@@ -209,6 +212,8 @@ class TrainConfig:
     weight_decay: float
     init: str
     scaling: str
+    augment: str
+    noise_counts: tuple[int, ...]
     seed: int
     checkpoint_every: int
     checkpoint_dir: str
@@ -263,6 +268,14 @@ def train_config(section: Mapping[str, Any], where: str = "train") -> TrainConfi
     lr = _number(section, "lr", where)
     if not lr > 0:
         raise ConfigError(f"{where}.lr: expected a positive number, got {lr}")
+    noise = tuple(_get(section, "noise_counts", where, (list, tuple)))
+    if len(noise) != 3 or any(
+        not isinstance(a, int) or isinstance(a, bool) or a < 0 for a in noise
+    ):
+        raise ConfigError(
+            f"{where}.noise_counts: expected 3 integers >= 0 (index, middle, thumb), got "
+            f"{list(noise)}"
+        )
     return TrainConfig(
         profile=_get(section, "profile", where, str),
         rounds=count("rounds", 1),
@@ -277,6 +290,8 @@ def train_config(section: Mapping[str, Any], where: str = "train") -> TrainConfi
         weight_decay=_number(section, "weight_decay", where),
         init=_choice(section, "init", where, INITS),
         scaling=_choice(section, "scaling", where, SCALINGS),
+        augment=_choice(section, "augment", where, AUGMENTS),
+        noise_counts=noise,
         seed=_get(section, "seed", where, int),
         checkpoint_every=count("checkpoint_every", 0),
         checkpoint_dir=_get(section, "checkpoint_dir", where, str),

@@ -4,9 +4,9 @@ The test files were recorded in other sessions than the training files, and the 
 electrode baselines moved between sessions; a validation that keeps every session on both sides
 (random or object-grouped folds) cannot see that shift. Leave-one-session-out validation
 (``train.cv=session``: train on two training files, validate on the third) can, so the champion's
-recipe — scaling and graph — is the candidate with the highest mean final validation accuracy
-over the held-out sessions (:func:`select_recipe`; ties go to the earlier candidate). Nothing
-about the test sets is used.
+recipe — scaling, augmentation, graph and epochs — is the candidate with the highest mean final
+validation accuracy over the held-out sessions (:func:`select_recipe`; ties go to the earlier
+candidate). Nothing about the test sets is used.
 
 :func:`calibration_curve` measures how many unlabeled grasps a new session needs: each test file
 calibrated by ``n`` of its own grasps drawn at random, several draws per ``n``.
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilegcn.config.views import ConfigError, ModelConfig, TrainConfig
+from tactilegcn.config.views import AUGMENTS, ConfigError, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.training.cv import FittedMembers, cross_validate_group
 from tactilegcn.training.scaling import check_method, needs_sessions, session_stats
@@ -30,9 +30,9 @@ from tactilegcn.training.scaling import check_method, needs_sessions, session_st
 log = logging.getLogger(__name__)
 
 SELECTION_RULE = (
-    "the candidate (scaling x graph k x epochs) with the highest mean final-epoch validation "
-    "accuracy over leave-one-session-out folds (train on two training files, validate on the "
-    "third; train.cv=session), ties to the earlier candidate; the test sets are never used"
+    "the candidate (scaling x augmentation x graph k x epochs) with the highest mean final-epoch "
+    "validation accuracy over leave-one-session-out folds (train on two training files, validate "
+    "on the third; train.cv=session), ties to the earlier candidate; the test sets are never used"
 )
 
 
@@ -41,15 +41,32 @@ class Candidate:
     scaling: str
     k: int
     epochs: int
+    augment: str = "none"  # train.augment
 
     @property
     def name(self) -> str:
-        return f"{self.scaling} k={self.k} {self.epochs} epochs"
+        noise = " + noise" if self.augment != "none" else ""
+        return f"{self.scaling}{noise} k={self.k} {self.epochs} epochs"
+
+    @property
+    def slug(self) -> str:
+        """The candidate in a name or a metric key: ``per_session-noise/k1/epochs16``."""
+        noise = "-noise" if self.augment != "none" else ""
+        return f"{self.scaling}{noise}/k{self.k}/epochs{self.epochs}"
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "scaling": self.scaling,
+            "augment": self.augment,
+            "k": self.k,
+            "epochs": self.epochs,
+        }
 
 
 def candidates_of(spec: Mapping[str, Any], epochs: int) -> list[Candidate]:
-    """``pipeline.generalization.candidates`` ({scaling: [...], k: [...], epochs_share: [...]}),
-    scaling-major; a share of the profile's ``epochs`` (``train.epochs``) is rounded, at least 1."""
+    """``pipeline.generalization.candidates`` ({scaling: [...], augment: [...], k: [...],
+    epochs_share: [...]}), in that nesting order (scaling outermost); a share of the profile's
+    ``epochs`` (``train.epochs``) is rounded, at least 1."""
     shares = [float(f) for f in spec["epochs_share"]]
     if not shares or any(not 0 < f <= 1 for f in shares):
         raise ConfigError(
@@ -57,9 +74,17 @@ def candidates_of(spec: Mapping[str, Any], epochs: int) -> list[Candidate]:
             f"got {spec['epochs_share']}"
         )
     counts = list(dict.fromkeys(max(1, round(f * epochs)) for f in shares))
+    augments = [str(a) for a in spec["augment"]]
+    bad = [a for a in augments if a not in AUGMENTS]
+    if bad or not augments:
+        raise ConfigError(
+            f"pipeline.generalization.candidates.augment: expected some of {list(AUGMENTS)}, "
+            f"got {spec['augment']}"
+        )
     return [
-        Candidate(check_method(str(s)), int(k), n)
+        Candidate(check_method(str(s)), int(k), n, a)
         for s in spec["scaling"]
+        for a in augments
         for k in spec["k"]
         for n in counts
     ]
@@ -73,44 +98,47 @@ def select_recipe(
     device: torch.device,
     rounds: int,
 ) -> dict[str, Any]:
-    """Session-CV every candidate (one stack per scaling, its k's as blocks); the winner.
+    """Session-CV every candidate (one stack per scaling, augmentation and epochs, its k's as
+    blocks); the winner.
 
-    Returns ``{"protocol": "session", "rule", "rounds", "winner": {scaling, k, epochs},
-    "candidates": [{scaling, k, epochs, cv_session, cv_session_folds, sessions, collapsed}]}`` in
-    candidate order.
+    Returns ``{"protocol": "session", "rule", "rounds", "winner": {scaling, augment, k, epochs},
+    "candidates": [{scaling, augment, k, epochs, cv_session, cv_session_folds, sessions,
+    collapsed}]}`` in candidate order.
     """
     cfg = replace(train_cfg, cv="session", rounds=rounds)
     scored: dict[Candidate, dict[str, Any]] = {}
-    for scaling, epochs in dict.fromkeys((c.scaling, c.epochs) for c in candidates):
-        ks = [c.k for c in candidates if (c.scaling, c.epochs) == (scaling, epochs)]
+    stacks = dict.fromkeys((c.scaling, c.augment, c.epochs) for c in candidates)
+    for scaling, augment, epochs in stacks:
+        ks = [
+            c.k
+            for c in candidates
+            if (c.scaling, c.augment, c.epochs) == (scaling, augment, epochs)
+        ]
         results = cross_validate_group(
             [train_sets[k] for k in ks],
             model_cfg,
-            replace(cfg, scaling=scaling, epochs=epochs),
+            replace(cfg, scaling=scaling, epochs=epochs, augment=augment),
             device,
         )
         for k, result in zip(ks, results, strict=True):
             final = result.history.val_acc[-1].double().numpy()
             held = [train_sets[k].sessions[int(f.val_idx[0])] for f in result.folds]
-            scored[Candidate(scaling, k, epochs)] = {
-                "scaling": scaling,
-                "k": k,
-                "epochs": epochs,
+            cand = Candidate(scaling, k, epochs, augment)
+            scored[cand] = {
+                **cand.record(),
                 "cv_session": float(final.mean()),
                 "cv_session_folds": [float(a) for a in final],
                 "sessions": held,
                 "collapsed": int(result.collapsed.sum()),
             }
-            log.info(
-                "selection: %s k=%d %d epochs: session CV %.4f", scaling, k, epochs, final.mean()
-            )
+            log.info("selection: %s: session CV %.4f", cand.name, final.mean())
     table = [scored[c] for c in candidates]
     best = max(range(len(table)), key=lambda i: (table[i]["cv_session"], -i))
     return {
         "protocol": "session",
         "rule": SELECTION_RULE,
         "rounds": rounds,
-        "winner": {key: table[best][key] for key in ("scaling", "k", "epochs")},
+        "winner": candidates[best].record(),
         "candidates": table,
     }
 

@@ -6,7 +6,7 @@ probability); nothing about the test sets influences training, the recipe or the
 
 * the **reproduction** GCN: the profile's recipe (``train.scaling``, ``train.epochs``) on the
   paper's hand-made graph (``pipeline.generalization.k``), the paper's generalization experiment;
-* the **champion**: the recipe (scaling x graph x epochs) chosen among
+* the **champion**: the recipe (scaling x augmentation x graph x epochs) chosen among
   ``pipeline.generalization.candidates`` by leave-one-session-out validation on the training files
   (:mod:`tactilegcn.evaluation.champion`); it is the registered model
   ``models:/tactilegcn-stability@champion``.
@@ -86,7 +86,7 @@ def _train(
         [everything] * seeds,
         [everything] * seeds,
         setup.model,
-        replace(setup.train, scaling=cand.scaling, epochs=cand.epochs),
+        replace(setup.train, scaling=cand.scaling, epochs=cand.epochs, augment=cand.augment),
         device,
         progress=progress_enabled(),
     )
@@ -115,8 +115,8 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
                 yield f"test/{group}/acc_ensemble_ci_low", lo, 0
                 yield f"test/{group}/acc_ensemble_ci_high", hi, 0
             for c in extra.get("selection", {}).get("candidates", []):
-                name = f"selection/{c['scaling']}/k{c['k']}/epochs{c['epochs']}/cv_session"
-                yield name, c["cv_session"], 0
+                cand = Candidate(c["scaling"], c["k"], c["epochs"], c["augment"])
+                yield f"selection/{cand.slug}/cv_session", c["cv_session"], 0
             for epoch in range(loss.shape[0]):
                 yield "train/loss", loss[epoch].mean(), epoch + 1
                 yield "train/acc", acc[epoch].mean(), epoch + 1
@@ -143,6 +143,7 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
             "depth": int(conf["model"]["depth"]),
             "k": int(conf["graph"]["k"]),
             "scaling": fitted.scaling,
+            "augment": str(conf["train"]["augment"]),
             "positive_class": "slip (1)",
             "model": model,
             "test": results,
@@ -168,7 +169,10 @@ def generalize(cfg: Any) -> dict[str, Any]:
     seeds, n_boot = int(gen["seeds"]), int(gen["bootstrap"])
     candidates = candidates_of(gen["candidates"], int(conf["train"]["epochs"]))
     reproduction = Candidate(
-        str(conf["train"]["scaling"]), int(gen["k"]), int(conf["train"]["epochs"])
+        str(conf["train"]["scaling"]),
+        int(gen["k"]),
+        int(conf["train"]["epochs"]),
+        str(conf["train"]["augment"]),
     )
     setup = prepare({**conf, "graph": {**conf["graph"], "k": reproduction.k}})
     device = resolve_device(setup.train.device)
@@ -189,7 +193,12 @@ def generalize(cfg: Any) -> dict[str, Any]:
         run_conf = {
             **conf,
             "graph": {**conf["graph"], "k": cand.k},
-            "train": {**conf["train"], "scaling": cand.scaling, "epochs": cand.epochs},
+            "train": {
+                **conf["train"],
+                "scaling": cand.scaling,
+                "epochs": cand.epochs,
+                "augment": cand.augment,
+            },
         }
         if cand not in fits:
             log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
@@ -200,7 +209,8 @@ def generalize(cfg: Any) -> dict[str, Any]:
         extra: dict[str, Any] = {"role": role}
         if role == "champion":
             extra |= {"selection": selection, "register": bool(gen["register_model"])}
-        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}-{cand.epochs}ep"
+        noise = "-noise" if cand.augment != "none" else ""
+        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
         kind = "generalization" if role == "reproduction" else "champion"
         entries[role] = _log_run(
             client,

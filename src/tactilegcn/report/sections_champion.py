@@ -14,7 +14,13 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.evaluation.stats import mcnemar_exact, paired_object_bootstrap, verdict
+from tactilegcn.evaluation.stats import (
+    format_p,
+    mcnemar_exact,
+    paired_folds,
+    paired_object_bootstrap,
+    verdict,
+)
 from tactilegcn.report import paper
 from tactilegcn.report.figures_test import calibration_size_summary
 from tactilegcn.report.tables import to_markdown
@@ -32,13 +38,47 @@ def _ci(entry: Mapping[str, Any]) -> str:
 def selection_table(selection: Mapping[str, Any]) -> pd.DataFrame:
     rows = []
     for c in selection["candidates"]:
-        row = {"scaling": c["scaling"], "k": c["k"], "epochs": c["epochs"]}
+        row = {
+            "scaling": c["scaling"],
+            "augment": c["augment"],
+            "k": c["k"],
+            "epochs": c["epochs"],
+        }
         row["cv_session"] = c["cv_session"]
         for name, acc in zip(c["sessions"], c["cv_session_folds"], strict=False):
             row[f"held_out_{name}"] = acc
         row["collapsed"] = c["collapsed"]
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def augmentation_effect(selection: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The noise augmentation against none in session CV: every pair of candidates that differ
+    only in ``augment``, paired fold by fold (the same held-out session). None without pairs."""
+    by_recipe: dict[tuple, dict[str, list[float]]] = {}
+    for c in selection["candidates"]:
+        key = (c["scaling"], c["k"], c["epochs"])
+        by_recipe.setdefault(key, {})[c["augment"]] = c["cv_session_folds"]
+    pairs = [v for v in by_recipe.values() if {"none", "noise"} <= set(v)]
+    if not pairs:
+        return None
+    noisy = [a for v in pairs for a in v["noise"]]
+    clean = [a for v in pairs for a in v["none"]]
+    return {**paired_folds(noisy, clean), "recipes": len(pairs)}
+
+
+def augmentation_sentence(selection: Mapping[str, Any]) -> str | None:
+    effect = augmentation_effect(selection)
+    if effect is None:
+        return None
+    n = f"{effect['n']} held-out folds of {effect['recipes']} recipes"
+    return (
+        "**Does the authors' noise augmentation help?** Session CV, every recipe with and "
+        "without it, paired on the same held-out session: "
+        + verdict(effect["t_p"], effect["diff"], "noise", "no augmentation", "paired t-test", n)
+        + f" Noise better on {effect['wins']} folds, worse on {effect['losses']} "
+        f"(sign test {format_p(effect['sign_p'])})."
+    )
 
 
 def champion_test_table(champion: Mapping[str, Any], reproduction: Mapping[str, Any]):
@@ -206,7 +246,10 @@ def champion_section(
         f"{selection['rounds']} round(s) of 3 folds):",
         "",
         to_markdown(selection_table(selection)),
-        f"**Champion: {champion['scaling']}, k = {champion['k']}, {champion['epochs']} epochs**, "
+        *([augment_text, ""] if (augment_text := augmentation_sentence(selection)) else []),
+        f"**Champion: {champion['scaling']}"
+        + (" with the noise augmentation" if champion.get("augment") == "noise" else "")
+        + f", k = {champion['k']}, {champion['epochs']} epochs**, "
         f"{champion['seeds']} seeds "
         "trained on all training grasps, registered as their ensemble (mean slip probability). "
         f"The reproduction GCN (the paper's recipe as our profile runs it: {gen['scaling']}, "

@@ -217,3 +217,23 @@ def gather_batches(
     if node_major:  # one copy per epoch
         xb_all = xb_all.transpose(2, 3).contiguous()
     return EpochBatches(x=xb_all, y=yb_all, weights=weights, counts=counts)
+
+
+def interleave_noisy(clean: EpochBatches, noisy_x: Tensor, *, node_major: bool) -> EpochBatches:
+    """Every step of ``clean`` followed by the same batch with inputs ``noisy_x``.
+
+    ``noisy_x``: [steps, S, L, nodes, C] (sample-major, as gathered); the result has twice the
+    steps, the labels and weights of each batch repeated for its noisy copy.
+    """
+    if node_major:
+        noisy_x = noisy_x.transpose(2, 3)
+    if noisy_x.shape != clean.x.shape:
+        raise ValueError(f"noisy inputs {tuple(noisy_x.shape)} != clean {tuple(clean.x.shape)}")
+
+    def twice(t: Tensor) -> Tensor:
+        return t.repeat_interleave(2, dim=0)
+
+    x = torch.stack([clean.x, noisy_x.to(clean.x.dtype)], dim=1).flatten(0, 1).contiguous()
+    return EpochBatches(
+        x=x, y=twice(clean.y), weights=twice(clean.weights), counts=twice(clean.counts)
+    )

@@ -24,6 +24,7 @@ from tactilegcn.config.views import ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.augment import NoiseAugment
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
@@ -229,6 +230,18 @@ def fit_blocks(
         scales.append(fit_stacked_scalers(features, block.train_idx, scaling))
         generators.append(torch.Generator().manual_seed(block.seed + 1))
     sizes = [m.num_members for m in models]
+    augment = None
+    if train_cfg.augment == "noise":  # the noise's own generators: the shuffles stay as they are
+        augment = NoiseAugment.build(
+            ref.readings,
+            scaling,
+            train_cfg.noise_counts,
+            ref.sessions,
+            seeds=[block.seed + 2 for block in blocks],
+            blocks=sizes,
+        )
+    elif train_cfg.augment != "none":
+        raise ValueError(f"train.augment: expected none or noise, got {train_cfg.augment!r}")
     if len(blocks) == 1:
         stack, adj, scale = models[0], adjs[0], scales[0]
     else:
@@ -266,6 +279,7 @@ def fit_blocks(
             grad_clip=train_cfg.grad_clip,
             checkpoint=checkpoint,
             blocks=None if len(blocks) == 1 else sizes,
+            augment=augment,
         )
     seconds = time.perf_counter() - start + (checkpoint.prior_seconds if checkpoint else 0.0)
     if len(blocks) == 1:

@@ -25,12 +25,14 @@ from torch import Tensor
 from tactilegcn.config.views import LR_SCHEDULES
 from tactilegcn.models.backward import StackedBackprop
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.training.augment import NoiseAugment
 from tactilegcn.training.batches import (
     BatchSchedule,
     EpochBatches,
     batch_schedule,
     block_schedule,
     gather_batches,
+    interleave_noisy,
     member_rows,
     pad_indices,
     scaled_source,
@@ -216,6 +218,7 @@ def train_stacked(
     checkpoint: Checkpoint | None = None,
     backward: str = "manual",
     blocks: Sequence[int] | None = None,
+    augment: NoiseAugment | None = None,
 ) -> StackedHistory:
     """Train all members of ``model`` together with one Adam, each on its own folds.
 
@@ -260,6 +263,10 @@ def train_stacked(
             model's forward and ``loss.backward()``, the reference); equal up to rounding.
         blocks: sizes of consecutive member blocks, one per generator, when ``generator`` is a
             sequence (e.g. several configurations trained in one stack).
+        augment: if set, every batch is trained twice, as it is and then as noisy copies built
+            from the raw readings (:class:`~tactilegcn.training.augment.NoiseAugment`; ``x``
+            then holds the clean features). An epoch takes twice the steps; the training loss
+            averages over both copies; validation stays clean.
 
     Returns:
         The per-epoch history, on the CPU.
@@ -289,6 +296,10 @@ def train_stacked(
     adj = adj.to(device=device, dtype=dtype)
     if eval_batch_size is None:
         eval_batch_size = eval_batch_size_for(s, device)
+    if augment is not None:
+        if augment.blocks != blocks:
+            raise ValueError(f"augment blocks {augment.blocks} != member blocks {blocks}")
+        augment = augment.to(device, dtype)
 
     source, offsets = scaled_source(x, scale, s)
 
@@ -309,6 +320,8 @@ def train_stacked(
     optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
     backprop = StackedBackprop(model) if backward == "manual" else None
     steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
+    if augment is not None:
+        steps *= 2  # each batch clean, then noisy
     total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
     lr_factor(0, total_steps, lr_schedule, warmup_steps)  # validates the schedule's name
     varying_lr = lr_schedule != "constant" or warmup_steps > 0
@@ -331,6 +344,8 @@ def train_stacked(
             gen_states = [gen_states]
         for gen, gen_state in zip(generators, gen_states, strict=True):
             gen.set_state(gen_state)
+        if augment is not None:
+            augment.set_generator_states(state["noise_generators"])
         first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
         prior_seconds = float(state["seconds"])
         for key, into in (
@@ -345,7 +360,11 @@ def train_stacked(
 
     for epoch in range(first_epoch, epochs):
         model.train()
-        batches = gather_batches(draw(), source, y, offsets, node_major=backprop is not None)
+        sched = draw()
+        batches = gather_batches(sched, source, y, offsets, node_major=backprop is not None)
+        if augment is not None:
+            noisy = augment.features(sched.index.to(device), scale)
+            batches = interleave_noisy(batches, noisy, node_major=backprop is not None)
         loss_sum = train_loss[epoch]
         global_step = train_steps(
             batches,
@@ -380,6 +399,11 @@ def train_stacked(
                     "generator": generators[0].get_state()
                     if len(generators) == 1
                     else [gen.get_state() for gen in generators],
+                    **(
+                        {"noise_generators": augment.generator_states()}
+                        if augment is not None
+                        else {}
+                    ),
                     "train_loss": train_loss[:done].cpu(),
                     "val_acc": val_acc[:done].cpu(),
                     "val_pos_rate": val_pos[:done].cpu(),

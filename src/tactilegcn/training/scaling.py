@@ -70,6 +70,64 @@ def _per_grasp(x: torch.Tensor, floor: float) -> torch.Tensor:
     return (x - mean) / std
 
 
+def grasp_session_stats(
+    readings: torch.Tensor,
+    method: str,
+    sessions: Sequence[str] | np.ndarray | None = None,
+    calibration: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """Every grasp's session statistics, mean and SD [N, 24, 3] (float64), for a session method.
+
+    Each grasp gets :func:`session_stats` of its own session's grasps (``sessions``: one name per
+    grasp), or every grasp the given ``calibration`` (one session's statistics). None for methods
+    that use no session.
+
+    Raises:
+        ValueError: a session method without ``sessions`` or ``calibration``, or a session with
+            fewer than :data:`MIN_SESSION_GRASPS` grasps.
+    """
+    if check_method(method) not in SESSION_METHODS:
+        return None
+    x = torch.as_tensor(readings).double()
+    if calibration is not None:
+        mean, std = (torch.as_tensor(t).double().expand_as(x) for t in calibration)
+        return mean, std
+    if sessions is None:
+        raise ValueError(
+            f"train.scaling={method}: every grasp needs its recording session (or a "
+            "session's calibration statistics)"
+        )
+    names = np.asarray(sessions)
+    if len(names) != len(x):
+        raise ValueError(f"{len(names)} session names for {len(x)} grasps")
+    mean, std = torch.empty_like(x), torch.empty_like(x)
+    for name in np.unique(names):
+        rows = torch.from_numpy(names == name)
+        mean[rows], std[rows] = session_stats(x[rows])
+    return mean, std
+
+
+def sample_transform(
+    x: torch.Tensor, method: str, stats: tuple[torch.Tensor, torch.Tensor] | None
+) -> torch.Tensor:
+    """The fitting-free part of ``method`` on readings ``x`` [..., 24, 3], in ``x``'s dtype.
+
+    ``stats``: each grasp's session mean and SD, broadcastable to ``x``
+    (:func:`grasp_session_stats`), required by the session methods and ignored by the others.
+    """
+    check_method(method)
+    if method == "per_grasp":
+        return _per_grasp(x, _COUNT_FLOOR)
+    if method in SESSION_METHODS:
+        if stats is None:
+            raise ValueError(f"train.scaling={method}: needs each grasp's session statistics")
+        mean, std = (t.to(device=x.device, dtype=x.dtype) for t in stats)
+        x = (x - mean) / std
+        if method == "per_session_grasp":
+            x = _per_grasp(x, _UNIT_FLOOR)
+    return x
+
+
 def grasp_features(
     readings: torch.Tensor,
     method: str,
@@ -89,32 +147,9 @@ def grasp_features(
         ValueError: a session method without ``sessions`` or ``calibration``, or a session with
             fewer than :data:`MIN_SESSION_GRASPS` grasps.
     """
-    check_method(method)
     x = torch.as_tensor(readings).double()
-    if method == "per_grasp":
-        x = _per_grasp(x, _COUNT_FLOOR)
-    elif method in SESSION_METHODS:
-        if calibration is not None:
-            mean, std = (torch.as_tensor(t).double() for t in calibration)
-            x = (x - mean) / std
-        elif sessions is not None:
-            names = np.asarray(sessions)
-            if len(names) != len(x):
-                raise ValueError(f"{len(names)} session names for {len(x)} grasps")
-            out = torch.empty_like(x)
-            for name in np.unique(names):
-                rows = torch.from_numpy(names == name)
-                mean, std = session_stats(x[rows])
-                out[rows] = (x[rows] - mean) / std
-            x = out
-        else:
-            raise ValueError(
-                f"train.scaling={method}: every grasp needs its recording session (or a "
-                "session's calibration statistics)"
-            )
-        if method == "per_session_grasp":
-            x = _per_grasp(x, _UNIT_FLOOR)
-    return x.float()
+    stats = grasp_session_stats(x, method, sessions, calibration)
+    return sample_transform(x, method, stats).float()
 
 
 def fit_scaler(features: torch.Tensor, method: str) -> tuple[torch.Tensor, torch.Tensor]:
