@@ -11,6 +11,7 @@ from test_stacked import ring_graph, split, toy_problem
 
 from tactilegcn.config.checks import check_overrides
 from tactilegcn.config.views import ConfigError, train_config
+from tactilegcn.evaluation.champion import Candidate, candidates_of
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.augment import NoiseAugment, draw_noise
@@ -205,3 +206,24 @@ def test_train_augment_and_noise_counts_are_checked(project_params):
         with pytest.raises(ConfigError, match="train.noise_counts: expected 3 integers"):
             train_config({**section, "noise_counts": bad})
     assert train_config({**section, "augment": "noise"}).augment == "noise"
+
+
+def test_the_champion_candidates_cross_augmentation_with_scaling_graph_and_epochs():
+    spec = {"scaling": ["zscore", "per_session"], "augment": ["none", "noise"], "k": [0, 1],
+            "epochs_share": [0.25, 1.0]}  # fmt: skip
+    got = candidates_of(spec, epochs=64)
+    assert len(got) == 2 * 2 * 2 * 2
+    assert got[:5] == [
+        Candidate("zscore", 0, 16, "none"),
+        Candidate("zscore", 0, 64, "none"),
+        Candidate("zscore", 1, 16, "none"),
+        Candidate("zscore", 1, 64, "none"),
+        Candidate("zscore", 0, 16, "noise"),
+    ]
+    assert (
+        got[4].name == "zscore + noise k=0 16 epochs" and got[4].slug == "zscore-noise/k0/epochs16"
+    )
+    with pytest.raises(
+        ConfigError, match=r"candidates.augment: expected some of \['none', 'noise'\]"
+    ):
+        candidates_of({**spec, "augment": ["jitter"]}, epochs=64)

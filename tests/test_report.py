@@ -75,8 +75,9 @@ SELECTION = {
     "rounds": 1,
     "winner": {"scaling": "per_session", "augment": "none", "k": 1, "epochs": 12},
     "candidates": [
-        {"scaling": s, "augment": "none", "k": k, "epochs": 12, "cv_session": 0.6 + 0.1 * i + 0.01 * k,
-         "cv_session_folds": [0.6 + 0.1 * i] * 3, "sessions": ["palm_down", "palm_side", "palm_45"],
+        {"scaling": s, "augment": "none", "k": k, "epochs": 12,
+         "cv_session": 0.6 + 0.1 * i + 0.01 * k, "cv_session_folds": [0.6 + 0.1 * i] * 3,
+         "sessions": ["palm_down", "palm_side", "palm_45"],
          "collapsed": 0}
         for i, s in enumerate(("zscore", "per_session")) for k in (0, 1)
     ],

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats as st
 
-from tactilegcn.evaluation.stats import mcnemar_exact
+from tactilegcn.evaluation.stats import format_p, mcnemar_exact, paired_object_bootstrap
 from tactilegcn.report import sections_champion as sc
 
 
@@ -83,16 +83,20 @@ def test_the_augmentation_is_compared_fold_by_fold_with_the_same_recipe_without_
         ]
     }
     effect = sc.augmentation_effect(selection)
-    diffs = [0.02, 0.01, 0.05, 0.01, -0.01, 0.02]  # by hand, pair by pair, fold by fold
-    assert effect["recipes"] == 2 and effect["n"] == 6
-    assert effect["diff"] == pytest.approx(sum(diffs) / 6)
-    assert (effect["wins"], effect["losses"]) == (5, 1)
-    # paired t by hand: mean / (sd / sqrt(n)), two-sided, 5 degrees of freedom
-    d = np.array(diffs)
-    t = d.mean() / (d.std(ddof=1) / np.sqrt(6))
-    assert effect["t_p"] == pytest.approx(2 * st.t.sf(abs(t), 5), rel=1e-6)
+    fold_diffs = [0.02, 0.01, 0.05, 0.01, -0.01, 0.02]  # by hand, pair by pair, fold by fold
+    recipe_diffs = np.array([0.08 / 3, 0.02 / 3])  # each pair's mean over its 3 folds
+    assert effect["n"] == 2 and effect["diff"] == pytest.approx(recipe_diffs.mean())
+    assert (effect["wins"], effect["losses"]) == (2, 0)
+    assert effect["folds"]["n"] == 6 and (effect["folds"]["wins"], effect["folds"]["losses"]) == (
+        5,
+        1,
+    )
+    assert effect["folds"]["diff"] == pytest.approx(sum(fold_diffs) / 6)
+    # paired t by hand over the recipes: mean / (sd / sqrt(n)), two-sided, 1 degree of freedom
+    t = recipe_diffs.mean() / (recipe_diffs.std(ddof=1) / np.sqrt(2))
+    assert effect["t_p"] == pytest.approx(2 * st.t.sf(abs(t), 1), rel=1e-6)
     text = sc.augmentation_sentence(selection)
-    assert "12 recipes" not in text and "6 held-out folds of 2 recipes" in text
+    assert "n = 2 recipes" in text and "on 5 of their 6 held-out folds, worse on 1" in text
     assert sc.augmentation_effect({"candidates": selection["candidates"][:1]}) is None
 
 
@@ -151,5 +155,11 @@ def test_champion_against_baselines_refuses_other_grasps():
     row = table.iloc[0]
     assert row["method"] == "logreg" and row["test_all"] == 1.0
     assert row["champion minus method [95 % CI]"].startswith("-0.250")  # 18 of 24 right
+    boot = paired_object_bootstrap(
+        f["slipped"].to_numpy(), f["pred"].to_numpy(), f["slipped"].to_numpy(),
+        f["object"].to_numpy(), f["orientation"].to_numpy(), 200, 0,
+    )  # fmt: skip
+    assert row["p"] == format_p(boot["p"], floor=1 / 200).removeprefix("p = ").removeprefix("p ")
+    assert row["verdict"] == ("logreg better" if boot["p"] < 0.05 else "tie")
     with pytest.raises(ValueError, match="same test grasps"):
         sc.against_baselines(f, base.assign(slipped=1 - base["slipped"]), 200, 0)

@@ -53,8 +53,10 @@ def selection_table(selection: Mapping[str, Any]) -> pd.DataFrame:
 
 
 def augmentation_effect(selection: Mapping[str, Any]) -> dict[str, Any] | None:
-    """The noise augmentation against none in session CV: every pair of candidates that differ
-    only in ``augment``, paired fold by fold (the same held-out session). None without pairs."""
+    """The noise augmentation against none in session CV, over every pair of candidates that
+    differ only in ``augment``: the pair's mean over its held-out sessions is one observation
+    (``n`` = recipes; all of them are validated on the same 3 sessions), plus how many single
+    folds the noise won. None without pairs."""
     by_recipe: dict[tuple, dict[str, list[float]]] = {}
     for c in selection["candidates"]:
         key = (c["scaling"], c["k"], c["epochs"])
@@ -62,22 +64,30 @@ def augmentation_effect(selection: Mapping[str, Any]) -> dict[str, Any] | None:
     pairs = [v for v in by_recipe.values() if {"none", "noise"} <= set(v)]
     if not pairs:
         return None
-    noisy = [a for v in pairs for a in v["noise"]]
-    clean = [a for v in pairs for a in v["none"]]
-    return {**paired_folds(noisy, clean), "recipes": len(pairs)}
+    recipes = paired_folds(
+        [sum(v["noise"]) / len(v["noise"]) for v in pairs],
+        [sum(v["none"]) / len(v["none"]) for v in pairs],
+    )
+    folds = paired_folds(
+        [a for v in pairs for a in v["noise"]], [a for v in pairs for a in v["none"]]
+    )
+    return {**recipes, "folds": folds}
 
 
 def augmentation_sentence(selection: Mapping[str, Any]) -> str | None:
     effect = augmentation_effect(selection)
     if effect is None:
         return None
-    n = f"{effect['n']} held-out folds of {effect['recipes']} recipes"
+    folds = effect["folds"]
+    n = f"{effect['n']} recipes, each the mean of its held-out sessions"
     return (
-        "**Does the authors' noise augmentation help?** Session CV, every recipe with and "
-        "without it, paired on the same held-out session: "
+        "**Does the authors' noise augmentation help?** Session CV of every recipe with and "
+        "without it, paired recipe by recipe: "
         + verdict(effect["t_p"], effect["diff"], "noise", "no augmentation", "paired t-test", n)
-        + f" Noise better on {effect['wins']} folds, worse on {effect['losses']} "
-        f"(sign test {format_p(effect['sign_p'])})."
+        + f" Noise better on {effect['wins']} of the {effect['n']} recipes (sign test "
+        f"{format_p(effect['sign_p'])}) and on {folds['wins']} of their {folds['n']} held-out "
+        f"folds, worse on {folds['losses']}. The recipes share the same 3 sessions, so this is "
+        "evidence about these training files, not a test on new sessions."
     )
 
 
@@ -133,7 +143,7 @@ def against_baselines(
                 "method": column.removeprefix("pred:"),
                 "test_all": float((other == y).mean()),
                 "champion minus method [95 % CI]": f"{boot['diff']:+.3f} [{lo:+.3f}, {hi:+.3f}]",
-                "p": boot["p"],
+                "p": format_p(boot["p"], floor=1 / n_boot).removeprefix("p = ").removeprefix("p "),
                 "verdict": f"{better} better" if boot["p"] < 0.05 else "tie",
             }
         )
