@@ -95,7 +95,16 @@ def start_train(repo_root, graph_root, tmp_path, *args):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_foreground_signals,
     )
+
+
+def _foreground_signals() -> None:
+    """In the child: SIGINT as a terminal's foreground job gets it. A shell starts background
+    jobs (``cmd &``, e.g. CI started by ``nohup … &``) with SIGINT ignored, the child inherits
+    that and Python then installs no KeyboardInterrupt handler: the sweep would run to its end
+    (seen: exit 0 65.9 s after SIGINT)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def wait_for_training(client_uri, proc, timeout=120):

@@ -261,7 +261,7 @@ def test_report_renders_from_mlflow(store):
     assert "## Where we differ from the paper, and why" in readme
     # the champion's section: its selection by session CV and its test beside the reproduction
     assert "chosen by **session** validation: the best mean session CV" in readme
-    assert "| per_session | 1 | 12 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
+    assert "| per_session | none | 1 | 12 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
     assert "**Champion: per_session, k = 1, 12 epochs**, 2 seeds" in readme
     assert "| palm_45 | 511 | 0.780 [0.720, 0.820] | 0.770 ± 0.010 | 0.760 0.780 |" in readme
     assert "all grasps 0.790 (not reached); below on palm_down (0.760)" in readme
