@@ -111,6 +111,7 @@ def local_artifacts(client, run_id):
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 
 
+@pytest.mark.slow
 def test_restore_recreates_runs_with_their_ids(source, tmp_path):
     path = tmp_path / "results" / "sweep_depth" / archive.FILENAME
     payload = export_runs(source["client"], [source["parent"]], path)
@@ -152,6 +153,7 @@ def test_restore_recreates_runs_with_their_ids(source, tmp_path):
     assert restore_archives([path], target) == {"restored": 0, "present": 3, "models": 0}
 
 
+@pytest.mark.slow
 def test_a_failed_restore_leaves_no_half_run(source, tmp_path, monkeypatch):
     path = tmp_path / archive.FILENAME
     export_runs(source["client"], [source["parent"]], path)
@@ -214,6 +216,7 @@ def test_cited_run_ids_reads_metrics_and_runs_files(tmp_path):
     }
 
 
+@pytest.mark.slow
 def test_cli_names_a_cited_run_that_no_archive_holds(source, tmp_path, make_params, repo_root):
     results = tmp_path / "results"
     export_runs(source["client"], [source["parent"]], results / "sweep_depth" / archive.FILENAME)

@@ -124,6 +124,7 @@ def test_bad_config_names_the_field(project_params):
         baselines.check_config({**b, "methods": ["logreg"], "cross_orientation": ["gcn"]})
 
 
+@pytest.mark.slow
 def test_stage_logs_one_run_per_method_and_writes_six_keys(
     project_params, raw_dir, graph_root, tmp_path
 ):

@@ -141,6 +141,7 @@ def test_checkpoint_every_must_be_positive(tmp_path):
         Checkpoint(tmp_path / "ck.pt", every=0)
 
 
+@pytest.mark.slow
 def test_a_killed_configuration_resumes_and_logs_what_an_uninterrupted_one_logs(
     repo_root, graph_root, tmp_path
 ):

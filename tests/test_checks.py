@@ -106,6 +106,7 @@ def test_composed_config_is_checked_with_its_caches(graph_root, tmp_path):
     ],
     ids=["range", "launcher", "sweep-cache", "run-cache"],
 )
+@pytest.mark.slow
 def test_train_py_refuses_before_any_run(repo_root, graph_root, tmp_path, args, message):
     proc = start_train(repo_root, graph_root, tmp_path, *args)  # args' graph.root wins
     _, stderr = proc.communicate(timeout=300)

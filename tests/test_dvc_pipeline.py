@@ -42,6 +42,7 @@ def dvc(cwd: Path, env: dict, *args: str) -> str:
     return proc.stdout + proc.stderr
 
 
+@pytest.mark.slow
 def test_dvc_repro_graphs_fresh_clone(repo_root, mirror_dir, tmp_path):
     if not (repo_root / ".git").exists():
         pytest.skip("needs the project's git checkout")

@@ -125,6 +125,7 @@ def wait_for_training(client_uri, proc, timeout=120):
     raise AssertionError("training did not start")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signum):
     proc = start_train(repo_root, graph_root, tmp_path, "-m", "model.depth=1,2", "graph.k=0")
@@ -147,6 +148,7 @@ def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signu
     assert "depth2-k0" not in runs  # the sweep stopped at its first configuration
 
 
+@pytest.mark.slow
 def test_a_sigkilled_sweep_is_marked_failed_by_the_next(repo_root, graph_root, tmp_path):
     proc = start_train(repo_root, graph_root, tmp_path, "-m", "model.depth=1,2", "graph.k=0")
     uri = f"sqlite:///{tmp_path}/mlflow.db"
@@ -170,6 +172,7 @@ def runs_by(client, **where):
     return [r for r in runs if all(getattr(r.info, k) == v for k, v in where.items())]
 
 
+@pytest.mark.slow
 def test_a_sigkilled_sweep_resumes_without_retraining(repo_root, graph_root, tmp_path):
     """Fault injection: SIGKILL after the first of 4 configurations, rerun the same command."""
     from tactilegcn.tracking.identity import REUSED_TAG
@@ -283,12 +286,14 @@ def assert_two_complete_sweeps(client) -> list:
     return runs
 
 
+@pytest.mark.slow
 def test_two_parallel_sweeps_share_one_sqlite_store(repo_root, graph_root, tmp_path):
     """Two joblib sweeps (2 workers each) at once against one SQLite store: nothing lost."""
     two_parallel_sweeps(repo_root, graph_root, tmp_path)
     assert_two_complete_sweeps(mlflow.MlflowClient(f"sqlite:///{tmp_path}/mlflow.db"))
 
 
+@pytest.mark.slow
 def test_a_failing_sweep_callback_fails_the_sweep(repo_root, graph_root, tmp_path):
     """Hydra only warns about a callback's exception; ours end the process with exit code 1."""
     (tmp_path / "file").write_text("not a folder")

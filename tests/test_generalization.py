@@ -52,6 +52,7 @@ def loss_curve(run_id: str) -> list[float]:
     return [m.value for m in mlflow.MlflowClient().get_metric_history(run_id, "train/loss")]
 
 
+@pytest.mark.slow
 def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
@@ -124,6 +125,7 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
         assert curve.empty
 
 
+@pytest.mark.slow
 def test_test_data_does_not_influence_training(gen_config, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)

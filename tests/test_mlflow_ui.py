@@ -110,6 +110,7 @@ def wait_for_text(driver, *texts, timeout=60):
     return WebDriverWait(driver, timeout).until(shown)
 
 
+@pytest.mark.slow
 def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait

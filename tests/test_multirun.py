@@ -38,6 +38,7 @@ def sweep_runs(tmp_path):
     return parents[0], children
 
 
+@pytest.mark.slow
 def test_smoke_multirun_with_inclusive_range(repo_root, graph_root, tmp_path):
     run_train(repo_root, tmp_path, graph_root, "-m", "model.depth=1..2", "graph.k=0,3")
     parent, children = sweep_runs(tmp_path)
@@ -59,6 +60,7 @@ def test_smoke_multirun_with_inclusive_range(repo_root, graph_root, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mlflow.db", "mlruns", "multirun"]
 
 
+@pytest.mark.slow
 def test_joblib_launcher_parallel_workers(repo_root, graph_root, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     run_train(
@@ -77,6 +79,7 @@ def test_joblib_launcher_parallel_workers(repo_root, graph_root, tmp_path):
     assert {int(r.data.metrics["model.depth"]) for r in children} == {1, 2}
 
 
+@pytest.mark.slow
 def test_single_run_has_no_parent(repo_root, graph_root, tmp_path):
     run_train(repo_root, tmp_path, graph_root, "model.depth=1")
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
@@ -84,6 +87,7 @@ def test_single_run_has_no_parent(repo_root, graph_root, tmp_path):
     assert len(runs) == 1 and "mlflow.parentRunId" not in runs[0].data.tags
 
 
+@pytest.mark.slow
 def test_authors_profile_one_epoch_records_batch_size_one(repo_root, graph_root, tmp_path):
     # The check: `python train.py train=authors train.rounds=1 train.epochs=1` runs (all
     # five fold-models stacked at batch size 1: 3746 steps) and its run records batch size 1.
@@ -108,6 +112,7 @@ def test_authors_profile_one_epoch_records_batch_size_one(repo_root, graph_root,
     assert run.data.metrics["val/members"] == 5
 
 
+@pytest.mark.slow
 def test_grouped_cv_runs_and_is_logged(repo_root, graph_root, tmp_path):
     # the check: `python train.py train.cv=grouped train=ci` runs and logs the protocol
     run_train(repo_root, tmp_path, graph_root, "train.cv=grouped", "model.depth=1")

@@ -194,6 +194,7 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     return params, client, ids, tmp_path / "reports"
 
 
+@pytest.mark.slow
 def test_report_renders_from_mlflow(store):
     params, _, _, out = store
     headline = build_report(params)
@@ -267,6 +268,7 @@ def test_report_renders_from_mlflow(store):
     assert "all grasps 0.790 (not reached); below on palm_down (0.760)" in readme
 
 
+@pytest.mark.slow
 def test_report_says_when_frozen_stages_never_ran_or_the_recipe_differs(store):
     import shutil
 
@@ -290,6 +292,7 @@ def test_report_fails_clearly_when_a_run_is_missing(store):
     assert not out.exists()  # nothing half-written
 
 
+@pytest.mark.slow
 def test_report_fails_without_generalization_run(store, tmp_path):
     params, client, _, out = store
     gen_file = tmp_path / "results" / "generalization" / "metrics.json"
@@ -304,6 +307,7 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_report_draws_learning_curves_and_test_diagnostics_when_their_files_exist(store):
     import pandas as pd
 

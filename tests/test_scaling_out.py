@@ -34,6 +34,7 @@ def base_env() -> dict:
     return {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | {"CI": "true"}
 
 
+@pytest.mark.slow
 def test_submitit_local_launcher(repo_root, graph_root, tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     import mlflow
@@ -94,6 +95,7 @@ def mlflow_server(tmp_path):
     stop_server(proc)
 
 
+@pytest.mark.slow
 def test_parallel_sweep_against_mlflow_server(repo_root, graph_root, tmp_path, mlflow_server):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     env = base_env() | {"MLFLOW_TRACKING_URI": mlflow_server}

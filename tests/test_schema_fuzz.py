@@ -80,6 +80,7 @@ def corrupt(kind: str, where: int, text) -> bytes:
     return data
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(corruptions)
 def test_a_corrupted_csv_is_read_or_refused_by_name(tmp_path_factory, case):

@@ -60,6 +60,7 @@ def predict(repo_root, store, *args):
     )
 
 
+@pytest.mark.slow
 def test_registered_champion_predicts_what_its_run_logged(
     repo_root, graph_root, raw_dir, tmp_path, monkeypatch
 ):
@@ -186,6 +187,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_mlflow_models_serve_answers_like_predict(
     repo_root, graph_root, raw_dir, tmp_path, monkeypatch
 ):

@@ -246,6 +246,7 @@ def sweep(repo_root, graph_root, tmp_path, name, *args):
     )
 
 
+@pytest.mark.slow
 def test_a_sweep_gives_the_same_numbers_with_the_stacked_launcher(repo_root, graph_root, tmp_path):
     sweep(repo_root, graph_root, tmp_path, "basic")
     out = sweep(repo_root, graph_root, tmp_path, "stacked", "hydra/launcher=stacked")

@@ -83,6 +83,7 @@ def on_server(uri, *args):
     return (f"tracking.uri={uri}", "tracking.artifact_root=null", *args)
 
 
+@pytest.mark.slow
 def test_two_parallel_sweeps_share_one_server(repo_root, graph_root, tmp_path, server):
     _, uri = server
     two_parallel_sweeps(repo_root, graph_root, tmp_path, *on_server(uri))
@@ -96,6 +97,7 @@ def test_two_parallel_sweeps_share_one_server(repo_root, graph_root, tmp_path, s
         raise ValueError("not the server")
 
 
+@pytest.mark.slow
 def test_a_server_gone_mid_sweep_is_one_error_after_bounded_retries(
     repo_root, graph_root, tmp_path, server
 ):

@@ -26,6 +26,7 @@ def ci_config(repo_root, graph_root, tmp_path):
     return make
 
 
+@pytest.mark.slow
 def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
@@ -100,6 +101,7 @@ def test_grouped_cv_runs_and_is_logged(ci_config, tmp_path, monkeypatch, graph_r
     assert objects.nunique() == 41  # the paper's 41 training objects, in all three files
 
 
+@pytest.mark.slow
 def test_dead_network_is_counted_as_collapsed(ci_config, monkeypatch):
     # The failure this project had, made certain: a huge learning rate on raw readings
     # (thousands of counts) kills every ReLU network at once, and every one must be counted.
