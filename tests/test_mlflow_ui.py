@@ -2,7 +2,8 @@
 
 Skipped where Chromium or its driver is missing, unless ``TACTILEGCN_REQUIRE_BROWSER`` is set
 (``.ci/run`` sets it, after installing Debian's ``chromium`` and ``chromium-driver``). The
-screenshots stay in the test's tmp dir (runs.png, metrics.png, val_acc.png, artifact.png).
+screenshots stay in the test's tmp dir (from_list.png, from_list_model_training.png, runs.png,
+metrics.png, val_acc.png, artifact.png).
 """
 
 from __future__ import annotations
@@ -14,12 +15,14 @@ import subprocess
 import sys
 import time
 import urllib.request
+from pathlib import Path
 
 import mlflow
 import pytest
 from test_multirun import run_train
 from test_serving import free_port
 
+REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(
@@ -122,8 +125,21 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     parent = next(r for r in runs if r.data.tags.get("tactilegcn.kind") == "sweep")
     child = next(r for r in runs if r.info.run_name == "depth2-k0")
 
+    # a newcomer from the experiment list: the GenAI overview, then the header's switch
+    browser.get(f"{url}/#/experiments")
+    wait_for_text(browser, "tactilegcn")
+    browser.find_elements(By.XPATH, "//a[normalize-space()='tactilegcn']")[0].click()
+    wait_for_text(browser, "Send your first trace")  # MLflow 3.18's default workflow type, genai
+    browser.save_screenshot(str(tmp / "from_list.png"))
+    browser.find_elements(By.XPATH, "//*[normalize-space()='Model training']")[0].click()
+    wait_for_text(browser, "Run Name", "depth")
+    assert "workflowType=machine_learning" in browser.current_url
+    browser.save_screenshot(str(tmp / "from_list_model_training.png"))
+
     # what README links to: the experiment's runs table, the sweep's parent run in it
-    browser.get(f"{url}/#/experiments/{exp.experiment_id}/runs")
+    readme = (REPO / "README.md").read_text()
+    (link,) = re.findall(r"open (http://127\.0\.0\.1:5000/\S+)", readme)
+    browser.get(link.replace("http://127.0.0.1:5000", url).replace("/1/", f"/{exp.experiment_id}/"))
     wait_for_text(browser, "Run Name", "depth")
     link = browser.find_element(By.XPATH, "//a[normalize-space()='depth']")
     row = link.find_element(By.XPATH, "./ancestor::div[@role='row'][1]")
