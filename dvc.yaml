@@ -88,6 +88,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/stacked_results.py
@@ -115,10 +116,12 @@ stages:
       - model
       - train
       - tracking.experiment
-    metrics:
-      - ${pipeline.results_dir}/sweep_depth/metrics.json:
+    metrics:  # the headline numbers; every detail (run ids, strings, per point) in metrics.json
+      - ${pipeline.results_dir}/sweep_depth/headline.json:
           cache: false
     outs:
+      - ${pipeline.results_dir}/sweep_depth/metrics.json:
+          cache: false
       - ${pipeline.results_dir}/sweep_depth/points.csv:
           cache: false
       # the sweep's MLflow runs, restorable into a fresh clone's store (tactilegcn restore-runs)
@@ -156,6 +159,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/stacked_results.py
@@ -183,10 +187,12 @@ stages:
       - model
       - train
       - tracking.experiment
-    metrics:
-      - ${pipeline.results_dir}/sweep_connectivity/metrics.json:
+    metrics:  # the headline numbers; every detail (run ids, strings, per point) in metrics.json
+      - ${pipeline.results_dir}/sweep_connectivity/headline.json:
           cache: false
     outs:
+      - ${pipeline.results_dir}/sweep_connectivity/metrics.json:
+          cache: false
       - ${pipeline.results_dir}/sweep_connectivity/points.csv:
           cache: false
       # the sweep's MLflow runs, restorable into a fresh clone's store (tactilegcn restore-runs)
@@ -225,6 +231,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/stacked_results.py
@@ -247,10 +254,12 @@ stages:
       - model
       - train
       - tracking.experiment
-    metrics:
-      - ${pipeline.results_dir}/generalization/metrics.json:
+    metrics:  # the headline numbers; every detail (run ids, strings, per point) in metrics.json
+      - ${pipeline.results_dir}/generalization/headline.json:
           cache: false
     outs:
+      - ${pipeline.results_dir}/generalization/metrics.json:
+          cache: false
       - ${pipeline.results_dir}/generalization/runs.json.gz:
           cache: false
       # per test grasp: the champion's ensemble p_slip and the reproduction GCN's
@@ -292,6 +301,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -314,10 +324,12 @@ stages:
       - model
       - train
       - tracking.experiment
-    metrics:
-      - ${pipeline.results_dir}/baselines/metrics.json:
+    metrics:  # the headline numbers; every detail (run ids, strings, per point) in metrics.json
+      - ${pipeline.results_dir}/baselines/headline.json:
           cache: false
     outs:
+      - ${pipeline.results_dir}/baselines/metrics.json:
+          cache: false
       - ${pipeline.results_dir}/baselines/runs.json:
           cache: false
       - ${pipeline.results_dir}/baselines/runs.json.gz:
@@ -385,6 +397,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/stacked_results.py
@@ -444,6 +457,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/stacked_results.py
@@ -534,8 +548,10 @@ stages:
           cache: false
       - ${pipeline.report_dir}/figures:
           cache: false
-    metrics:
       - ${pipeline.report_dir}/metrics.json:
+          cache: false
+    metrics:  # the headline numbers; reports/metrics.json has the strings and details too
+      - ${pipeline.report_dir}/headline.json:
           cache: false
 
 # `dvc plots show` draws both sweep curves (paths as in pipeline.results_dir).

@@ -3,15 +3,19 @@
     .venv/bin/python benchmarks/latency.py          # models:/tactilegcn-stability@champion
     .venv/bin/python benchmarks/latency.py --model runs:/<id>/model --requests 2000 --skip-http
 
-In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (what a Python caller does:
-the pyfunc wrapper, its schema check and our input validation included), and the bare
-:class:`tactilegcn.tracking.serving.Predictor` on a [1, 24, 3] array (the network alone). Over HTTP:
+In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (the pyfunc wrapper, its
+per-column schema check and our input validation included); the registered model's Python
+object, ``load_model(URI).unwrap_python_model().predict_readings(row)`` with the grasp as a dict
+of its 72 named columns (the fast path: our validation, no pandas, no schema enforcement); and
+the bare :class:`tactilegcn.tracking.serving.Predictor` on a [1, 24, 3] array (the network and
+scaling alone). A per-session model gets the session's calibration (``session_mean`` /
+``session_std`` of the whole ``--csv`` file) as params on every path. Over HTTP:
 ``mlflow models serve --env-manager local`` on 127.0.0.1, one grasp per ``POST /invocations``
 (JSON ``dataframe_split``) on one kept-alive connection. Each: warm-up, then ``--requests``
 timed calls; p50 / p99 / mean. Prints a table and, as the last line, one JSON object
-(``inprocess_p50_us``, ``inprocess_p99_us``, ``bare_p99_us``, ``http_p50_ms``, ``http_p99_ms``,
-...).
-The grasp is the first row of the palm_45 test file (``--csv``), or zeros if that is missing.
+(``inprocess_p50_us``, ``inprocess_p99_us``, ``python_p50_us``, ``python_p99_us``,
+``bare_p99_us``, ``http_p50_ms``, ``http_p99_ms``, ...).
+The grasp is the first row of the palm_45 test file (``--csv``, which must exist).
 """
 
 from __future__ import annotations
@@ -99,7 +103,13 @@ def main() -> None:
     import pandas as pd
     import torch
 
-    from tactilegcn.tracking.serving import COLUMNS, Predictor, readings_from_frame
+    from tactilegcn.tracking.serving import (
+        COLUMNS,
+        Predictor,
+        calibration_from_params,
+        calibration_params,
+        readings_from_frame,
+    )
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--model", default="models:/tactilegcn-stability@champion")
@@ -111,16 +121,32 @@ def main() -> None:
     args = p.parse_args()
 
     torch.set_num_threads(args.threads)
-    if Path(args.csv).is_file():
-        row = pd.read_csv(args.csv).head(1)[list(COLUMNS)].astype("int64")
-    else:
-        row = pd.DataFrame([[0] * len(COLUMNS)], columns=list(COLUMNS), dtype="int64")
+    if not Path(args.csv).is_file():
+        sys.exit(f"latency: {args.csv} not found (run `dvc repro download` first)")
+    session = pd.read_csv(args.csv)
+    row = session.head(1)[list(COLUMNS)].astype("int64")
+    named = {c: int(row[c].iloc[0]) for c in COLUMNS}
+    params = calibration_params(readings_from_frame(session), args.csv)
     model = mlflow.pyfunc.load_model(args.model)
-    inproc = percentiles(timed(lambda: model.predict(row), args.requests, args.warmup), 1e6)
+    python_model = model.unwrap_python_model()
+    want = float(model.predict(row, params=params)["p_slip"].iloc[0])
+    got = float(python_model.predict_readings(named, params)[0])
+    if got != want:  # the fast path must answer what the pyfunc answers, bit for bit
+        sys.exit(f"latency: predict_readings gave {got!r}, pyfunc predict {want!r}")
+    inproc = percentiles(
+        timed(lambda: model.predict(row, params=params), args.requests, args.warmup), 1e6
+    )
+    python_t = percentiles(
+        timed(lambda: python_model.predict_readings(named, params), args.requests, args.warmup),
+        1e6,
+    )
     bundle = next(Path(mlflow.artifacts.download_artifacts(args.model)).rglob("*.pt"))
     bare = Predictor.load(bundle)
     readings = readings_from_frame(row)
-    bare_t = percentiles(timed(lambda: bare.p_slip(readings), args.requests, args.warmup), 1e6)
+    calibration = calibration_from_params(params)
+    bare_t = percentiles(
+        timed(lambda: bare.p_slip(readings, calibration), args.requests, args.warmup), 1e6
+    )
     result = {
         "model": args.model,
         "requests": args.requests,
@@ -128,6 +154,9 @@ def main() -> None:
         "inprocess_p50_us": inproc["p50"],
         "inprocess_p99_us": inproc["p99"],
         "inprocess_mean_us": inproc["mean"],
+        "python_p50_us": python_t["p50"],
+        "python_p99_us": python_t["p99"],
+        "python_mean_us": python_t["mean"],
         "bare_p50_us": bare_t["p50"],
         "bare_p99_us": bare_t["p99"],
         "http_p50_ms": None,
@@ -140,13 +169,18 @@ def main() -> None:
     }
     if not args.skip_http:
         body = json.dumps(
-            {"dataframe_split": {"columns": list(COLUMNS), "data": row.values.tolist()}}
+            {
+                "dataframe_split": {"columns": list(COLUMNS), "data": row.values.tolist()},
+                "params": params,
+            }
         ).encode()
         h = http_latency(args.model, body, args.requests, args.warmup)
         result.update(http_p50_ms=h["p50"], http_p99_ms=h["p99"], http_mean_ms=h["mean"])
     print(f"{'path':<40} {'p50':>10} {'p99':>10} {'mean':>10}")
     print(f"{'pyfunc predict, one grasp (us)':<40} {inproc['p50']:>10.1f} {inproc['p99']:>10.1f} "
           f"{inproc['mean']:>10.1f}")  # fmt: skip
+    print(f"{'python object predict_readings (us)':<40} {python_t['p50']:>10.1f} "
+          f"{python_t['p99']:>10.1f} {python_t['mean']:>10.1f}")  # fmt: skip
     print(f"{'bare network, one grasp (us)':<40} {bare_t['p50']:>10.1f} {bare_t['p99']:>10.1f} "
           f"{bare_t['mean']:>10.1f}")  # fmt: skip
     if result["http_p50_ms"] is not None:

@@ -44,7 +44,7 @@ echo "ci-pipeline: dvc repro (ci profile)"
 dvc repro
 
 echo "ci-pipeline: checking reports/"
-for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxel_coordinates.md \
+for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.csv tables/taxel_coordinates.md \
          tables/depth_sweep.md tables/connectivity_sweep.md tables/generalization.md \
          tables/generalization.csv figures/tactile_graph_3d.png figures/sample_graphs_stable.png \
          figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png \
@@ -54,6 +54,15 @@ for f in README.md metrics.json tables/dataset.md tables/dataset.csv tables/taxe
          figures/learning_curves.png figures/test_roc.png figures/test_reliability.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
+# DVC's metrics views: the five headline files, one row each, a readable header
+dvc metrics show > /tmp/tactilegcn-metrics-show.txt
+python - /tmp/tactilegcn-metrics-show.txt <<'PY'
+import sys
+lines = [line for line in open(sys.argv[1]) if line.strip()]
+header = lines[0].split()
+if header[0] != "Path" or len(header) > 60 or len(lines) != 6:
+    sys.exit(f"ci-pipeline: dvc metrics show: {len(header)} columns, {len(lines) - 1} rows")
+PY
 python - <<'PY'
 import json, sys
 m = json.load(open("reports/metrics.json"))

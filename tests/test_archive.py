@@ -17,6 +17,7 @@ import pytest
 from mlflow.entities import Metric
 from stores import sqlite_tracking
 
+from tactilegcn.config.views import data_config
 from tactilegcn.tracking import archive
 from tactilegcn.tracking.archive import (
     ArchiveError,
@@ -24,6 +25,13 @@ from tactilegcn.tracking.archive import (
     export_runs,
     read_archive,
     restore_archives,
+)
+from tactilegcn.tracking.provenance import (
+    CV_CONTEXTS,
+    TEST_CONTEXTS,
+    dataset_records,
+    datasets_of,
+    log_datasets,
 )
 from tactilegcn.tracking.runs import PARENT_TAG
 from tactilegcn.tracking.store import setup_experiment
@@ -50,8 +58,9 @@ def fold_table(members: int, epochs: int) -> pd.DataFrame:
 
 
 @pytest.fixture
-def source(tmp_path, monkeypatch):
-    """A store with a sweep parent, two configuration children and one unrelated run."""
+def source(tmp_path, monkeypatch, project_params):
+    """A store with a sweep parent, two configuration children and one unrelated run; the
+    children logged the data files as MLflow datasets (training / test contexts)."""
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     conf = tracking(tmp_path, "source")
     exp = setup_experiment(conf)
@@ -66,6 +75,8 @@ def source(tmp_path, monkeypatch):
             tags={"tactilegcn.kind": "configuration", PARENT_TAG: pid, "model.widths": "8-8"},
         )
         rid = run.info.run_id
+        contexts = CV_CONTEXTS if depth == 1 else TEST_CONTEXTS
+        log_datasets(client, rid, dataset_records(data_config(project_params), contexts))
         client.log_param(rid, "model.depth", str(depth))
         table = fold_table(members=3, epochs=4)
         means = table.groupby("epoch")[["val_acc", "train_loss"]].mean()
@@ -103,6 +114,7 @@ def snapshot(client, run_id):
         "params": run.data.params,
         "tags": run.data.tags,
         "histories": histories,
+        "datasets": datasets_of(run),
     }
 
 
@@ -130,6 +142,10 @@ def test_restore_recreates_runs_with_their_ids(source, tmp_path):
     client = mlflow.MlflowClient(target.uri)
     for run_id in ids:
         assert snapshot(client, run_id) == snapshot(source["client"], run_id)
+    # the Dataset column: 3 training files, then 3 training + 3 test files, digests kept
+    got = [datasets_of(client.get_run(rid)) for rid in source["children"]]
+    assert [len(d) for d in got] == [3, 6]
+    assert {r["tags"]["mlflow.data.context"] for r in got[1]} == {"training", "test"}
     with pytest.raises(mlflow.exceptions.MlflowException):
         client.get_run(source["other"])
     # nested under the parent, as the UI and the report find them

@@ -16,8 +16,10 @@ from tactilegcn.config.compose import compose_config
 from tactilegcn.tracking.serving import (
     COLUMNS,
     InputError,
+    Predictor,
     calibration_params,
     readings_from_frame,
+    readings_from_values,
 )
 
 
@@ -45,6 +47,71 @@ def test_missing_columns_are_named(raw_dir):
     frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").drop(columns=["th_biotac_24"])
     with pytest.raises(InputError, match="missing reading column.*th_biotac_24"):
         readings_from_frame(frame)
+
+
+def random_predictor(scaling: str, members: int = 3) -> Predictor:
+    """A Predictor of an untrained stack (random weights and scaling): answers to compare."""
+    import torch
+
+    from tactilegcn.models.stacked_gcn import StackedDenseGCN
+
+    torch.manual_seed(0)
+    arch = {"num_members": members, "in_channels": 3, "widths": [8, 16], "num_nodes": 24}
+    model = StackedDenseGCN(**arch)
+    adj = torch.rand(24, 24) / 24
+    return Predictor(
+        {
+            "arch": {**arch, "hidden_channels": 128, "num_classes": 2, "head_activation": None},
+            "state_dict": model.state_dict(),
+            "adj": adj,
+            "shift": torch.randn(members, 1, 1, 3),
+            "factor": torch.rand(members, 1, 1, 3) + 0.5,
+            "scaling": scaling,
+        }
+    )
+
+
+@pytest.mark.parametrize("scaling", ["zscore", "per_session_grasp"])
+def test_fast_python_path_answers_what_the_frame_path_answers(raw_dir, scaling):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
+    predictor = random_predictor(scaling)
+    params = calibration_params(readings_from_frame(frame))
+    want = predictor.predict_frame(frame, params=params)["p_slip"].to_numpy()
+    # all rows by name (column -> values), all rows as [N, 72], one grasp as a dict of ints
+    by_name = {c: frame[c].tolist() for c in COLUMNS}
+    np.testing.assert_array_equal(predictor.predict_readings(by_name, params), want)
+    array = frame[list(COLUMNS)].to_numpy()
+    np.testing.assert_array_equal(predictor.predict_readings(array, params), want)
+    for i in (0, 17, len(frame) - 1):
+        one = {c: int(frame[c].iloc[i]) for c in COLUMNS}
+        got = predictor.predict_readings(one, params)
+        assert got.shape == (1,) and got[0] == pytest.approx(want[i], abs=1e-12)
+    # readings land as [N, 24, 3] by finger, as from the table
+    np.testing.assert_array_equal(readings_from_values(array), readings_from_frame(frame))
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({c: 1 for c in COLUMNS[1:]}, "missing reading column(s) ff_biotac_1"),
+        ({**{c: 1 for c in COLUMNS}, "th_biotac_24": 4096}, "row 1, column th_biotac_24: 4096"),
+        ({**{c: 1 for c in COLUMNS}, "mf_biotac_2": 2.5}, "row 1, column mf_biotac_2: 2.5"),
+        ({**{c: 1 for c in COLUMNS}, "ff_biotac_9": "x"}, "row 1, column ff_biotac_9: 'x'"),
+        (np.ones((2, 71), dtype=int), "expected 72 readings per grasp"),
+        (np.ones((0, 72), dtype=int), "expected 72 readings per grasp"),
+        (np.full((3, 72), -1), "row 1, column ff_biotac_1: -1"),
+    ],
+)
+def test_fast_python_path_names_bad_input(values, message):
+    with pytest.raises(InputError) as err:
+        readings_from_values(values)
+    assert message in str(err.value)
+
+
+def test_fast_python_path_of_a_session_model_needs_its_calibration():
+    predictor = random_predictor("per_session")
+    with pytest.raises(InputError, match="at least 10 grasps"):
+        predictor.predict_readings({c: 100 for c in COLUMNS})
 
 
 def predict(repo_root, store, *args):
@@ -99,6 +166,14 @@ def test_registered_champion_predicts_what_its_run_logged(
     logged = client.get_run(payload["run_id"]).data.metrics
     out = tmp_path / "pred.csv"
     side = str(raw_dir / "bts3v2_palm_side_test.csv")
+    # the registered model's Python object: the fast path answers what pyfunc predict answers
+    table = pd.read_csv(side)
+    params = calibration_params(readings_from_frame(table))
+    want = model.predict(table[list(COLUMNS)].astype("int64"), params=params)["p_slip"]
+    fast = model.unwrap_python_model().predict_readings(
+        {c: table[c].tolist() for c in COLUMNS}, params
+    )
+    np.testing.assert_array_equal(fast, want.to_numpy())
     proc = predict(repo_root, store, "--calibrate", side, side, "-o", str(out))
     assert proc.returncode == 0, proc.stderr[-3000:]
     pred = pd.read_csv(out)

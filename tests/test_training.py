@@ -47,8 +47,18 @@ def test_ci_profile_learns_and_logs_run(ci_config, tmp_path, monkeypatch):
     assert m["val/acc_final"] == pytest.approx(summary["val/acc_final"])
     assert p["train.profile"] == "ci" and p["model.depth"] == "5" and p["train.epochs"] == "12"
     assert t["tactilegcn.profile"] == "ci" and t["model.widths"] == "8-8-16-16-32"
-    assert len(t["data.sha256.bts3v2_palm_45.csv"]) == 64 and "git.commit" in t
+    assert len(t["data.sha256.bts3v2_palm_45.csv"]) == 64
+    # MLflow's own provenance: the Source column and the Dataset column
+    assert t["mlflow.source.name"] == "train.py" and len(t["mlflow.source.git.commit"]) == 40
+    assert "git.commit" not in t
     client = mlflow.MlflowClient()
+    inputs = client.get_run(run.info.run_id).inputs.dataset_inputs
+    assert sorted((i.dataset.name, i.dataset.digest) for i in inputs) == [
+        ("bts3v2_palm_45.csv", t["data.sha256.bts3v2_palm_45.csv"][:32]),
+        ("bts3v2_palm_down.csv", t["data.sha256.bts3v2_palm_down.csv"][:32]),
+        ("bts3v2_palm_side.csv", t["data.sha256.bts3v2_palm_side.csv"][:32]),
+    ]
+    assert {tag.value for i in inputs for tag in i.tags} == {"training"}
     assert len(client.get_metric_history(run.info.run_id, "val/acc")) == 12
     # per-fold curves are a table artifact, not 2 metric charts per fold-model
     assert not any(key.startswith("fold/") for key in m)

@@ -47,15 +47,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.config.views import TEST_GROUPS, ConfigError, run_config
+from tactilegcn.config.views import TEST_GROUPS, ConfigError, data_config, run_config
 from tactilegcn.evaluation.baseline_data import load_data
 from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
 from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.archive import FILENAME, export_runs
-from tactilegcn.tracking.runs import PARENT_TAG, git_commit, log_metric_series
+from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets, source_tags
+from tactilegcn.tracking.runs import PARENT_TAG, log_metric_series
 from tactilegcn.tracking.store import setup_experiment
-from tactilegcn.tracking.summaries import write_json
+from tactilegcn.tracking.summaries import write_headline, write_json
 from tactilegcn.training.runtime import resolve_device
 from tactilegcn.training.scaling import check_method
 
@@ -187,12 +188,13 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     client = mlflow.MlflowClient()
     common_tags = {
         "tactilegcn.profile": str(cfg["train"]["profile"]),
-        "git.commit": git_commit(),
+        **source_tags("pipeline/baselines.py"),
     }
     parent = client.create_run(
         experiment_id, run_name="baselines", tags={"tactilegcn.kind": "baselines", **common_tags}
     )
     pid = parent.info.run_id
+    datasets = dataset_records(data_config(cfg), TEST_CONTEXTS)
     results: dict[str, dict[str, Any]] = {}
     run_ids: dict[str, str] = {}
     try:
@@ -221,6 +223,7 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
                 tags={"tactilegcn.kind": "baseline", PARENT_TAG: pid, **common_tags},
             )
             run_ids[method] = run.info.run_id
+            log_datasets(client, run.info.run_id, datasets)
             for key, value in {
                 "method": method,
                 "scaling": r["scaling"],
@@ -253,6 +256,7 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
         client.set_terminated(pid)
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
+    write_headline(out_dir, {"test_all": {m: r["test"]["all"]["acc"] for m, r in results.items()}})
     with atomic_path(out_dir / PREDICTIONS) as tmp:
         predictions_frame(data, results).to_csv(tmp, index=False)
     with atomic_path(out_dir / GROUPED_PREDICTIONS) as tmp:

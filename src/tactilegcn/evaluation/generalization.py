@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import tempfile
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilegcn.config.views import resolve
+from tactilegcn.config.views import TEST_GROUPS, data_config, resolve
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.evaluation.champion import (
     Candidate,
@@ -40,10 +41,11 @@ from tactilegcn.files import atomic_path, progress_enabled
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.configuration import prepare
 from tactilegcn.tracking.identity import run_params, run_tags
+from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
-from tactilegcn.tracking.summaries import write_json
+from tactilegcn.tracking.summaries import write_headline, write_json
 from tactilegcn.training.cv import FittedMembers, fit_members
 from tactilegcn.training.runtime import resolve_device
 
@@ -98,9 +100,12 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
     with mlflow.start_run(
         experiment_id=experiment_id,
         run_name=name,
-        tags=run_tags(conf, setup.model.widths, train_set.meta["sources"], kind),
+        tags=run_tags(
+            conf, setup.model.widths, train_set.meta["sources"], kind, "pipeline/generalization.py"
+        ),
     ) as run:
         mlflow.log_params(run_params(conf))
+        log_datasets(client, run.info.run_id, dataset_records(data_config(conf), TEST_CONTEXTS))
         loss, acc = fitted.history.train_loss.numpy(), fitted.history.val_acc.numpy()
 
         def series():
@@ -257,9 +262,34 @@ def generalize(cfg: Any) -> dict[str, Any]:
         "reproduction": entries["reproduction"],
     }
     write_json(out_dir / "metrics.json", payload)
+    write_headline(out_dir, generalization_headline(payload))
     run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def generalization_headline(payload: Mapping[str, Any]) -> dict[str, Any]:
+    """The stage's DVC metrics: each model's ensemble test accuracy per test file and over all,
+    and the champion's session-CV score, graph k and epochs (its recipe's strings stay in
+    ``metrics.json``)."""
+
+    def tests(entry: Mapping[str, Any]) -> dict[str, float]:
+        return {f"test_{g}": entry["test"][g]["ensemble"]["acc"] for g in TEST_GROUPS}
+
+    champion = payload["champion"]
+    winner = payload["selection"]["winner"]
+    chosen = [
+        c for c in payload["selection"]["candidates"] if all(c[k] == v for k, v in winner.items())
+    ]
+    return {
+        "champion": {
+            **tests(champion),
+            "cv_session": chosen[0]["cv_session"],
+            "k": champion["k"],
+            "epochs": champion["epochs"],
+        },
+        "reproduction": tests(payload["reproduction"]),
+    }
 
 
 def _write_csv(path: Path, rows: Any, columns: tuple[str, ...]) -> None:

@@ -75,7 +75,7 @@ from tactilegcn.report.verdicts import (
     spread_label,
 )
 from tactilegcn.tracking.runs import git_commit
-from tactilegcn.tracking.summaries import write_json
+from tactilegcn.tracking.summaries import write_headline, write_json
 
 log = logging.getLogger(__name__)
 
@@ -175,6 +175,7 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
             method: baselines.metrics[method]["test/all/acc"] for method in baselines.run_ids
         }
     write_json(out / "metrics.json", headline)
+    write_headline(out, report_headline(headline))
     rounds = int(params["train"]["rounds"])
     sections = {
         "baselines": baselines_section(
@@ -248,6 +249,21 @@ def diagnostics_figures(
     else:
         log.info("no rows in %s: no calibration-size figure", size_csv)
     return lines, scores
+
+
+def report_headline(details: Mapping[str, Any]) -> dict[str, Any]:
+    """The report's DVC metrics (``headline.json``): the numbers of :func:`headline_metrics`
+    without its strings (profile, commit, date, the tests' names) or lists."""
+    out: dict[str, Any] = {"dataset_matches_paper": details["dataset_matches_paper"]}
+    if details["depth5_k0"] is not None:
+        out["depth5_k0"] = dict(details["depth5_k0"])
+    if details["best_depth_by_final"] is not None:
+        out["depth_anova_p"] = details["best_depth_by_final"]["p"]
+    tests = details["test_accuracy"]
+    out["test_paper"] = {name: v["paper"] for name, v in tests.items()}
+    out["test_ours"] = {name: v["ours"] for name, v in tests.items()}
+    out["collapsed"] = dict(details["collapsed"])
+    return out
 
 
 def headline_metrics(found: Mapping[str, Any], mismatches: list[str]) -> dict[str, Any]:

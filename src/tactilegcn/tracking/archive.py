@@ -32,6 +32,7 @@ from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.curves import learning_curve_figure
+from tactilegcn.tracking.provenance import datasets_of, log_datasets
 from tactilegcn.tracking.runs import PARENT_TAG
 from tactilegcn.tracking.serving import BUNDLE, log_bundle
 from tactilegcn.tracking.store import setup_experiment, tracking_uri
@@ -48,10 +49,6 @@ MAX_ARTIFACT_BYTES = 2_000_000  # a larger artifact is a bug in what a run logs
 
 class ArchiveError(ProjectError, ValueError):
     """An archive that cannot be read or restored (names the file and the reason)."""
-
-
-# ---------------------------------------------------------------------------------------------
-# export
 
 
 def _descendants(client: Any, run: Any) -> list[Any]:
@@ -123,6 +120,7 @@ def _run_record(client: Any, run: Any) -> dict[str, Any]:
         "params": dict(sorted(data.params.items())),
         "tags": dict(sorted(data.tags.items())),
         "metrics": metrics,
+        "inputs": datasets_of(run),  # absent from archives written before datasets were logged
         "artifacts": _artifacts(client, info.run_id),
         "models": _models(client, info.run_id),
     }
@@ -165,10 +163,6 @@ def export_runs(client: Any, run_ids: Sequence[str], path: str | Path) -> dict[s
         "archived %d MLflow run(s) to %s (%d bytes)", len(runs), path, Path(path).stat().st_size
     )
     return payload
-
-
-# ---------------------------------------------------------------------------------------------
-# restore
 
 
 def read_archive(path: str | Path) -> dict[str, Any]:
@@ -286,6 +280,7 @@ def _log_data(client: Any, run: Mapping) -> None:
         client.log_batch(rid, tags=list(chunk))
     for chunk in _chunks(metrics, 1000):
         client.log_batch(rid, metrics=list(chunk))
+    log_datasets(client, rid, run.get("inputs", []))
 
 
 def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:

@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from tactilegcn.config.checks import check_config
-from tactilegcn.config.views import RunConfig, resolve, run_config
+from tactilegcn.config.views import RunConfig, data_config, resolve, run_config
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.files import progress_enabled
 from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
@@ -30,6 +30,7 @@ from tactilegcn.tracking.identity import (
     run_params,
     run_tags,
 )
+from tactilegcn.tracking.provenance import CV_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.runs import log_metric_series, reap_dead_runs
 from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import server_errors_named, setup_experiment, tracking_uri
@@ -68,7 +69,7 @@ def _train(run: RunConfig) -> dict[str, float]:
     experiment_id = setup_experiment(run.tracking)
     client = mlflow.MlflowClient()
     reap_dead_runs(client, experiment_id)
-    tags = run_tags(conf, mcfg.widths, graphs.meta["sources"], "configuration")
+    tags = run_tags(conf, mcfg.widths, graphs.meta["sources"], "configuration", "train.py")
     if conf["sweep"]["reuse"]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
@@ -90,6 +91,8 @@ def _train(run: RunConfig) -> dict[str, float]:
     with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as active:
         try:
             mlflow.log_params(run_params(conf))
+            datasets = dataset_records(data_config(conf), CV_CONTEXTS)
+            log_datasets(client, active.info.run_id, datasets)
             if stacked is not None:  # trained already, in one stack with other configurations
                 result, stack_tags = stacked
                 mlflow.set_tags(stack_tags)

@@ -22,7 +22,8 @@ import tactilegcn
 from tactilegcn.closure import import_closure
 from tactilegcn.config.views import TrainConfig
 from tactilegcn.tracking.archive import copy_run
-from tactilegcn.tracking.runs import PARENT_RUN_ENV, PARENT_TAG, flatten, git_commit, process_tags
+from tactilegcn.tracking.provenance import source_tags
+from tactilegcn.tracking.runs import PARENT_RUN_ENV, PARENT_TAG, flatten, process_tags
 from tactilegcn.tracking.summaries import SUMMARY
 from tactilegcn.training.checkpoints import Checkpoint
 
@@ -100,15 +101,20 @@ def config_key(conf: Mapping[str, Any], data_sha256: Mapping[str, str]) -> str:
 
 
 def run_tags(
-    conf: Mapping[str, Any], widths: tuple[int, ...], sources: Mapping[str, str], kind: str
+    conf: Mapping[str, Any],
+    widths: tuple[int, ...],
+    sources: Mapping[str, str],
+    kind: str,
+    entry: str,
 ) -> dict[str, str]:
-    """Tags of a training run: what it is, the profile, the code and the data it used."""
+    """Tags of a training run: what it is, the profile, the code (``entry``, the script that runs
+    it, and the commit: :func:`~tactilegcn.tracking.provenance.source_tags`) and the data."""
     tags = {
         **process_tags(),
         "tactilegcn.kind": kind,
         "tactilegcn.profile": str(conf["train"]["profile"]),
         "tactilegcn.cv": str(conf["train"]["cv"]),
-        "git.commit": git_commit(),
+        **source_tags(entry),
         "model.widths": "-".join(map(str, widths)),
         **{f"data.sha256.{k}": v for k, v in sources.items()},
     }

@@ -21,6 +21,7 @@ calibrates itself, so it needs at least that many rows. Models of other scalings
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -81,6 +82,67 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
             )
         out[:, j] = values.astype(np.int64)
     return out.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
+
+
+def readings_from_values(values: Any, source: str = "input") -> np.ndarray:
+    """Readings without pandas, for the fast Python path: a mapping of the 72 column names to
+    one value each (one grasp) or to equal-length sequences, or an array [72] / [N, 72] in
+    :data:`COLUMNS` order. The readings as [N, 24, 3] int64.
+
+    Raises:
+        InputError: a missing column, a wrong shape, a value that is not an integer reading in
+            0..4095 (named by row and column).
+    """
+    if isinstance(values, Mapping):
+        missing = [c for c in COLUMNS if c not in values]
+        if missing:
+            more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+            raise InputError(f"{source}: missing reading column(s) {', '.join(missing[:5])}{more}")
+        raw: Any = [values[c] for c in COLUMNS]
+        transpose = True  # [72] or [72, N] -> grasps as rows
+    else:
+        raw, transpose = values, False
+    try:
+        block = np.array(raw)
+        if block.dtype.kind not in "iuf":  # strings or mixed types: judged element by element
+            block = np.array(raw, dtype=object)
+    except ValueError:
+        raise InputError(f"{source}: the columns' values differ in length") from None
+    if transpose:
+        block = block.T
+    if block.ndim == 1:
+        block = block[None, :]
+    if block.ndim != 2 or block.shape[1] != len(COLUMNS) or block.shape[0] == 0:
+        raise InputError(
+            f"{source}: expected {len(COLUMNS)} readings per grasp ([N, {len(COLUMNS)}] in column "
+            f"order {COLUMNS[0]} .. {COLUMNS[-1]}), got shape {tuple(np.shape(values))}"
+        )
+    if block.dtype.kind in "iu":
+        ints = block.astype(np.int64, copy=False)
+        bad = (ints < 0) | (ints > READING_MAX)
+    else:
+        if block.dtype.kind == "f":
+            floats = block
+        else:
+            floats = np.array([_number(v) for v in block.ravel()]).reshape(block.shape)
+        bad = ~np.isfinite(floats) | (floats != np.round(floats))
+        bad |= (floats < 0) | (floats > READING_MAX)
+        ints = np.where(bad, 0, floats).astype(np.int64)
+    if bad.any():
+        i, j = (int(v[0]) for v in np.nonzero(bad))
+        shown = block[i, j].item() if isinstance(block[i, j], np.generic) else block[i, j]
+        raise InputError(
+            f"{source}: row {i + 1}, column {COLUMNS[j]}: {shown!r} is not an integer "
+            f"reading in 0..{READING_MAX}"
+        )
+    return ints.reshape(len(ints), 3, 24).transpose(0, 2, 1).copy()  # a writable [N, 24, 3]
+
+
+def _number(value: Any) -> float:
+    """A reading as a float, NaN for what is not a number (a string, None, a bool)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        return math.nan
+    return float(value)
 
 
 def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
@@ -144,7 +206,7 @@ class Predictor:
             session_stats,
         )
 
-        with torch.no_grad():
+        with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
             readings = torch.as_tensor(readings)
             if needs_sessions(self.scaling) and calibration is None:
                 try:
@@ -159,12 +221,17 @@ class Predictor:
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
 
+    def predict_readings(self, values: Any, params: Mapping[str, Any] | None = None) -> np.ndarray:
+        """Slip probabilities [N] of readings as :func:`readings_from_values` takes them (named
+        columns or column order), ``params`` as the pyfunc model's: the fast Python path."""
+        return self.p_slip(readings_from_values(values), calibration_from_params(params))
+
     def predict_frame(
         self, frame: Any, source: str = "input", params: Mapping[str, Any] | None = None
     ) -> Any:
         import pandas as pd  # lazy: pandas only for tables
 
-        p = self.p_slip(readings_from_frame(frame, source), _calibration_from(params))
+        p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
@@ -172,13 +239,21 @@ def _python_model_class():
     import mlflow.pyfunc  # lazy: mlflow only when a model is logged
 
     class StabilityModel(mlflow.pyfunc.PythonModel):
-        """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``)."""
+        """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``).
+
+        ``mlflow.pyfunc.load_model(uri).unwrap_python_model()`` is this object: its
+        :meth:`predict_readings` skips MLflow's per-column schema enforcement and pandas (the
+        fast path for a control loop), with the same names, checks and answers as ``predict``.
+        """
 
         def load_context(self, context):
             self._predictor = Predictor.load(context.artifacts["bundle"])
 
         def predict(self, context, model_input, params=None):
             return self._predictor.predict_frame(model_input, params=params)
+
+        def predict_readings(self, values, params=None):
+            return self._predictor.predict_readings(values, params)
 
     return StabilityModel
 
@@ -201,7 +276,13 @@ def calibration_params(readings: np.ndarray, source: str = "calibration") -> dic
     }
 
 
-def _calibration_from(params: Mapping[str, Any] | None) -> tuple[Any, Any] | None:
+def calibration_from_params(params: Mapping[str, Any] | None) -> tuple[Any, Any] | None:
+    """The pyfunc params ``session_mean`` / ``session_std`` as a (mean, std) [24, 3] pair for
+    :meth:`Predictor.p_slip`, or None when neither is given.
+
+    Raises:
+        InputError: not 72 values each, or an SD that is not finite and > 0.
+    """
     mean = list((params or {}).get("session_mean") or [])  # the signature's default: []
     std = list((params or {}).get("session_std") or [])
     if not mean and not std:

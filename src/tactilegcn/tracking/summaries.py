@@ -2,7 +2,10 @@
 
 A training stage writes ``{results_dir}/{stage}/metrics.json`` naming the MLflow run(s) it
 logged; the report resolves those names in MLflow, so it never mixes runs of other pipeline runs
-or profiles, and fails loudly when the store lacks one.
+or profiles, and fails loudly when the store lacks one. Beside it, ``headline.json`` holds the
+stage's headline numbers only (:func:`write_headline`): that is the stage's DVC ``metrics:`` file,
+so ``dvc metrics show`` fits a terminal and ``dvc metrics diff`` shows what changed at a glance;
+``metrics.json`` (every detail, run ids, strings) is a plain output.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ SUMMARY = {  # metric key in MLflow -> column in the points tables
     "val/members": "members",
 }
 COUNTS = ("collapsed", "members")  # columns that hold whole numbers
+HEADLINE = "headline.json"
+MAX_HEADLINE = 16  # numbers per headline file: DVC prints one column per distinct key
 
 
 class MissingRunError(ProjectError, LookupError):
@@ -45,6 +50,39 @@ def missing_run(
 def write_json(path: str | Path, payload: Mapping[str, Any]) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(payload, indent=2, sort_keys=False) + "\n")
+
+
+def write_headline(out_dir: str | Path, values: Mapping[str, Any]) -> dict[str, Any]:
+    """Write ``{out_dir}/headline.json``: at most :data:`MAX_HEADLINE` finite numbers (or
+    booleans), nested at most one level, the only values DVC's metrics views should show."""
+    leaves: list[tuple[str, Any]] = []
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            leaves.extend((f"{key}.{k}", v) for k, v in value.items())
+        else:
+            leaves.append((key, value))
+    for name, value in leaves:
+        number = isinstance(value, bool | int | float) and not (
+            isinstance(value, float) and not math.isfinite(value)
+        )
+        if not number:
+            raise ValueError(f"{HEADLINE}: {name} = {value!r} is not a finite number")
+    if len(leaves) > MAX_HEADLINE:
+        raise ValueError(f"{HEADLINE}: {len(leaves)} values, at most {MAX_HEADLINE}")
+    payload = dict(values)
+    write_json(Path(out_dir) / HEADLINE, payload)
+    return payload
+
+
+def sweep_headline(payload: Mapping[str, Any]) -> dict[str, Any]:
+    """A sweep summary's headline: how many configurations, how many fold-models collapsed, and
+    the configuration with the best final validation accuracy (the same keys for every sweep)."""
+    points = payload["points"].values()
+    return {
+        "runs": int(payload["runs"]),
+        "collapsed": int(sum(p["collapsed"] for p in points)),
+        "best": dict(payload["best_final"]),
+    }
 
 
 def read_json(path: str | Path, stage: str) -> dict[str, Any]:
@@ -115,7 +153,8 @@ def sweep_points(runs: Sequence[Any]) -> list[dict[str, Any]]:
 def write_sweep_summary(
     client: Any, parent_run_id: str, name: str, profile: str, out_dir: str | Path
 ) -> dict[str, Any]:
-    """Write ``metrics.json`` (for ``dvc metrics``) and ``points.csv`` (for ``dvc plots``)."""
+    """Write ``metrics.json`` (every point), ``headline.json`` (for ``dvc metrics``) and
+    ``points.csv`` (for ``dvc plots``)."""
     import pandas as pd  # lazy: pandas only when a summary is written
 
     points = sweep_points(child_runs(client, parent_run_id))
@@ -139,6 +178,7 @@ def write_sweep_summary(
         },
     }
     write_json(out_dir / "metrics.json", payload)
+    write_headline(out_dir, sweep_headline(payload))
     frame = pd.DataFrame(points).drop(columns=["run_id"])
     with atomic_path(out_dir / "points.csv") as tmp:
         frame.to_csv(tmp, index=False)

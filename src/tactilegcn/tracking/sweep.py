@@ -18,7 +18,8 @@ from omegaconf import OmegaConf
 from tactilegcn.config.checks import check_sweep
 from tactilegcn.config.views import ConfigError, TrackingConfig, tracking_config
 from tactilegcn.tracking.archive import FILENAME, export_runs
-from tactilegcn.tracking.runs import PARENT_RUN_ENV, git_commit, process_tags, reap_dead_runs
+from tactilegcn.tracking.provenance import source_tags
+from tactilegcn.tracking.runs import PARENT_RUN_ENV, process_tags, reap_dead_runs
 from tactilegcn.tracking.store import (
     TrackingUnavailable,
     server_errors_named,
@@ -105,7 +106,7 @@ def open_sweep(config: Any) -> str:
             "tactilegcn.sweep": str(config.sweep.name or ""),
             "tactilegcn.profile": str(config.train.profile),
             "tactilegcn.overrides": " ".join(overrides),
-            "git.commit": git_commit(),
+            **source_tags("train.py"),
         },
     )
     run_id = run.info.run_id

@@ -1,0 +1,92 @@
+"""MLflow's own provenance on every run: the source tags and the data as dataset inputs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import mlflow
+from stores import sqlite_tracking
+
+from tactilegcn.config.views import data_config
+from tactilegcn.tracking.provenance import (
+    CV_CONTEXTS,
+    DIGEST_CHARS,
+    TEST_CONTEXTS,
+    dataset_records,
+    datasets_of,
+    log_datasets,
+    source_tags,
+)
+from tactilegcn.tracking.store import setup_experiment
+
+
+def pinned(mirror_dir) -> dict[str, str]:
+    """The dataset's own SHA256SUMS file: name -> sha256 (independent of params.yaml)."""
+    out = {}
+    for line in (mirror_dir / "SHA256SUMS").read_text().splitlines():
+        sha, name = line.split()
+        out[name] = sha
+    return out
+
+
+def test_source_tags_name_the_entry_and_the_checkout_commit(repo_root):
+    tags = source_tags("train.py")
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=repo_root, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert tags["mlflow.source.name"] == "train.py"
+    assert tags["mlflow.source.type"] == "LOCAL"
+    assert tags["mlflow.source.git.commit"] == head  # the bare sha, as MLflow's UI links it
+    assert tags["tactilegcn.git.dirty"] in {"true", "false"}
+
+
+def test_source_tags_outside_a_checkout_leave_the_commit_out(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))
+    tags = source_tags("pipeline/baselines.py")
+    assert tags == {"mlflow.source.name": "pipeline/baselines.py", "mlflow.source.type": "LOCAL"}
+
+
+def test_dataset_records_are_the_pinned_files_by_context(project_params, mirror_dir):
+    sums = pinned(mirror_dir)
+    cv = dataset_records(data_config(project_params), CV_CONTEXTS)
+    assert [r["name"] for r in cv] == [
+        "bts3v2_palm_45.csv",
+        "bts3v2_palm_down.csv",
+        "bts3v2_palm_side.csv",
+    ]
+    assert {r["tags"]["mlflow.data.context"] for r in cv} == {"training"}
+    full = dataset_records(data_config(project_params), TEST_CONTEXTS)
+    assert len(full) == 6 and {r["name"] for r in full} == set(sums)
+    for r in full:
+        profile = json.loads(r["profile"])
+        assert profile["sha256"] == sums[r["name"]]
+        # MLflow caps a digest at 36 characters: the sha256's first 32 hex digits
+        assert r["digest"] == sums[r["name"]][:DIGEST_CHARS] and len(r["digest"]) <= 36
+        assert json.loads(r["source"]) == {"uri": f"data/raw/{r['name']}"}
+        want = "test" if r["name"].endswith("_test.csv") else "training"
+        assert r["tags"]["mlflow.data.context"] == want
+    # the paper's counts travel with each file: 4682 training and 1149 test grasps
+    for context, n in (("training", 4682), ("test", 1149)):
+        got = sum(
+            json.loads(r["profile"])["rows"]
+            for r in full
+            if r["tags"]["mlflow.data.context"] == context
+        )
+        assert got == n
+
+
+def test_datasets_logged_to_a_store_read_back_as_logged(tmp_path, project_params, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    conf = sqlite_tracking(tmp_path)
+    exp = setup_experiment(conf)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    client = mlflow.MlflowClient(conf.uri)
+    run_id = client.create_run(exp, run_name="r").info.run_id
+    records = dataset_records(data_config(project_params), TEST_CONTEXTS)
+    log_datasets(client, run_id, records)
+    assert datasets_of(client.get_run(run_id)) == records
+    # nothing to log is no call at all (MLflow refuses an empty log_inputs on some stores)
+    log_datasets(client, run_id, [])
+    assert len(datasets_of(client.get_run(run_id))) == 6
