@@ -146,6 +146,8 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     assert "depth1-k0" not in browser.find_element(By.TAG_NAME, "body").text  # nested, folded
     row.find_element(By.XPATH, ".//button[contains(@data-component-id, 'runnamecell')]").click()
     wait_for_text(browser, "depth1-k0", "depth2-k0")
+    # MLflow's own Source and Dataset columns name the entry point and the training files
+    wait_for_text(browser, "train.py", "bts3v2_palm_")
     browser.save_screenshot(str(tmp / "runs.png"))
 
     # a configuration run's metric charts: the fold-mean curves, no per-fold sections first
