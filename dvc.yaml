@@ -81,6 +81,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
@@ -104,6 +105,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - train.py
@@ -152,6 +154,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
@@ -175,6 +178,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - train.py
@@ -223,6 +227,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
@@ -245,6 +250,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - src/tactilegcn/data/resources
@@ -295,6 +301,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
@@ -314,6 +321,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - src/tactilegcn/data/resources
@@ -389,6 +397,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
@@ -413,6 +422,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - train.py
@@ -450,6 +460,7 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
@@ -473,6 +484,7 @@ stages:
       - src/tactilegcn/training/cv.py
       - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
       - train.py

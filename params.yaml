@@ -62,6 +62,7 @@ graph:
   cache_ks: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23]
   root: data/graphs
 model:
+  _target_: tactilegcn.models.dense.DenseGCN
   depth: 5
   width_schedule: [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
   hidden_channels: 128

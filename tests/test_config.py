@@ -181,6 +181,9 @@ def test_typed_views_hold_exactly_what_conf_composes(repo_root, overrides):
     run = run_config(conf)
     for name in ("train", "model", "tracking"):
         view = dataclasses.asdict(getattr(run, name))
+        if name == "model":  # `_target_` and the family's own keys: held as target and options
+            view["_target_"] = view.pop("target")
+            view.update(dict(view.pop("options")))
         assert set(view) == set(conf[name]), name  # one field per key, both ways
         for key, value in conf[name].items():
             got = view[key]

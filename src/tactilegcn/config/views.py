@@ -221,19 +221,49 @@ class TrainConfig:
     threads: int
 
 
+#: The paper's GCN (``conf/model/gcn.yaml``): the trainer gives it its fast stacked twin.
+GCN_TARGET = "tactilegcn.models.dense.DenseGCN"
+#: The keys every model section has (the paper's architecture: depth, widths, head); a family's
+#: own constructor arguments come on top (``ModelConfig.options``).
+MODEL_KEYS = ("_target_", "depth", "width_schedule", "hidden_channels", "head_activation")
+
+
 @dataclass(frozen=True)
 class ModelConfig:
-    """The ``model`` section: the parametric TactileGCN (``conf/model/gcn.yaml``)."""
+    """The ``model`` section (``conf/model/<name>.yaml``): the class of one member (``_target_``),
+    the shared architecture keys, and the family's own constructor arguments (``options``)."""
 
     depth: int
     width_schedule: tuple[int, ...]
     hidden_channels: int
     head_activation: str | None
+    target: str
+    options: tuple[tuple[str, Any], ...]
 
     @property
     def widths(self) -> tuple[int, ...]:
-        """The GCN widths of this depth: the first ``depth`` of the schedule."""
+        """The layer widths of this depth: the first ``depth`` of the schedule."""
         return self.width_schedule[: self.depth]
+
+    @property
+    def is_gcn(self) -> bool:
+        """The paper's GCN, trained by its stacked fast path."""
+        return self.target == GCN_TARGET
+
+    @property
+    def family(self) -> str:
+        """The member class's name, lower case (``densegcn``, ``gin``, ``tactilecnn``, ...)."""
+        return self.target.rsplit(".", 1)[-1].lower()
+
+    def kwargs(self) -> dict[str, Any]:
+        """The member class's constructor arguments (the trainer adds the data's shape)."""
+        return {
+            "depth": self.depth,
+            "width_schedule": list(self.width_schedule),
+            "hidden_channels": self.hidden_channels,
+            "head_activation": self.head_activation,
+            **{key: copy.deepcopy(value) for key, value in self.options},
+        }
 
 
 @dataclass(frozen=True)
@@ -301,10 +331,13 @@ def train_config(section: Mapping[str, Any], where: str = "train") -> TrainConfi
 
 
 def model_config(section: Mapping[str, Any], where: str = "model") -> ModelConfig:
-    """Parse a ``model`` section (every key required, none unknown)."""
+    """Parse a ``model`` section: the keys of :data:`MODEL_KEYS` required; other keys are the
+    family's own (none for the paper's GCN; the member class checks them when it is built)."""
     if not isinstance(section, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {section!r}")
-    _exact_keys(section, where, _fields(ModelConfig))
+    target = _get(section, "_target_", where, str)
+    if target == GCN_TARGET:
+        _exact_keys(section, where, MODEL_KEYS)
     schedule = tuple(_get(section, "width_schedule", where, (list, tuple)))
     if not schedule or any(
         not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in schedule
@@ -322,12 +355,24 @@ def model_config(section: Mapping[str, Any], where: str = "model") -> ModelConfi
             f"{where}.head_activation: expected null or one of {', '.join(HEAD_ACTIVATIONS)}, "
             f"got {activation!r}"
         )
+    options = tuple((key, _frozen(section[key])) for key in section if key not in MODEL_KEYS)
     return ModelConfig(
         depth=depth,
         width_schedule=schedule,
         hidden_channels=_get(section, "hidden_channels", where, int),
         head_activation=activation,
+        target=target,
+        options=options,
     )
+
+
+def _frozen(value: Any) -> Any:
+    """A config value as an immutable one (lists as tuples), so a ModelConfig stays hashable."""
+    if isinstance(value, list | tuple):
+        return tuple(_frozen(v) for v in value)
+    if isinstance(value, Mapping):
+        return tuple((k, _frozen(v)) for k, v in value.items())
+    return value
 
 
 def tracking_config(section: Mapping[str, Any], where: str = "tracking") -> TrackingConfig:

@@ -35,6 +35,7 @@ from tactilegcn.tracking.runs import log_metric_series, reap_dead_runs
 from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import server_errors_named, setup_experiment, tracking_uri
 from tactilegcn.training.cv import CVResult, cross_validate
+from tactilegcn.training.members import check_model
 from tactilegcn.training.runtime import resolve_device, use_threads
 
 log = logging.getLogger(__name__)
@@ -48,8 +49,15 @@ def prepare(cfg: Any) -> RunConfig:
     conf = resolve(cfg)
     check_config(conf)
     run = run_config(conf)
+    check_model(run.model)  # a family's options: its constructor named them or not
     use_threads(run.train.threads)
     return run
+
+
+def run_name(run: RunConfig) -> str:
+    """``depth5-k0`` for the paper's GCN, ``gin-depth5-k0`` for another family."""
+    name = f"depth{run.model.depth}-k{run.graph.k}"
+    return name if run.model.is_gcn else f"{run.model.family}-{name}"
 
 
 def train(cfg: Any) -> dict[str, float]:
@@ -65,7 +73,7 @@ def _train(run: RunConfig) -> dict[str, float]:
     conf, tcfg, mcfg = run.conf, run.train, run.model
     device = resolve_device(tcfg.device)
     graphs = load_graphs(run.graph.k, "train", run.graph.root)
-    name = f"depth{mcfg.depth}-k{run.graph.k}"
+    name = run_name(run)
     experiment_id = setup_experiment(run.tracking)
     client = mlflow.MlflowClient()
     reap_dead_runs(client, experiment_id)
@@ -80,11 +88,12 @@ def _train(run: RunConfig) -> dict[str, float]:
         log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])
     else:
         log.info(
-            "%s: %d x %d-fold CV, %d epochs, widths %s, on %s",
+            "%s: %d x %d-fold CV, %d epochs, %s widths %s, on %s",
             name,
             tcfg.rounds,
             tcfg.folds,
             tcfg.epochs,
+            mcfg.family,
             "-".join(map(str, mcfg.widths)),
             device,
         )

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from tactilegcn.config.views import ModelConfig
+from tactilegcn.config.views import ModelConfig, model_config
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 
@@ -149,17 +149,24 @@ def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
     """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack."""
     model = fitted.model
     shift, factor = fitted.scale  # [S, 1, 1, 3] each
+    if model_cfg.is_gcn:
+        arch = {
+            "arch": {
+                "num_members": model.num_members,
+                "in_channels": model.in_channels,
+                "widths": list(model.widths),
+                "num_nodes": model.num_nodes,
+                "hidden_channels": model.hidden_channels,
+                "num_classes": model.num_classes,
+                "head_activation": model.head_activation,
+            }
+        }
+    else:  # another family: its members rebuilt from their config node, then the weights
+        shape = {"num_members": model.num_members, "in_channels": 3, "num_nodes": 24}
+        arch = {"family": {"model": dict(model_cfg.kwargs(), _target_=model_cfg.target), **shape}}
     return {
         "format": 1,
-        "arch": {
-            "num_members": model.num_members,
-            "in_channels": model.in_channels,
-            "widths": list(model.widths),
-            "num_nodes": model.num_nodes,
-            "hidden_channels": model.hidden_channels,
-            "num_classes": model.num_classes,
-            "head_activation": model.head_activation,
-        },
+        **arch,
         "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
         "adj": fitted.adj.detach().cpu(),
         "shift": shift.detach().cpu(),
@@ -167,6 +174,18 @@ def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
         "scaling": fitted.scaling,
         "depth": model_cfg.depth,
     }
+
+
+def _family_ensemble(family: Mapping[str, Any]) -> Any:
+    """An untrained ensemble of a family's members, shaped for the saved weights."""
+    from tactilegcn.models.ensemble import MemberEnsemble  # lazy: torch only when loading
+    from tactilegcn.training.members import build_members  # lazy: as MemberEnsemble
+
+    cfg = model_config(family["model"])
+    members = build_members(
+        cfg, int(family["num_members"]), 0, "glorot", family["in_channels"], family["num_nodes"]
+    )
+    return MemberEnsemble(members)
 
 
 class Predictor:
@@ -177,7 +196,10 @@ class Predictor:
 
         from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
-        self.model = StackedDenseGCN(**payload["arch"])
+        if "family" in payload:
+            self.model = _family_ensemble(payload["family"])
+        else:
+            self.model = StackedDenseGCN(**payload["arch"])
         self.model.load_state_dict(payload["state_dict"])
         self.model.eval()
         self.adj = payload["adj"]

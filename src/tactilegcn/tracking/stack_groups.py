@@ -108,6 +108,8 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     group_id = hashlib.sha256(" ".join(keys[i] for i in chosen).encode()).hexdigest()
     checkpoint = run_checkpoint(run.train, f"stack-{group_id}")
     name = f"depth{run.model.depth} k={ks}"
+    if not run.model.is_gcn:
+        name = f"{run.model.family}-{name}"
     log.info("%s: %d configurations in one stack of %d fold-models", name, len(chosen), members)
     results = cross_validate_group(
         [graphs[i] for i in chosen],

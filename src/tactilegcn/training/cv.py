@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from tactilegcn.config.views import ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
+from tactilegcn.models.ensemble import MemberEnsemble
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
 from tactilegcn.training.augment import NoiseAugment
@@ -29,6 +30,7 @@ from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
 from tactilegcn.training.loop import StackedHistory, train_stacked
+from tactilegcn.training.members import build_members, graph_operator
 from tactilegcn.training.runtime import flush_denormals
 from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
 
@@ -121,7 +123,7 @@ class CVResult:
 class FittedMembers:
     """A trained stack of members with what is needed to apply it to new data."""
 
-    model: StackedDenseGCN
+    model: StackedDenseGCN | MemberEnsemble
     history: StackedHistory
     adj: torch.Tensor
     scale: tuple[torch.Tensor, torch.Tensor]
@@ -215,17 +217,9 @@ def fit_blocks(
     features = grasp_features(ref.readings, scaling, ref.sessions)
     models, adjs, scales, generators = [], [], [], []
     for block in blocks:
-        model = StackedDenseGCN(
-            len(block.train_idx),
-            in_channels=ref.readings.shape[-1],
-            widths=model_cfg.widths,
-            num_nodes=nodes,
-            hidden_channels=model_cfg.hidden_channels,
-            head_activation=model_cfg.head_activation,
-        )
-        model.reset_parameters(torch.Generator().manual_seed(block.seed), init=train_cfg.init)
+        model, op = _block_model(block, model_cfg, train_cfg, ref.readings.shape[-1], nodes)
         models.append(model)
-        adjs.append(normalized_adjacency(block.graphs.edge_index, nodes))
+        adjs.append(op)
         # scaling statistics come from each member's training part only
         scales.append(fit_stacked_scalers(features, block.train_idx, scaling))
         generators.append(torch.Generator().manual_seed(block.seed + 1))
@@ -245,7 +239,7 @@ def fit_blocks(
     if len(blocks) == 1:
         stack, adj, scale = models[0], adjs[0], scales[0]
     else:
-        stack = concat_members(models)
+        stack = concat_members(models) if model_cfg.is_gcn else _concat_ensembles(models)
         adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
         scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
     stack.to(device)
@@ -259,7 +253,11 @@ def fit_blocks(
 
     flush_denormals()
     start = time.perf_counter()
-    with bar:
+    # a family's random draws in forward (augmentation) come from torch's global generator:
+    # seeded here, forked so the caller's stays as it was (the GCN draws nothing from it)
+    cuda = [device] if device.type == "cuda" else []
+    with bar, torch.random.fork_rng(devices=cuda):
+        torch.manual_seed(blocks[0].seed + 3)
         history = train_stacked(
             stack,
             features,
@@ -280,6 +278,7 @@ def fit_blocks(
             checkpoint=checkpoint,
             blocks=None if len(blocks) == 1 else sizes,
             augment=augment,
+            backward="manual" if model_cfg.is_gcn else "autograd",
         )
     seconds = time.perf_counter() - start + (checkpoint.prior_seconds if checkpoint else 0.0)
     if len(blocks) == 1:
@@ -287,6 +286,8 @@ def fit_blocks(
     out, first = [], 0
     for model, block_adj, block_scale, n in zip(models, adjs, scales, sizes, strict=True):
         part = slice(first, first + n)
+        if not model_cfg.is_gcn:  # the block's trained members, in an ensemble of their own
+            model = MemberEnsemble([stack.member(i) for i in range(first, first + n)])
         with torch.no_grad():  # the block's trained weights, back in a model of its own
             for mine, stacked in zip(model.parameters(), stack.parameters(), strict=True):
                 mine.copy_(stacked[part])
@@ -297,6 +298,32 @@ def fit_blocks(
         out.append(FittedMembers(model, block_history, block_adj, block_scale, share, scaling))
         first += n
     return out
+
+
+def _block_model(
+    block: MemberBlock, cfg: ModelConfig, train_cfg: TrainConfig, channels: int, nodes: int
+) -> tuple[StackedDenseGCN | MemberEnsemble, torch.Tensor]:
+    """A block's members, initialised from its seed, and its graph's operator: the GCN's stacked
+    twin and normalised adjacency, or a family's members (``_target_``) and operator."""
+    count = len(block.train_idx)
+    if not cfg.is_gcn:
+        members = build_members(cfg, count, block.seed, train_cfg.init, channels, nodes)
+        op = graph_operator(cfg, block.graphs.edge_index, nodes)
+        return MemberEnsemble(members), op
+    model = StackedDenseGCN(
+        count,
+        in_channels=channels,
+        widths=cfg.widths,
+        num_nodes=nodes,
+        hidden_channels=cfg.hidden_channels,
+        head_activation=cfg.head_activation,
+    )
+    model.reset_parameters(torch.Generator().manual_seed(block.seed), init=train_cfg.init)
+    return model, normalized_adjacency(block.graphs.edge_index, nodes)
+
+
+def _concat_ensembles(ensembles: list[MemberEnsemble]) -> MemberEnsemble:
+    return MemberEnsemble([e.member(i) for e in ensembles for i in range(e.num_members)])
 
 
 def concat_members(models: list[StackedDenseGCN]) -> StackedDenseGCN:

@@ -346,6 +346,8 @@ def train_stacked(
             gen.set_state(gen_state)
         if augment is not None:
             augment.set_generator_states(state["noise_generators"])
+        if "torch_rng" in state:  # a family's augmentation draws from the global generator
+            torch.set_rng_state(state["torch_rng"])
         first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
         prior_seconds = float(state["seconds"])
         for key, into in (
@@ -404,6 +406,7 @@ def train_stacked(
                         if augment is not None
                         else {}
                     ),
+                    "torch_rng": torch.get_rng_state(),
                     "train_loss": train_loss[:done].cpu(),
                     "val_acc": val_acc[:done].cpu(),
                     "val_pos_rate": val_pos[:done].cpu(),
