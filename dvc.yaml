@@ -203,6 +203,81 @@ stages:
       - ${pipeline.results_dir}/sweep_connectivity/runs.json.gz:
           cache: false
 
+  # GIN beside the GCN's connectivity sweep: the model section is `models.gin` (what
+  # conf/model/gin.yaml composes to), so `python train.py -m model=gin graph.k=...` on conf/ logs
+  # the same runs.
+  sweep_gin_connectivity:
+    cmd: >-
+      python train.py --config-path . --config-name params -m
+      'model=\${models.gin}' graph.k=${pipeline.gin_connectivity_sweep.ks}
+      hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
+      train.threads=${pipeline.threads_per_job}
+      sweep.name=gin_connectivity sweep.summary=${pipeline.results_dir}/sweep_gin_connectivity
+      sweep.reuse=${pipeline.reuse}
+    deps:
+      - ${graph.root}
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
+      - src/tactilegcn/training/batches.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
+      - train.py
+      - src/tactilegcn/data/resources
+    params:
+      - pipeline.gin_connectivity_sweep
+      - pipeline.reuse
+      - pipeline.jobs
+      - pipeline.threads_per_job
+      - models.gin
+      - train
+      - tracking.experiment
+    metrics:
+      - ${pipeline.results_dir}/sweep_gin_connectivity/headline.json:
+          cache: false
+    outs:
+      - ${pipeline.results_dir}/sweep_gin_connectivity/metrics.json:
+          cache: false
+      - ${pipeline.results_dir}/sweep_gin_connectivity/points.csv:
+          cache: false
+      - ${pipeline.results_dir}/sweep_gin_connectivity/runs.json.gz:
+          cache: false
+
   generalization:
     cmd: python -m pipeline.generalization
     deps:
@@ -330,6 +405,7 @@ stages:
       - pipeline.baselines
       - pipeline.jobs
       - model
+      - models
       - train
       - tracking.experiment
     metrics:  # the headline numbers; every detail (run ids, strings, per point) in metrics.json
@@ -510,6 +586,9 @@ stages:
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/baseline_data.py
+      - src/tactilegcn/evaluation/classical.py
+      - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
@@ -527,6 +606,7 @@ stages:
       - src/tactilegcn/report/sections.py
       - src/tactilegcn/report/sections_beyond.py
       - src/tactilegcn/report/sections_champion.py
+      - src/tactilegcn/report/sections_models.py
       - src/tactilegcn/report/tables.py
       - src/tactilegcn/report/verdicts.py
       - src/tactilegcn/runner.py
@@ -536,11 +616,14 @@ stages:
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - src/tactilegcn/data/resources
       - ${data.raw_dir}
       - ${pipeline.results_dir}/sweep_depth/metrics.json
       - ${pipeline.results_dir}/sweep_connectivity/metrics.json
+      - ${pipeline.results_dir}/sweep_gin_connectivity/metrics.json
       - ${pipeline.results_dir}/generalization/metrics.json
       - ${pipeline.results_dir}/generalization/test_predictions.csv
       - ${pipeline.results_dir}/generalization/calibration_size.csv
@@ -580,5 +663,6 @@ plots:
       x: k
       y:
         results/sweep_connectivity/points.csv: [acc_best_epoch, acc_final]
+        results/sweep_gin_connectivity/points.csv: [acc_final]
       x_label: Connectivity [k]
       y_label: Accuracy

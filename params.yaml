@@ -103,6 +103,8 @@ pipeline:
   connectivity_sweep:
     ks: 0,1,3,5,7,9,11,13,15,17,19,21,23
     depth: 5
+  gin_connectivity_sweep:
+    ks: 0,1,5,11,23
   generalization:
     depth: 5
     k: 0
@@ -123,8 +125,9 @@ pipeline:
   jobs: 2
   threads_per_job: 1
   baselines:
-    methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
+    methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn, gin, sage, cheb, resgcn, tactile_cnn]
     scalings: [zscore, per_grasp, per_session, per_session_grasp]
+    family_scalings: [per_session, per_session_grasp]
     selection_seed: 1000
     rounds: 1
     gcn_depth: 5
@@ -132,6 +135,47 @@ pipeline:
     cross_seeds: 2
     bootstrap: 2000
     cross_orientation: [logreg, random_forest, gcn]
+models:
+  gin:
+    _target_: tactilegcn.models.gin.GIN
+    depth: 5
+    width_schedule: [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
+    hidden_channels: 128
+    head_activation: null
+    train_eps: true
+    eps: 0.0
+  sage:
+    _target_: tactilegcn.models.sage.GraphSAGE
+    depth: 5
+    width_schedule: [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
+    hidden_channels: 128
+    head_activation: null
+  cheb:
+    _target_: tactilegcn.models.cheb.ChebNet
+    depth: 5
+    width_schedule: [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
+    hidden_channels: 128
+    head_activation: null
+    K: 3
+  resgcn:
+    _target_: tactilegcn.models.resgcn.ResGCN
+    depth: 5
+    width_schedule: [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
+    hidden_channels: 128
+    head_activation: null
+  tactile_cnn:
+    _target_: tactilegcn.models.tactile_cnn.TactileCNN
+    depth: 1
+    width_schedule: [16, 32, 64, 64]
+    hidden_channels: 128
+    head_activation: relu
+    kernel_size: 3
+    batch_norm: true
+    fill: nearest
+    height: 12
+    width: 11
+    flip: true
+    rotate_deg: 10.0
 sweep:
   name: null
   summary: null

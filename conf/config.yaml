@@ -7,6 +7,13 @@ defaults:
   - train: laptop
   - tracking: sqlite
   - pipeline: paper
+  # every model family the pipeline compares (the baselines stage, the GIN k sweep): its
+  # conf/model/<name>.yaml as `models.<name>`; runs never log this section
+  - model@models.gin: gin
+  - model@models.sage: sage
+  - model@models.cheb: cheb
+  - model@models.resgcn: resgcn
+  - model@models.tactile_cnn: tactile_cnn
   - _self_
 
 # Set by the pipeline's sweep stages: the name tags the sweep's parent run, and with `summary`

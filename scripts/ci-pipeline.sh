@@ -51,16 +51,17 @@ for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.c
          tables/recipe_search.md tables/recipe_factors.md tables/authors_protocol.md \
          figures/authors_protocol.png tables/baselines.md tables/baselines.csv \
          tables/baselines_test.md tables/cross_orientation.md figures/baselines.png \
-         figures/learning_curves.png figures/test_roc.png figures/test_reliability.png; do
+         figures/learning_curves.png figures/test_roc.png figures/test_reliability.png \
+         tables/model_families.md tables/gin_vs_gcn_k.md figures/gin_vs_gcn_k.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
-# DVC's metrics views: the five headline files, one row each, a readable header
+# DVC's metrics views: the six headline files, one row each, a readable header
 dvc metrics show > /tmp/tactilegcn-metrics-show.txt
 python - /tmp/tactilegcn-metrics-show.txt <<'PY'
 import sys
 lines = [line for line in open(sys.argv[1]) if line.strip()]
 header = lines[0].split()
-if header[0] != "Path" or len(header) > 60 or len(lines) != 6:
+if header[0] != "Path" or len(header) > 60 or len(lines) != 7:
     sys.exit(f"ci-pipeline: dvc metrics show: {len(header)} columns, {len(lines) - 1} rows")
 PY
 python - <<'PY'
@@ -84,13 +85,15 @@ import json, os, mlflow
 m = json.load(open("results/baselines/metrics.json"))
 keys = {"cv_random", "cv_grouped", "cv_session", "test_palm_down", "test_palm_45",
         "test_palm_side", "test_all"}
+families = {"gin", "sage", "cheb", "resgcn", "tactile_cnn"}  # the model zoo (conf/model/)
 expected = {"logreg", "svm_rbf", "random_forest", "hist_gb", "mlp", "gcn_no_edges", "gcn_complete",
-            "gcn"}
+            "gcn"} | families
 scalings = {"zscore", "per_grasp", "per_session", "per_session_grasp"}
 assert expected <= set(m), sorted(m)
-for v in m.values():  # every method under every scaling, the reported one by session CV
+for name, v in m.items():  # every method under its scalings, the reported one by session CV
     assert set(v) == keys | {"scaling", "by_scaling"} and all(0 <= v[k] <= 1 for k in keys), v
-    assert set(v["by_scaling"]) == scalings, v
+    own = {"per_session", "per_session_grasp"} if name in families else scalings
+    assert set(v["by_scaling"]) == own, (name, v)
     assert v["scaling"] == max(v["by_scaling"], key=lambda s: v["by_scaling"][s]["cv_session"])
 runs = json.load(open("results/baselines/runs.json"))
 client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
@@ -98,7 +101,9 @@ for method, run_id in runs["run_ids"].items():
     run = client.get_run(run_id)
     assert run.data.tags["tactilegcn.kind"] == "baseline", run.data.tags
     assert abs(run.data.metrics["test/all/acc"] - m[method]["test_all"]) < 1e-9
-assert "## Beyond the paper" in open("reports/README.md").read()
+report = open("reports/README.md").read()
+assert "## Beyond the paper" in report
+assert "## Model families on the same folds" in report and "**Verdict:**" in report
 PY
 echo "ci-pipeline: the registered model predicts what its run logged"
 tactilegcn predict --model models:/tactilegcn-stability@champion \

@@ -116,12 +116,23 @@ def test_no_edges_ablation_propagates_nothing(graph_root):
 
 def test_bad_config_names_the_field(project_params):
     b = copy.deepcopy(project_params["pipeline"]["baselines"])
+    families = baselines.family_configs(project_params)
+    assert set(families) == {"gin", "sage", "cheb", "resgcn", "tactile_cnn"}
+    baselines.check_config(b, families)  # the committed config passes
     with pytest.raises(ConfigError, match="pipeline.baselines.methods"):
-        baselines.check_config({**b, "methods": ["logreg", "xgboost"]})
+        baselines.check_config({**b, "methods": ["logreg", "xgboost"]}, families)
+    with pytest.raises(ConfigError, match=r"unknown \['gin'\]"):  # a family needs its config
+        baselines.check_config({**b, "methods": ["logreg", "gin"], "cross_orientation": []})
     with pytest.raises(ConfigError, match="pipeline.baselines.scalings"):
-        baselines.check_config({**b, "scalings": ["zscore", "robust"]})
+        baselines.check_config({**b, "scalings": ["zscore", "robust"]}, families)
+    with pytest.raises(ConfigError, match="pipeline.baselines.family_scalings"):
+        baselines.check_config({**b, "family_scalings": ["robust"]}, families)
     with pytest.raises(ConfigError, match="cross_orientation"):
         baselines.check_config({**b, "methods": ["logreg"], "cross_orientation": ["gcn"]})
+    params = copy.deepcopy(project_params)
+    params["models"]["gin"]["epsilon"] = 0.1  # a misspelt option of a family: named
+    with pytest.raises(ConfigError, match=r"takes no argument\(s\) \['epsilon'\]"):
+        baselines.check_config(b, baselines.family_configs(params))
 
 
 @pytest.mark.slow
@@ -139,16 +150,18 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
     )
     params["pipeline"]["results_dir"] = str(tmp_path / "results")
     params["pipeline"]["baselines"].update(
-        methods=["logreg", "gcn_no_edges", "gcn"],
+        methods=["logreg", "gcn_no_edges", "gcn", "sage"],
         cross_orientation=["logreg", "gcn"],
         bootstrap=100,
     )
     details = baselines.run_baselines(params)
 
     metrics = json.loads((tmp_path / "results" / "baselines" / "metrics.json").read_text())
-    assert list(metrics) == ["logreg", "gcn_no_edges", "gcn"]
-    scalings = ["zscore", "per_grasp", "per_session", "per_session_grasp"]
-    for entry in metrics.values():
+    assert list(metrics) == ["logreg", "gcn_no_edges", "gcn", "sage"]
+    for method, entry in metrics.items():
+        scalings = ["zscore", "per_grasp", "per_session", "per_session_grasp"]
+        if method == "sage":  # a model family: its own scaling list
+            scalings = params["pipeline"]["baselines"]["family_scalings"]
         assert set(entry) == {*baselines.METRIC_KEYS, "scaling", "by_scaling"}
         assert all(0.0 <= entry[k] <= 1.0 for k in baselines.METRIC_KEYS)
         # every scaling evaluated; the reported one has the best leave-one-session-out CV
@@ -161,6 +174,9 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
     # baselines.rounds (1) x 5 folds, random and grouped, and cross_seeds (2) models for each
     # of the three cross-orientation splits; per scaling 3 session folds and 5 test seeds
     assert gcn["members"] == 5 + 5 + 3 * 2 + 4 * (3 + 5)
+    sage = details["methods"]["sage"]  # the family: no cross-orientation models, 2 scalings
+    assert sage["members"] == 5 + 5 + 2 * (3 + 5) and sage["k"] == 0
+    assert sage["model"]["target"] == "tactilegcn.models.sage.GraphSAGE"
     assert len(gcn["test_per_model"]["all"]) == 5
     assert len(gcn["cv_session_folds"]) == 3
     # the per-grasp predictions: each method's test accuracy per orientation

@@ -47,7 +47,7 @@ def leaves(tree: dict, prefix: str = "") -> dict[str, object]:
 
 def test_every_metrics_file_is_a_small_headline(repo_root):
     files = dvc_metrics_files(repo_root)
-    assert len(files) == 5 and all(f.endswith("/headline.json") for f in files), files
+    assert len(files) == 6 and all(f.endswith("/headline.json") for f in files), files
     for rel in files:
         values = leaves(json.loads((repo_root / rel).read_text()))
         assert 3 <= len(values) <= MAX_HEADLINE, (rel, len(values))
@@ -57,7 +57,7 @@ def test_every_metrics_file_is_a_small_headline(repo_root):
 
 
 def test_sweep_headlines_are_their_points_tables(repo_root):
-    for stage in ("sweep_depth", "sweep_connectivity"):
+    for stage in ("sweep_depth", "sweep_connectivity", "sweep_gin_connectivity"):
         head = json.loads((repo_root / "results" / stage / "headline.json").read_text())
         points = pd.read_csv(repo_root / "results" / stage / "points.csv")
         best = points.loc[points["acc_final"].idxmax()]
@@ -93,7 +93,7 @@ def test_report_headline_holds_the_papers_numbers_beside_ours(repo_root):
     assert head["depth5_k0"]["paper"] == 0.927
     assert head["test_paper"] == {"palm_down": 0.741, "palm_45": 0.774, "palm_side": 0.751}
     assert head["dataset_matches_paper"] is True
-    for stage in ("sweep_depth", "sweep_connectivity"):
+    for stage in ("sweep_depth", "sweep_connectivity", "sweep_gin_connectivity"):
         points = pd.read_csv(repo_root / "results" / stage / "points.csv")
         assert head["collapsed"][stage] == int(points["collapsed"].sum())
 
@@ -110,7 +110,7 @@ def test_dvc_metrics_show_fits_a_terminal(repo_root):
     lines = [line for line in proc.stdout.splitlines() if line.strip()]
     header = lines[0].split()
     assert header[0] == "Path" and len(header) <= MAX_COLUMNS, (len(header), header)
-    assert len(lines) == 1 + 5  # one row per metrics file
+    assert len(lines) == 1 + 6  # one row per metrics file
     assert max(len(line) for line in lines) <= 1200  # was 8,058 characters with every detail
 
 

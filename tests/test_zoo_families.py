@@ -312,7 +312,7 @@ def test_gin_with_eps_zero_sums_the_whole_complete_graph() -> None:
 @pytest.mark.parametrize(
     ("name", "cls", "options"),
     [
-        ("gin", GIN, {"eps": 0.0, "train_eps": False}),
+        ("gin", GIN, {"eps": 0.0, "train_eps": True}),
         ("sage", GraphSAGE, {}),
         ("cheb", ChebNet, {"K": 3}),
         ("resgcn", ResGCN, {}),

@@ -1,8 +1,10 @@
 # GIN (Xu et al. 2019): each layer is MLP((1 + eps) h + sum of in-neighbours), no averaging.
-# With eps = 0 on the complete graph (k = 23) every node gets the same sum, as under the GCN.
+# With a fixed eps = 0 on the complete graph (k = 23) every node would get the same sum, as under
+# the GCN; a learnt eps (GIN-eps, train_eps) weighs the node's own features apart and can keep
+# them, which is the contrast the over-smoothing comparison needs.
 defaults:
   - gcn        # the paper's depth, widths and head: only the graph layer differs
   - _self_
 _target_: tactilegcn.models.gin.GIN
-train_eps: false
+train_eps: true
 eps: 0.0

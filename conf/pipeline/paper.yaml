@@ -6,6 +6,10 @@ depth_sweep:             # the paper's depth/width figure
 connectivity_sweep:      # the paper's connectivity figure, at the paper's chosen network
   ks: "0,1,3,5,7,9,11,13,15,17,19,21,23"
   depth: 5
+# The over-smoothing question: GIN (conf/model/gin.yaml, which does not average its neighbours)
+# over the same k and folds as the connectivity sweep's GCN, at GIN's config depth (the GCN's 5)
+gin_connectivity_sweep:
+  ks: "0,1,5,11,23"
 generalization:          # trained on all training grasps, scored on the three test sets
   depth: 5
   k: 0                   # the reproduction GCN's graph (the paper's hand-made one); its scaling: train.scaling
@@ -36,9 +40,15 @@ threads_per_job: 1
 # Baselines stage (tactilegcn.evaluation.baselines): classical models on the 72 readings, the GCN and
 # two graph ablations, each under every scaling below; a classical method's hyper-parameters are
 # chosen per scaling by grouped CV on training objects, its scaling by leave-one-session-out CV.
+# The model families (gin ... tactile_cnn: `models.<name>`, conf/model/<name>.yaml) train like the
+# GCN on the hand-made graph, at their config's depth, with the same recipe, folds and seeds.
 baselines:
-  methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn]
+  methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn, gin, sage, cheb, resgcn, tactile_cnn]
   scalings: [zscore, per_grasp, per_session, per_session_grasp]   # each crossed with each method's grid (classical.GRIDS)
+  # The families choose among the two per-session scalings only: every method of the last run
+  # chose one of them by session CV (zscore and per_grasp never won), and the four would cost the
+  # families' ~26 CPU-minutes twice over.
+  family_scalings: [per_session, per_session_grasp]
   selection_seed: 1000            # grouped folds for the choice; never the reported folds
   rounds: 1                       # reported CV: rounds x train.folds, random and grouped
   gcn_depth: 5

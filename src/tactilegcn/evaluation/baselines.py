@@ -9,7 +9,10 @@ scaling options (:mod:`tactilegcn.training.scaling`, fitted on training parts on
 * the GCN of the reproduction sections (``gcn``: depth ``baselines.gcn_depth`` on the hand-made
   graph, the training recipe of ``train``) and two graph ablations that change the graph alone:
   ``gcn_no_edges`` (self loops only: every node sees its own electrode) and ``gcn_complete``
-  (k = 23: every node averages all 24 electrodes).
+  (k = 23: every node averages all 24 electrodes);
+* the other model families of ``models`` (``conf/model/<name>.yaml``: ``gin``, ``sage``,
+  ``cheb``, ``resgcn``, ``tactile_cnn``), on the hand-made graph with the GCN's recipe, folds,
+  seeds and statistics; they choose their scaling among ``baselines.family_scalings``.
 
 Every method is evaluated under every scaling of ``baselines.scalings`` (``by_scaling``):
 
@@ -47,16 +50,24 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from tactilegcn.config.views import TEST_GROUPS, ConfigError, data_config, run_config
+from tactilegcn.config.views import (
+    TEST_GROUPS,
+    ConfigError,
+    ModelConfig,
+    data_config,
+    model_config,
+    run_config,
+)
 from tactilegcn.evaluation.baseline_data import load_data
 from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
-from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn
+from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn, run_network
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets, source_tags
 from tactilegcn.tracking.runs import PARENT_TAG, log_metric_series
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_headline, write_json
+from tactilegcn.training.members import check_model
 from tactilegcn.training.runtime import resolve_device
 from tactilegcn.training.scaling import check_method
 
@@ -131,17 +142,28 @@ def grouped_predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]
     return pd.DataFrame(columns)
 
 
-def check_config(b: Mapping[str, Any]) -> None:
-    unknown = sorted(set(b["methods"]) - set(METHODS))
+def family_configs(params: Mapping[str, Any]) -> dict[str, ModelConfig]:
+    """The model families of ``models`` (``conf/model/<name>.yaml``) as typed configs."""
+    return {name: model_config(node, f"models.{name}") for name, node in params["models"].items()}
+
+
+def check_config(b: Mapping[str, Any], families: Mapping[str, ModelConfig] | None = None) -> None:
+    families = families or {}
+    known = METHODS + tuple(families)
+    unknown = sorted(set(b["methods"]) - set(known))
     if unknown:
         raise ConfigError(
-            f"pipeline.baselines.methods: unknown {unknown}; expected some of {METHODS}"
+            f"pipeline.baselines.methods: unknown {unknown}; expected some of {known}"
         )
-    for s in b["scalings"]:
-        try:
-            check_method(s)
-        except ValueError as exc:
-            raise ConfigError(f"pipeline.baselines.scalings: {exc}") from None
+    for key in ("scalings", "family_scalings"):
+        for s in b[key]:
+            try:
+                check_method(s)
+            except ValueError as exc:
+                raise ConfigError(f"pipeline.baselines.{key}: {exc}") from None
+    for name in b["methods"]:
+        if name in families:
+            check_model(families[name])
     unknown = sorted(set(b["cross_orientation"]) - set(b["methods"]))
     if unknown:
         raise ConfigError(
@@ -179,7 +201,8 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
 
     cfg = dict(params)
     b = cfg["pipeline"]["baselines"]
-    check_config(b)
+    families = family_configs(cfg)
+    check_config(b, families)
     setup = run_config(cfg)
     jobs = int(cfg["pipeline"]["jobs"])
     device = resolve_device(setup.train.device)
@@ -202,8 +225,13 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
             log.info("baselines: %s ...", method)
             if method in CLASSICAL:
                 r = run_classical(method, data, b, setup.train, jobs)
-            else:
+            elif method in GCN_GRAPHS:
                 r = run_gcn(method, data, b, setup.train, setup.model, setup.graph.root, device)
+            else:  # a model family on the hand-made graph, at its own config's depth
+                fb = {**b, "scalings": b["family_scalings"]}
+                model = families[method]
+                r = run_network(method, data, fb, setup.train, model, 0, setup.graph.root, device)
+                r["model"] = {"target": model.target, **model.kwargs()}
             results[method] = r
             log.info(
                 "baselines: %s (%s %s): cv random %.3f, grouped %.3f, session %.3f; "

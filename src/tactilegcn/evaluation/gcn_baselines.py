@@ -1,10 +1,13 @@
-"""The GCN and its graph ablations as baselines: the same folds, scalings and statistics.
+"""The GCN, its graph ablations and the other model families as baselines: the same folds,
+scalings and statistics.
 
 ``gcn`` is the reproduction's GCN on the hand-made graph; ``gcn_no_edges`` (self loops only:
 every node sees its own electrode) and ``gcn_complete`` (k = 23: every node averages all 24
-electrodes) change the graph alone. Each keeps the profile's recipe and epochs and is evaluated
-under every scaling (leave-one-session-out CV, and the test ensemble of ``baselines.seeds``
-models); the scaling with the best session CV is chosen. Members are scored at their final epoch.
+electrodes) change the graph alone. A model family of ``models`` (``conf/model/<name>.yaml``:
+GIN, GraphSAGE, ChebConv, the residual GCN, the tactile-image CNN) trains on the hand-made graph
+at its own config's depth. Each keeps the profile's recipe and epochs and is evaluated under
+every scaling (leave-one-session-out CV, and the test ensemble of ``baselines.seeds`` models);
+the scaling with the best session CV is chosen. Members are scored at their final epoch.
 """
 
 from __future__ import annotations
@@ -49,15 +52,29 @@ def run_gcn(
     graph_root: str | Path,
     device: torch.device,
 ) -> dict[str, Any]:
-    """One GCN baseline (``b``: ``pipeline.baselines``) under every scaling, then the chosen.
+    """One GCN baseline (``b``: ``pipeline.baselines``) at depth ``baselines.gcn_depth``:
+    :func:`run_network` on its graph (:data:`GCN_GRAPHS`)."""
+    model_cfg = replace(model, depth=int(b["gcn_depth"]))
+    return run_network(method, data, b, tcfg, model_cfg, GCN_GRAPHS[method], graph_root, device)
+
+
+def run_network(
+    method: str,
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+    model_cfg: ModelConfig,
+    k: int | None,
+    graph_root: str | Path,
+    device: torch.device,
+) -> dict[str, Any]:
+    """One network baseline on graph ``k`` (None: no edges) under every scaling, then the chosen.
 
     Per scaling, one stack: the leave-one-session-out fold-models (``cv_session``) and
     ``baselines.seeds`` test models (their ensemble scored, each seed too). The chosen scaling
     (best ``cv_session``) is also scored on random and grouped folds and across orientations.
     """
     seed, n_folds, rounds = tcfg.seed, tcfg.folds, int(b["rounds"])
-    model_cfg = replace(model, depth=int(b["gcn_depth"]))
-    k = GCN_GRAPHS[method]
     graph = Arrays(
         data.train_readings,
         torch.from_numpy(data.train_labels),

@@ -53,6 +53,7 @@ from tactilegcn.report.sections import (
 )
 from tactilegcn.report.sections_beyond import baselines_section
 from tactilegcn.report.sections_champion import champion_section
+from tactilegcn.report.sections_models import families_section, oversmoothing_section
 from tactilegcn.report.tables import (
     authors_table,
     connectivity_table,
@@ -202,11 +203,42 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         "differences": differences_section(found, search, authors, params["train"]),
     }
     text = render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections)
-    text += "\n".join(extra)
+    text += "\n".join([*models_sections(params, found, baselines, tables, figures), *extra])
     with atomic_path(out / "README.md") as tmp:
         tmp.write_text(text)
     log.info("report written to %s (profile %s)", out, found["profile"])
     return headline
+
+
+def models_sections(
+    params: Mapping[str, Any], found: Mapping[str, Any], baselines: Any, tables: Path, figures: Path
+) -> list[str]:
+    """The model families against the GCN, and GIN's k sweep beside the GCN's (where they ran)."""
+    lines = []
+    b = params["pipeline"]["baselines"]
+    families = [m for m in b["methods"] if m in params["models"]]
+    if baselines is not None and families:
+        section, frame = families_section(
+            baselines.metrics,
+            baselines.details["methods"],
+            load_predictions(params["pipeline"]["results_dir"]),
+            families,
+            b,
+            int(params["train"]["seed"]),
+        )
+        if frame is not None:
+            write_table(frame, tables / "model_families")
+        lines += section
+    if "sweep_gin_connectivity" in found["sweeps"]:
+        section, frame = oversmoothing_section(
+            found["sweeps"]["sweep_connectivity"]["points"],
+            found["sweeps"]["sweep_gin_connectivity"]["points"],
+            figures,
+        )
+        if frame is not None:
+            write_table(frame, tables / "gin_vs_gcn_k")
+        lines += section
+    return lines
 
 
 def diagnostics_figures(

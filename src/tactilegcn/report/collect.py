@@ -32,6 +32,7 @@ from tactilegcn.tracking.summaries import (
 )
 
 METRICS = ("acc", "precision", "recall", "f1")
+OPTIONAL_SWEEPS = ("sweep_gin_connectivity",)
 
 
 def collect(params: Mapping[str, Any]) -> dict[str, Any]:
@@ -39,7 +40,9 @@ def collect(params: Mapping[str, Any]) -> dict[str, Any]:
     results = Path(params["pipeline"]["results_dir"])
     client = mlflow.MlflowClient(tracking_uri(tracking_config(params["tracking"])))
     sweeps = {}
-    for stage in ("sweep_depth", "sweep_connectivity"):
+    for stage in ("sweep_depth", "sweep_connectivity", "sweep_gin_connectivity"):
+        if stage in OPTIONAL_SWEEPS and not (results / stage / "metrics.json").is_file():
+            continue  # a pipeline without that stage: the report leaves its section out
         meta = read_json(results / stage / "metrics.json", stage)
         points = sweep_points(child_runs(client, meta["parent_run_id"], require_finished=True))
         for point in points:

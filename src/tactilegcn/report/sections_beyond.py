@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from tactilegcn.evaluation.classical import CLASSICAL
 from tactilegcn.evaluation.stats import (
     format_p,
     paired_object_bootstrap,
@@ -110,7 +111,7 @@ def baselines_section(
         reading += graph_sentences(
             graph_comparisons(predictions, n_boot, seed), predictions is not None
         )
-    classical = [m for m in ours.index if not m.startswith("gcn")]
+    classical = [m for m in ours.index if m in CLASSICAL]
     session = {m: b.metrics[m].get("cv_session") for m in ours.index}
     if classical and "gcn" in ours.index and all(v is not None for v in session.values()):
         pick = max(classical, key=lambda m: session[m])

@@ -74,8 +74,10 @@ def training_code_digest() -> str:
 
 def run_params(conf: Mapping[str, Any]) -> dict[str, str]:
     """The resolved config, flattened, as MLflow params."""
-    # data.files is identity (tagged as checksums); pipeline/sweep describe the caller, not the run
-    params = flatten({k: v for k, v in conf.items() if k not in ("data", "pipeline", "sweep")})
+    # data.files is identity (tagged as checksums); pipeline/sweep describe the caller, and
+    # models the families the pipeline compares, not the run
+    skipped = ("data", "pipeline", "sweep", "models")
+    params = flatten({k: v for k, v in conf.items() if k not in skipped})
     params["data.raw_dir"] = str(conf["data"]["raw_dir"])
     return params
 

@@ -1,10 +1,10 @@
 """The members of a model family, built from its config node (``_target_`` + arguments).
 
 ``conf/model/<name>.yaml`` names one member's class in ``_target_``, as Hydra's ``instantiate``
-reads it; :func:`build_members` instantiates ``count`` members under one seed
-(:class:`~tactilegcn.models.ensemble.MemberEnsemble` by the trainer), and the family's ``graph_operator`` turns
-a graph's edges into what its members read. :func:`check_model` builds one member before any run
-exists, so a misspelt option is one error naming the key.
+reads it; :func:`build_members` instantiates ``count`` members under one seed (the trainer
+stacks them in a :class:`~tactilegcn.models.ensemble.MemberEnsemble`), and the family's
+``graph_operator`` turns a graph's edges into what its members read. :func:`check_model`
+builds one member before any run exists, so a misspelt option is one error naming the key.
 """
 
 from __future__ import annotations
@@ -49,8 +49,11 @@ def _build(cls: type, cfg: ModelConfig, in_channels: int, num_nodes: int) -> tor
             )
     try:
         return instantiate(node, _convert_="all")
-    except Exception as exc:  # the constructor refused a value
-        raise ConfigError(f"model: {cfg.target} refused its arguments: {exc}") from None
+    except Exception as exc:  # the constructor refused a value (Hydra wraps its error)
+        cause = exc.__cause__ or exc
+        raise ConfigError(
+            f"model: {cfg.target} refused its arguments: {type(cause).__name__}: {cause}"
+        ) from None
 
 
 def check_model(cfg: ModelConfig, in_channels: int = 3, num_nodes: int = 24) -> None:
