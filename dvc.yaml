@@ -230,8 +230,10 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/dense.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/gin.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
@@ -365,6 +367,7 @@ stages:
       - src/tactilegcn/data/graphs.py
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/data/tactile_image.py
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/baseline_data.py
@@ -376,9 +379,15 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/cheb.py
+      - src/tactilegcn/models/dense.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/gin.py
+      - src/tactilegcn/models/resgcn.py
+      - src/tactilegcn/models/sage.py
       - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/models/tactile_cnn.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py

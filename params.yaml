@@ -144,6 +144,7 @@ models:
     head_activation: null
     train_eps: true
     eps: 0.0
+    batch_norm: true
   sage:
     _target_: tactilegcn.models.sage.GraphSAGE
     depth: 5

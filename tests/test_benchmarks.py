@@ -94,3 +94,33 @@ def test_gpu_script_refuses_bad_arguments(repo_root):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip() == "gpu.sh: --device must be cuda or cpu, got 'tpu'"
+
+
+@pytest.mark.slow
+def test_families_benchmark_times_every_family_against_pyg(repo_root, graph_root):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(repo_root / "benchmarks" / "families.py"),
+            f"--graph-root={graph_root}",
+            f"--params={repo_root / 'params.yaml'}",
+            "--families=gin,tactile_cnn",
+            "--members=2",
+            "--epochs=1",
+            "--rounds=2",
+            "--pyg-steps=10",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    names = {"pyg_b32", "gcn", "gcn_vmap", "gin", "tactile_cnn"}
+    assert set(out["rate_median"]) == names and out["rounds"] == 2
+    assert set(out["ratio_to_pyg_b32_median"]) == names - {"pyg_b32"}
+    # every contender ran in every round, and each opened one round (the order rotates)
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("round ")]
+    assert len(rows) == 2 * len(names)
+    assert rows[0].split()[2] != rows[len(names)].split()[2]
+    assert all(r > 0 for r in out["rate_median"].values())

@@ -10,7 +10,13 @@ import pytest
 import yaml
 
 from tactilegcn.closure import import_closure
-from tactilegcn.stage_deps import is_code, rewrite_deps, stage_code_deps, stage_entries
+from tactilegcn.stage_deps import (
+    is_code,
+    param_keys,
+    rewrite_deps,
+    stage_code_deps,
+    stage_entries,
+)
 from tactilegcn.tracking.identity import code_digest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -20,7 +26,7 @@ PARAMS = yaml.safe_load((REPO / "params.yaml").read_text())
 
 def missing_and_extra(stage: dict) -> tuple[list[str], list[str]]:
     declared = {d for d in stage.get("deps", []) if is_code(d)}
-    derived = set(stage_code_deps(stage["cmd"], PARAMS, REPO))
+    derived = set(stage_code_deps(stage["cmd"], PARAMS, REPO, param_keys(stage)))
     return sorted(derived - declared), sorted(declared - derived)
 
 
@@ -105,3 +111,30 @@ def test_config_key_code_is_the_training_closure_only(tmp_path):
     with open(root / "src/tactilegcn/training/cv.py", "a") as fh:
         fh.write("\n# a change to the trainer\n")
     assert code_digest(root) != before  # mutation check: training edits change the key
+
+
+def test_a_stage_depends_on_the_model_families_its_params_name():
+    """A family is built from `_target_`, which no import statement shows: the stages that read
+    the families' config depend on their modules; the GCN-only stages on none of them (the
+    paper's GCN trains by its stacked twin, its `_target_` class is never imported)."""
+    families = {
+        "src/tactilegcn/models/gin.py",
+        "src/tactilegcn/models/sage.py",
+        "src/tactilegcn/models/cheb.py",
+        "src/tactilegcn/models/resgcn.py",
+        "src/tactilegcn/models/tactile_cnn.py",
+        "src/tactilegcn/data/tactile_image.py",
+        "src/tactilegcn/models/dense.py",
+    }
+    deps = {
+        n: set(stage_code_deps(s["cmd"], PARAMS, REPO, param_keys(s))) for n, s in STAGES.items()
+    }
+    assert families <= deps["baselines"]
+    assert {"src/tactilegcn/models/gin.py", "src/tactilegcn/models/dense.py"} <= deps[
+        "sweep_gin_connectivity"
+    ]
+    assert not deps["sweep_gin_connectivity"] & (families - {
+        "src/tactilegcn/models/gin.py", "src/tactilegcn/models/dense.py"
+    })  # fmt: skip
+    for name in ("sweep_depth", "sweep_connectivity", "generalization"):
+        assert not deps[name] & families, name

@@ -162,3 +162,21 @@ def test_a_family_saved_and_served_predicts_what_it_computed(project_params, gra
     assert "family" in payload and "arch" not in payload
     got = Predictor(payload).p_slip(readings.numpy())
     assert got == pytest.approx(expected, abs=1e-6)
+
+
+def test_a_familys_configurations_stack_as_they_train_alone(project_params, graph_root):
+    """Two graphs of one family in one stack (the `stacked` launcher's path): each block's
+    members compute what they compute in a run of their own, up to rounding."""
+    from tactilegcn.data.graphs import load_graphs
+    from tactilegcn.training.cv import cross_validate, cross_validate_group
+
+    run = run_config(project_params)
+    cfg = model_config(project_params["models"]["gin"])
+    train = replace(run.train, epochs=2, rounds=1, folds=2, batch_size=256)
+    graphs = [load_graphs(k, "train", graph_root) for k in (0, 3)]
+    cpu = torch.device("cpu")
+    together = cross_validate_group(graphs, cfg, train, cpu)
+    for g, stacked in zip(graphs, together, strict=True):
+        alone = cross_validate(g, cfg, train, cpu)
+        assert torch.allclose(stacked.history.train_loss, alone.history.train_loss, atol=1e-4)
+        assert torch.allclose(stacked.history.val_acc, alone.history.val_acc, atol=2e-3)

@@ -62,15 +62,23 @@ def _randomise(module: torch.nn.Module) -> None:
 
 
 # -- pairs: (PyG conv, dense layer with its weights, dense family, expected = f(conv, x, ei)) -----
-def gin_pair(c_in: int, c_out: int, eps: float = 0.0, train_eps: bool = False):
+def gin_pair(
+    c_in: int, c_out: int, eps: float = 0.0, train_eps: bool = False, batch_norm: bool = False
+):
+    # batch norm in training mode: the statistics of the batch's nodes, PyG's and ours alike
+    norm = [torch.nn.BatchNorm1d(c_out)] if batch_norm else []
     mlp = torch.nn.Sequential(
-        torch.nn.Linear(c_in, c_out), torch.nn.ReLU(), torch.nn.Linear(c_out, c_out)
+        torch.nn.Linear(c_in, c_out), *norm, torch.nn.ReLU(), torch.nn.Linear(c_out, c_out)
     )
     conv = GINConv(mlp, eps=eps, train_eps=train_eps)
     _randomise(conv)
-    layer = GINLayer(c_in, c_out, eps=eps, train_eps=train_eps)
+    layer = GINLayer(c_in, c_out, eps=eps, train_eps=train_eps, batch_norm=batch_norm)
     _copy(layer.lin1, mlp[0])
-    _copy(layer.lin2, mlp[2])
+    _copy(layer.lin2, mlp[-1])
+    if batch_norm:
+        with torch.no_grad():
+            layer.norm.weight.copy_(mlp[1].weight)
+            layer.norm.bias.copy_(mlp[1].bias)
     return conv, layer, GIN, lambda x, ei: conv(x, ei)
 
 
@@ -110,6 +118,7 @@ def resgcn_pair(c_in: int, c_out: int):
 PAIRS: dict[str, Callable] = {
     "gin": lambda i, o: gin_pair(i, o),
     "gin_eps": lambda i, o: gin_pair(i, o, eps=0.3, train_eps=True),
+    "gin_batch_norm": lambda i, o: gin_pair(i, o, eps=0.3, train_eps=True, batch_norm=True),
     "sage": sage_pair,
     "cheb_k1": lambda i, o: cheb_pair(i, o, K=1),
     "cheb_k2": lambda i, o: cheb_pair(i, o, K=2),
@@ -312,7 +321,7 @@ def test_gin_with_eps_zero_sums_the_whole_complete_graph() -> None:
 @pytest.mark.parametrize(
     ("name", "cls", "options"),
     [
-        ("gin", GIN, {"eps": 0.0, "train_eps": True}),
+        ("gin", GIN, {"eps": 0.0, "train_eps": True, "batch_norm": True}),
         ("sage", GraphSAGE, {}),
         ("cheb", ChebNet, {"K": 3}),
         ("resgcn", ResGCN, {}),

@@ -8,3 +8,7 @@ defaults:
 _target_: tactilegcn.models.gin.GIN
 train_eps: true
 eps: 0.0
+# batch norm in each layer's MLP (Xu et al.'s; PyG's GIN model): without it the sums grow ~3x per
+# layer and the last of 5 layers starts 200x wider than its input, which the shared recipe does
+# not train (0.77 against the GCN's 0.85 at the ci profile)
+batch_norm: true

@@ -46,8 +46,8 @@ baselines:
   methods: [logreg, svm_rbf, random_forest, hist_gb, mlp, gcn_no_edges, gcn_complete, gcn, gin, sage, cheb, resgcn, tactile_cnn]
   scalings: [zscore, per_grasp, per_session, per_session_grasp]   # each crossed with each method's grid (classical.GRIDS)
   # The families choose among the two per-session scalings only: every method of the last run
-  # chose one of them by session CV (zscore and per_grasp never won), and the four would cost the
-  # families' ~26 CPU-minutes twice over.
+  # chose one of them by session CV (zscore and per_grasp never won), and all four would cost the
+  # families about 60 % more CPU time (42 fold-models each instead of 26).
   family_scalings: [per_session, per_session_grasp]
   selection_seed: 1000            # grouped folds for the choice; never the reported folds
   rounds: 1                       # reported CV: rounds x train.folds, random and grouped

@@ -18,6 +18,7 @@ import yaml
 
 from tactilegcn.cli import STAGES
 from tactilegcn.closure import import_closure, imported_modules
+from tactilegcn.config.views import GCN_TARGET
 
 CODE_ROOTS = ("src/", "pipeline/", "train.py")  # what counts as code among a stage's deps
 _PYTHON_M = re.compile(r"\bpython\s+-m\s+([\w.]+)")
@@ -60,13 +61,49 @@ def package_resources(files: Iterable[Path], root: Path) -> list[Path]:
     return sorted(found)
 
 
+def config_targets(params: Mapping[str, Any], keys: Iterable[str]) -> list[str]:
+    """The modules named by ``_target_`` in the params sections ``keys`` (a stage's ``params:``,
+    dotted): the model families a stage builds from config, which no import statement shows.
+    The paper's GCN is left out: its stacked twin trains it and its class is never imported."""
+    found: list[str] = []
+
+    def walk(node: Any) -> None:
+        if isinstance(node, Mapping):
+            if "_target_" in node and node["_target_"] != GCN_TARGET:
+                found.append(str(node["_target_"]).rpartition(".")[0])
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    for key in keys:
+        node: Any = params
+        for part in str(key).split("."):
+            node = node[part] if isinstance(node, Mapping) and part in node else None
+        walk(node)
+    return list(dict.fromkeys(found))
+
+
+def param_keys(stage: Mapping[str, Any]) -> list[str]:
+    """The params a ``dvc.yaml`` stage declares (none for the frozen stages)."""
+    if "params" not in stage:
+        return []
+    return [str(key) for key in stage["params"]]
+
+
 def stage_code_deps(
-    cmd: str | Sequence[str], params: Mapping[str, Any], root: str | Path
+    cmd: str | Sequence[str],
+    params: Mapping[str, Any],
+    root: str | Path,
+    param_keys: Iterable[str] = (),
 ) -> list[str]:
-    """The code a stage depends on: the import closure of its entries and their resources, as
-    the POSIX paths ``dvc.yaml`` lists."""
+    """The code a stage depends on: the import closure of its entries, of the classes its params
+    name in ``_target_`` (:func:`config_targets`), and their resources, as the POSIX paths
+    ``dvc.yaml`` lists."""
     root = Path(root)
-    files = import_closure(stage_entries(cmd, params), root)
+    entries = stage_entries(cmd, params) + config_targets(params, param_keys)
+    files = import_closure(list(dict.fromkeys(entries)), root)
     return [p.as_posix() for p in [*files, *package_resources(files, root)]]
 
 
@@ -116,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stages = yaml.safe_load(text)["stages"]
     params = yaml.safe_load((root / "params.yaml").read_text())
     derived = {
-        name: stage_code_deps(stage["cmd"], params, root)
+        name: stage_code_deps(stage["cmd"], params, root, param_keys(stage))
         for name, stage in stages.items()
         if not names or name in names
     }

@@ -18,18 +18,26 @@ from tactilegcn.models.dense import DenseGraphNet, NodeLinear
 
 
 class GINLayer(torch.nn.Module):
-    """``GINConv`` in dense form: ``MLP((1 + eps) h + A h)``, MLP = Linear -> ReLU -> Linear.
+    """``GINConv`` in dense form: ``MLP((1 + eps) h + A h)``, MLP = Linear -> ReLU -> Linear, or
+    Linear -> BatchNorm -> ReLU -> Linear with ``batch_norm`` (Xu et al.'s MLPs; PyG's ``GIN``
+    model), the statistics over every node of the batch.
 
     ``eps`` is a parameter when ``train_eps``, else a buffer (as in PyG), so a
     :class:`~tactilegcn.models.ensemble.MemberEnsemble` stacks it either way.
     """
 
     def __init__(
-        self, in_channels: int, out_channels: int, eps: float = 0.0, train_eps: bool = False
+        self,
+        in_channels: int,
+        out_channels: int,
+        eps: float = 0.0,
+        train_eps: bool = False,
+        batch_norm: bool = False,
     ) -> None:
         super().__init__()
         self.initial_eps = float(eps)
         self.lin1 = NodeLinear(in_channels, out_channels)
+        self.norm = torch.nn.BatchNorm1d(out_channels) if batch_norm else None
         self.lin2 = NodeLinear(out_channels, out_channels)
         if train_eps:
             self.eps = torch.nn.Parameter(torch.full((1,), self.initial_eps))
@@ -39,15 +47,22 @@ class GINLayer(torch.nn.Module):
     def reset_parameters(self, init: str = "glorot") -> None:
         self.lin1.reset_parameters(init)
         self.lin2.reset_parameters(init)
+        if self.norm is not None:
+            self.norm.reset_parameters()
         with torch.no_grad():
             self.eps.fill_(self.initial_eps)
 
     def forward(self, h: Tensor, op: Tensor) -> Tensor:
-        return self.lin2(F.relu(self.lin1((1 + self.eps) * h + op @ h)))
+        h = self.lin1((1 + self.eps) * h + op @ h)
+        if self.norm is not None:  # over the batch's nodes: [B, nodes, C] as [B * nodes, C]
+            h = self.norm(h.reshape(-1, h.shape[-1])).reshape(h.shape)
+        return self.lin2(F.relu(h))
 
 
 class GIN(DenseGraphNet):
-    """GIN zoo member; ``eps`` and ``train_eps`` as in PyG's ``GINConv``.
+    """GIN zoo member; ``eps`` and ``train_eps`` as in PyG's ``GINConv``, ``batch_norm`` in the
+    layers' MLPs (without it the unnormalised sums grow about 3x per layer: at depth 5 the last
+    layer's activations start 200x wider than its input's).
 
     With ``eps = 0`` on the complete graph (k = 23) a layer computes ``MLP(sum of all nodes)``,
     the same vector at every node, as the GCN's average does: only ``eps != 0`` (or a learnt
@@ -62,12 +77,13 @@ class GIN(DenseGraphNet):
         head_activation: str | None = None,
         eps: float = 0.0,
         train_eps: bool = False,
+        batch_norm: bool = False,
         in_channels: int = 3,
         num_nodes: int = 24,
         num_classes: int = 2,
     ) -> None:
         # read by make_layer, which the base constructor calls
-        self.eps, self.train_eps = float(eps), bool(train_eps)
+        self.eps, self.train_eps, self.batch_norm = float(eps), bool(train_eps), bool(batch_norm)
         super().__init__(
             depth,
             width_schedule,
@@ -79,7 +95,7 @@ class GIN(DenseGraphNet):
         )
 
     def make_layer(self, index: int, in_channels: int, out_channels: int) -> torch.nn.Module:
-        return GINLayer(in_channels, out_channels, self.eps, self.train_eps)
+        return GINLayer(in_channels, out_channels, self.eps, self.train_eps, self.batch_norm)
 
     @staticmethod
     def graph_operator(edge_index: Tensor, num_nodes: int) -> Tensor:
