@@ -45,6 +45,9 @@ def test_gin_flat_where_the_gcn_falls_is_over_smoothing(tmp_path):
     assert res["did"]["diff"] == pytest.approx((d_gin - d_gcn).mean())
     text = " ".join(oversmoothing_sentences(res))
     assert "the drop with k is over-smoothing" in text
+    # the single k where they differ are named, with the sign of GIN minus GCN
+    assert "differ at k = 0 (-0.011" in text and "k = 5 (+0.028" in text
+    assert "k = 23 (+0.155" in text and "they tie at" not in text
     lines, table = oversmoothing_section(gcn, gin, tmp_path)
     assert (tmp_path / "gin_vs_gcn_k.png").stat().st_size > 0 and len(table) == 3
     assert lines[0] == "## Over-smoothing? GIN against the GCN over k"

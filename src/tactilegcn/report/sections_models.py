@@ -228,6 +228,19 @@ def oversmoothing_sentences(res: Mapping[str, Any]) -> list[str]:
         )
     else:
         answer = "The GCN does not fall significantly with k here: there is nothing to explain."
+    table = res["table"]
+    apart = [r for r in table.itertuples(index=False) if significant(r.t_p)]
+    if apart:
+        lines.append(
+            "**At single k** (paired t-test over the same folds, p < 0.05), GIN and the GCN "
+            "differ at "
+            + ", ".join(f"k = {r.k} ({r.gin_minus_gcn:+.3f}, {format_p(r.t_p)})" for r in apart)
+            + (
+                f"; they tie at k = {', '.join(str(k) for k in tied)}."
+                if (tied := [r.k for r in table.itertuples(index=False) if r not in apart])
+                else "."
+            )
+        )
     return [*lines, f"**Verdict:** {answer}"]
 
 
@@ -267,6 +280,9 @@ def oversmoothing_section(
         "normalised adjacency is 1/24 everywhere). GIN (`conf/model/gin.yaml`: sum of the "
         "neighbours plus (1 + eps) times the node, eps learnt, then an MLP) does not average, "
         "so if the connectivity sweep's fall with k is over-smoothing, GIN should not fall. "
+        "(On the complete graph GIN's neighbour sum is the same at every node too; only the "
+        "learnt eps keeps a node's own reading apart, so GIN tests whether a network that can "
+        "keep it does.) "
         f"Both at depth {depth}, the same profile, recipe and folds (`sweep_gin_connectivity` "
         "beside `sweep_connectivity`); fold-model i of one is fold-model i of the other.",
         "",
