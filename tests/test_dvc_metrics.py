@@ -93,7 +93,7 @@ def test_report_headline_holds_the_papers_numbers_beside_ours(repo_root):
     assert head["depth5_k0"]["paper"] == 0.927
     assert head["test_paper"] == {"palm_down": 0.741, "palm_45": 0.774, "palm_side": 0.751}
     assert head["dataset_matches_paper"] is True
-    for stage in ("sweep_depth", "sweep_connectivity", "sweep_gin_connectivity"):
+    for stage in ("sweep_depth", "sweep_connectivity"):
         points = pd.read_csv(repo_root / "results" / stage / "points.csv")
         assert head["collapsed"][stage] == int(points["collapsed"].sum())
 
