@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import mlflow
+import pytest
 from stores import sqlite_tracking
 
 from tactilegcn.config.views import data_config
@@ -90,3 +91,38 @@ def test_datasets_logged_to_a_store_read_back_as_logged(tmp_path, project_params
     # nothing to log is no call at all (MLflow refuses an empty log_inputs on some stores)
     log_datasets(client, run_id, [])
     assert len(datasets_of(client.get_run(run_id))) == 6
+
+
+def test_a_dataset_another_job_inserted_first_is_linked_on_a_retry():
+    """Parallel jobs log the same datasets: the store's insert races (a UNIQUE constraint on
+    experiment, name and digest); the loser retries and links the row the winner wrote."""
+    from mlflow.exceptions import MlflowException
+
+    from tactilegcn.tracking.provenance import log_datasets
+
+    record = {
+        "name": "f.csv", "digest": "0" * 32, "source_type": "local", "source": "{}",
+        "schema": None, "profile": None, "tags": {"mlflow.data.context": "training"},
+    }  # fmt: skip
+
+    class Store:
+        def __init__(self, errors):
+            self.errors, self.calls = list(errors), 0
+
+        def log_inputs(self, run_id, datasets):
+            self.calls += 1
+            if self.errors:
+                raise MlflowException(self.errors.pop(0))
+
+    race = "(sqlite3.IntegrityError) UNIQUE constraint failed: datasets.experiment_id"
+    store = Store([race, race])
+    log_datasets(store, "run", [record])
+    assert store.calls == 3  # two lost races, then linked
+    other = Store(["RESOURCE_DOES_NOT_EXIST: run 'run' not found"])
+    with pytest.raises(MlflowException, match="not found"):
+        log_datasets(other, "run", [record])
+    assert other.calls == 1  # any other error is not retried
+    always = Store([race] * 10)
+    with pytest.raises(MlflowException, match="UNIQUE"):
+        log_datasets(always, "run", [record])
+    assert always.calls == 5

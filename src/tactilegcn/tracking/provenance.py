@@ -10,6 +10,7 @@ the whole sha256 is in the dataset's profile and in the run's ``data.sha256.<fil
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -75,6 +76,9 @@ def dataset_records(data: DataConfig, contexts: Mapping[str, str]) -> list[dict[
     return out
 
 
+DATASET_RETRIES = 5  # tries of log_inputs when a parallel job inserted the same dataset first
+
+
 def log_datasets(client: Any, run_id: str, records: Sequence[Mapping[str, Any]]) -> None:
     """Log dataset records (:func:`dataset_records`, or an archive's) as the run's inputs."""
     if not records:
@@ -90,7 +94,20 @@ def log_datasets(client: Any, run_id: str, records: Sequence[Mapping[str, Any]])
         )
         for r in records
     ]
-    client.log_inputs(run_id, datasets=inputs)
+    from mlflow.exceptions import MlflowException  # lazy: as above
+
+    for attempt in range(DATASET_RETRIES):
+        try:
+            client.log_inputs(run_id, datasets=inputs)
+            return
+        except MlflowException as exc:
+            # Parallel jobs (joblib, SLURM) log the same datasets at once: the store checks
+            # for each dataset, then inserts it, and the slower insert fails on the unique
+            # (experiment, name, digest) row the other job just wrote. Its transaction rolled
+            # back; on the next try the dataset exists and is linked to this run.
+            if "UNIQUE constraint" not in str(exc) or attempt == DATASET_RETRIES - 1:
+                raise
+            time.sleep(0.2 * (attempt + 1))
 
 
 def datasets_of(run: Any) -> list[dict[str, Any]]:
