@@ -194,7 +194,8 @@ if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
 echo "ci-pipeline: changing only the k list reruns only sweep_connectivity and report"
-sed -i 's/^    ks: .*/    ks: 0,1,3/' params.yaml
+# only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own)
+sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
 changed=$(dvc repro 2>&1)
 ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
 expected="Running stage 'report' Running stage 'sweep_connectivity' "
