@@ -580,6 +580,83 @@ stages:
       - ${pipeline.results_dir}/authors_protocol:
           cache: false
 
+  # The paper's protocol run in full at its headline point, depth 5, k = 0
+  # (conf/experiment/paper_protocol_*.yaml): our recipe with the paper's budget (train=paper:
+  # 10 x 5 folds, 512 epochs, ~20 min on a 2-core CPU) and the authors' protocol at its 512 epochs
+  # (batch size 1, 1 x 5 folds, ~50 min: their code's lr 1e-4 on raw readings beside the paper's
+  # lr 0.01 with their min-max flag); then the summary and the test-epoch diagnostic of the
+  # generalization models (src/tactilegcn/evaluation/paper_protocol.py). To rerun:
+  #   dvc unfreeze paper_protocol && dvc repro paper_protocol && dvc freeze paper_protocol
+  paper_protocol:
+    frozen: true
+    cmd:
+      - python train.py -m +experiment=paper_protocol_authors
+      - python train.py -m +experiment=paper_protocol_ours
+      - python -m pipeline.paper_protocol
+    deps:
+      - ${graph.root}
+      - ${pipeline.results_dir}/generalization/metrics.json
+      - pipeline/__init__.py
+      - pipeline/paper_protocol.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/epoch_selection.py
+      - src/tactilegcn/evaluation/paper_protocol.py
+      - src/tactilegcn/evaluation/selection_stats.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
+      - src/tactilegcn/training/batches.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
+      - train.py
+      - src/tactilegcn/data/resources
+      - conf/train/base.yaml
+      - conf/train/paper.yaml
+      - conf/train/authors.yaml
+      - conf/authors_setting/code.yaml
+      - conf/authors_setting/paper.yaml
+      - conf/experiment/paper_protocol_authors.yaml
+      - conf/experiment/paper_protocol_ours.yaml
+    outs:
+      - ${pipeline.results_dir}/paper_protocol:
+          cache: false
+
   report:
     cmd: python -m pipeline.report
     deps:
@@ -598,6 +675,7 @@ stages:
       - src/tactilegcn/evaluation/baseline_data.py
       - src/tactilegcn/evaluation/classical.py
       - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/selection_stats.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
@@ -616,6 +694,7 @@ stages:
       - src/tactilegcn/report/sections_beyond.py
       - src/tactilegcn/report/sections_champion.py
       - src/tactilegcn/report/sections_models.py
+      - src/tactilegcn/report/sections_protocol.py
       - src/tactilegcn/report/tables.py
       - src/tactilegcn/report/verdicts.py
       - src/tactilegcn/runner.py
@@ -641,6 +720,7 @@ stages:
       - ${pipeline.results_dir}/baselines/cv_grouped_predictions.csv
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
+      - ${pipeline.results_dir}/paper_protocol
     params:
       - pipeline.report_dir
       - tracking.experiment

@@ -7,14 +7,19 @@
 #   3. one epoch of the authors' connectivity sweep (batch size 1, 13 k, 50 fold-models each)
 #      through train.py twice: the basic launcher (13 stacks of 50) and hydra/launcher=stacked
 #      (one stack of 650), timed, with the largest difference between their accuracies;
-# then prints ONE JSON object (last line) with all three.
+#   4. the frozen `paper_protocol` stage's two sweeps (+experiment=paper_protocol_ours: train=paper
+#      at depth 5, k 0; +experiment=paper_protocol_authors: the authors' protocol at batch 1, two
+#      settings) for PROTOCOL_EPOCHS epochs each into the throw-away store, timed, extrapolated
+#      to their 512 epochs;
+# then prints ONE JSON object (last line) with all four.
 #
 #   bash benchmarks/gpu.sh                      # on CUDA
 #   bash benchmarks/gpu.sh --device cpu --quick # the same script on the CPU, small (the tests)
 #
 # Environment: PYTHON (default .venv/bin/python, else python), GRAPH_ROOT (data/graphs; build the
 # caches first with `dvc repro graphs`), EPOCHS (paper-profile epochs, 16; --quick: 1), STACK_KS
-# (step 3's k values: the connectivity sweep's 13; --quick: 0,3 on the ci profile).
+# (step 3's k values: the connectivity sweep's 13; --quick: 0,3 on the ci profile),
+# PROTOCOL_EPOCHS (step 4's epochs, 8; --quick: 1 and one round for paper_protocol_ours).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -45,11 +50,15 @@ if [ "$quick" = 1 ]; then
   epochs="${EPOCHS:-1}"
   stack_ks="${STACK_KS:-0,3}"
   stack_profile=(train=ci train.epochs=1)
+  protocol_epochs="${PROTOCOL_EPOCHS:-1}"
+  ours_extra=(train.rounds=1)
 else
   bench=(--rounds 3)
   epochs="${EPOCHS:-16}"
   stack_ks="${STACK_KS:-0,1,3,5,7,9,11,13,15,17,19,21,23}"
   stack_profile=(train=authors train.epochs=1)
+  protocol_epochs="${PROTOCOL_EPOCHS:-8}"
+  ours_extra=()
 fi
 
 work="$(mktemp -d)"
@@ -61,11 +70,11 @@ failed() {  # $1: log file, $2: what failed
   exit 1
 }
 
-echo "# 1/3 throughput benchmark on $device" >&2
+echo "# 1/4 throughput benchmark on $device" >&2
 "$py" benchmarks/throughput.py --device "$device" --graph-root "$graph_root" "${bench[@]}" \
   | tee "$work/throughput.log" >&2
 
-echo "# 2/3 one paper-profile configuration, $epochs epochs, on $device" >&2
+echo "# 2/4 one paper-profile configuration, $epochs epochs, on $device" >&2
 start=$(date +%s.%N)
 CI=true "$py" train.py train=paper train.epochs="$epochs" train.device="$device" \
   train.checkpoint_every=0 graph.root="$graph_root" \
@@ -75,7 +84,7 @@ CI=true "$py" train.py train=paper train.epochs="$epochs" train.device="$device"
 end=$(date +%s.%N)
 
 for launcher in basic stacked; do
-  echo "# 3/3 ${stack_profile[*]} k=$stack_ks, hydra/launcher=$launcher, on $device" >&2
+  echo "# 3/4 ${stack_profile[*]} k=$stack_ks, hydra/launcher=$launcher, on $device" >&2
   t0=$(date +%s.%N)
   CI=true "$py" train.py -m hydra/launcher="$launcher" "${stack_profile[@]}" graph.k="$stack_ks" \
     train.device="$device" train.checkpoint_every=0 graph.root="$graph_root" \
@@ -84,6 +93,20 @@ for launcher in basic stacked; do
     || failed "$work/$launcher.log" "the $launcher-launcher sweep"
   t1=$(date +%s.%N)
   echo "$t0 $t1" >"$work/$launcher.time"
+done
+
+for sweep in ours authors; do
+  echo "# 4/4 +experiment=paper_protocol_$sweep, $protocol_epochs epochs, on $device" >&2
+  extra=()
+  if [ "$sweep" = ours ]; then extra=("${ours_extra[@]}"); fi
+  t0=$(date +%s.%N)
+  CI=true "$py" train.py -m +experiment="paper_protocol_$sweep" train.epochs="$protocol_epochs" \
+    "${extra[@]}" train.device="$device" train.checkpoint_every=0 graph.root="$graph_root" \
+    tracking.uri="sqlite:///$work/pp-$sweep.db" tracking.artifact_root="$work/mlruns-pp-$sweep" \
+    sweep.summary="$work/pp-$sweep" hydra.sweep.dir="$work/multirun-pp-$sweep" \
+    >"$work/pp-$sweep.log" 2>&1 || failed "$work/pp-$sweep.log" "paper_protocol_$sweep"
+  t1=$(date +%s.%N)
+  echo "$t0 $t1" >"$work/pp-$sweep.time"
 done
 
 "$py" - "$work" "$start" "$end" "$epochs" "$device" <<'EOF'
@@ -111,6 +134,28 @@ def sweep(launcher):
 
 
 (acc_b, train_b, wall_b), (acc_s, train_s_stacked, wall_s) = sweep("basic"), sweep("stacked")
+
+
+def protocol(name):
+    c = mlflow.MlflowClient(f"sqlite:///{work}/pp-{name}.db")
+    runs = c.search_runs(["1"], filter_string="tags.`tactilegcn.kind` = 'configuration'")
+    t0, t1 = map(float, Path(work, f"pp-{name}.time").read_text().split())
+    out = []
+    for r in sorted(runs, key=lambda r: -float(r.data.params["train.lr"])):
+        per_epoch = r.data.metrics["time/train_s"] / float(r.data.params["train.epochs"])
+        out.append(
+            {
+                "lr": float(r.data.params["train.lr"]),
+                "scaling": r.data.params["train.scaling"],
+                "members": int(r.data.metrics["val/members"]),
+                "epochs": int(r.data.params["train.epochs"]),
+                "seconds_per_epoch": per_epoch,
+                "extrapolated_512_epochs_s": per_epoch * 512,
+                "status": r.info.status,
+            }
+        )
+    return {"runs": out, "wall_seconds": t1 - t0}
+
 print(
     json.dumps(
         {
@@ -136,6 +181,7 @@ print(
                 "max_abs_diff_val_acc_final": max(abs(acc_b[k] - acc_s[k]) for k in acc_b),
                 "same_configurations": sorted(acc_b) == sorted(acc_s),
             },
+            "paper_protocol": {name: protocol(name) for name in ("ours", "authors")},
         }
     )
 )

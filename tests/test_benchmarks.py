@@ -84,6 +84,15 @@ def test_gpu_script_runs_on_the_cpu(repo_root, graph_root):
     assert stack["ks"] == [0, 3] and stack["same_configurations"]
     assert stack["max_abs_diff_val_acc_final"] < 1e-3  # the same numbers, up to rounding
     assert stack["speedup_train"] == stack["basic_train_seconds"] / stack["stacked_train_seconds"]
+    protocol = out["paper_protocol"]  # the frozen paper_protocol stage's two sweeps, 1 epoch
+    (ours,) = protocol["ours"]["runs"]
+    assert (ours["members"], ours["epochs"], ours["status"]) == (5, 1, "FINISHED")  # --quick
+    authors = protocol["authors"]["runs"]
+    assert [(r["lr"], r["scaling"], r["members"]) for r in authors] == [
+        (0.01, "minmax", 5),
+        (1e-4, "none", 5),
+    ]
+    assert all(r["extrapolated_512_epochs_s"] == r["seconds_per_epoch"] * 512 for r in authors)
 
 
 def test_gpu_script_refuses_bad_arguments(repo_root):

@@ -42,6 +42,10 @@ STAGES: dict[str, tuple[str, str]] = {
         "tactilegcn.evaluation.baselines:run_baselines",
         "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
     ),
+    "paper-protocol": (
+        "tactilegcn.evaluation.paper_protocol:paper_protocol_stage",
+        "summarise the paper_protocol sweeps; test-epoch diagnostic of the generalization models",
+    ),
     "report": ("tactilegcn.report.build:build_report", "render reports/ from the runs in MLflow"),
 }
 

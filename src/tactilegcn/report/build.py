@@ -54,6 +54,11 @@ from tactilegcn.report.sections import (
 from tactilegcn.report.sections_beyond import baselines_section
 from tactilegcn.report.sections_champion import champion_section
 from tactilegcn.report.sections_models import families_section, oversmoothing_section
+from tactilegcn.report.sections_protocol import (
+    generalization_entries,
+    load_protocol,
+    protocol_section,
+)
 from tactilegcn.report.tables import (
     authors_table,
     connectivity_table,
@@ -200,6 +205,9 @@ def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
         ),
         "recipe": recipe_section(search, params["train"]),
         "authors": authors_section(authors),
+        "protocol": protocol_section(
+            load_protocol(results_dir), generalization_entries(results_dir), tables, figures
+        ),
         "differences": differences_section(found, search, authors, params["train"]),
     }
     text = render_readme(found, headline, dataset, mismatches, depth, conn, gen, sections)

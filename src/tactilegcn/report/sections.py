@@ -342,6 +342,7 @@ def render_readme(found, headline, dataset, mismatches, depth, conn, gen, sectio
     lines += ["", *sections["champion"], ""]
     lines += [*sections["differences"], *sections["baselines"], *sections["recipe"]]
     lines += sections["authors"]
+    lines += sections["protocol"]
     lines += [
         "## Tactile graphs",
         "",
