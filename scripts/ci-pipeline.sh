@@ -52,7 +52,9 @@ for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.c
          figures/authors_protocol.png tables/baselines.md tables/baselines.csv \
          tables/baselines_test.md tables/cross_orientation.md figures/baselines.png \
          figures/learning_curves.png figures/test_roc.png figures/test_reliability.png \
-         tables/model_families.md tables/gin_vs_gcn_k.md figures/gin_vs_gcn_k.png; do
+         tables/model_families.md tables/gin_vs_gcn_k.md figures/gin_vs_gcn_k.png \
+         tables/paper_protocol.md figures/paper_protocol_curves.png \
+         tables/test_epoch_selection.md figures/test_epoch_selection.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
 # DVC's metrics views: the six headline files, one row each, a readable header

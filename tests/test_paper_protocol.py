@@ -355,7 +355,8 @@ def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_p
 # --- the report section --------------------------------------------------------------------
 
 
-def _protocol_results(root: Path, ours_best=0.95, lr01_collapsed=5) -> None:
+def write_protocol_results(root: Path, ours_best=0.95, lr01_collapsed=5) -> None:
+    """A hand-made ``results/paper_protocol/`` under ``root``, as the stage writes it."""
     from tactilegcn.config.views import TEST_GROUPS
 
     out = root / "paper_protocol"
@@ -437,7 +438,7 @@ def _protocol_results(root: Path, ours_best=0.95, lr01_collapsed=5) -> None:
 
 
 def test_section_sets_each_run_beside_the_paper(tmp_path):
-    _protocol_results(tmp_path, ours_best=0.95, lr01_collapsed=5)
+    write_protocol_results(tmp_path, ours_best=0.95, lr01_collapsed=5)
     tables, figures = tmp_path / "tables", tmp_path / "figures"
     model = {"scaling": "zscore", "k": 0, "epochs": 64, "augment": "none", "seeds": 2}
 

@@ -7,6 +7,7 @@ import json
 
 import mlflow
 import pytest
+from test_paper_protocol import write_protocol_results
 
 from tactilegcn.report.build import build_report
 from tactilegcn.tracking.summaries import MissingRunError, write_json, write_sweep_summary
@@ -186,6 +187,7 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     }
     write_json(results / "generalization" / "metrics.json", {"seeds": 2, **entries})
     write_frozen_results(results)
+    write_protocol_results(results)
     params = copy.deepcopy(project_params)
     params["train"].update(RECIPE)
     params["data"]["raw_dir"] = str(raw_dir)
@@ -260,6 +262,12 @@ def test_report_renders_from_mlflow(store):
     assert (out / "figures" / "authors_protocol.png").stat().st_size > 0
     assert (out / "tables" / "recipe_search.md").stat().st_size > 0
     assert "## Where we differ from the paper, and why" in readme
+    assert "## The paper's protocol, run in full (depth 5, k = 0)" in readme
+    assert "### How much of the paper's test accuracy is test-epoch selection" in readme
+    # made for other generalization models than this store's: labelled stale
+    assert "**Stale**: made for the champion run `champion-run`" in readme
+    assert (out / "tables" / "paper_protocol.md").stat().st_size > 0
+    assert (out / "figures" / "test_epoch_selection.png").stat().st_size > 0
     # the champion's section: its selection by session CV and its test beside the reproduction
     assert "chosen by **session** validation: the best mean session CV" in readme
     assert "| per_session | none | 1 | 12 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
@@ -275,11 +283,13 @@ def test_report_says_when_frozen_stages_never_ran_or_the_recipe_differs(store):
     params, _, _, out = store
     results = params["pipeline"]["results_dir"]
     shutil.rmtree(f"{results}/authors_protocol")
+    shutil.rmtree(f"{results}/paper_protocol")
     params = copy.deepcopy(params)
     params["train"]["lr"] = 0.001
     headline = build_report(params)
     readme = (out / "README.md").read_text()
     assert "`dvc unfreeze authors_protocol && dvc repro authors_protocol`" in readme
+    assert "`dvc unfreeze paper_protocol && dvc repro paper_protocol`" in readme
     assert headline["recipe"]["profile_matches_winner"] is False
     assert "train.lr: profile 0.001, search winner 0.003" in readme
 

@@ -209,7 +209,8 @@ def differences_section(
         "- **Test-set use.** The paper does not say which epoch its test accuracies are from; "
         "the authors' code reports the maximum test accuracy over epochs, so the paper likely "
         "selects the epoch on the test set. Our generalization models train for a fixed number "
-        "of epochs and the test sets influence nothing.",
+        "of epochs and the test sets influence nothing; \"The paper's protocol, run in full\" "
+        "measures what choosing the test epoch would add to them (a diagnostic).",
     ]
     if search is not None:
         trials = search.trials
