@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import mlflow
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -496,3 +497,30 @@ def test_lr01_verdicts_by_collapsed_count():
     assert "trains: no fold-model collapsed" in said[0]
     assert "trains in part: 2 of 5" in said[2]
     assert "does not train: all 5" in said[5]
+
+
+def test_round_interval_by_hand():
+    from scipy import stats
+
+    from tactilegcn.report.sections_protocol import round_interval
+
+    # round 0: members best 0.8 and 0.9 (mean 0.85); round 1: 0.9 and 1.0 (0.95); round 2: 0.9
+    rows = []
+    for rnd, bests in enumerate([(0.8, 0.9), (0.9, 1.0), (0.9, 0.9)]):
+        for m, best in enumerate(bests):
+            for e, v in enumerate((0.5, best, 0.6)):
+                rows.append(
+                    {
+                        "run": "ours",
+                        "round": rnd,
+                        "member": 2 * rnd + m,
+                        "epoch": e + 1,
+                        "val_acc": v,
+                    }
+                )
+    lo, hi = round_interval(pd.DataFrame(rows), "ours")
+    means = np.array([0.85, 0.95, 0.9])
+    half = stats.t.ppf(0.975, 2) * means.std(ddof=1) / np.sqrt(3)
+    assert (lo, hi) == pytest.approx((0.9 - half, 0.9 + half))
+    one = pd.DataFrame(rows)
+    assert round_interval(one[one["round"] == 0], "ours") is None  # one round: no interval

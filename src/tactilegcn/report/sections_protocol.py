@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from tactilegcn.config.views import ORIENTATIONS, TEST_GROUPS
@@ -180,18 +181,40 @@ def _run(runs: list[Mapping[str, Any]], prefix: str, lr: float | None = None) ->
     return None
 
 
-def verdicts(runs: list[Mapping[str, Any]]) -> list[str]:
-    """What the three runs say about the paper's 0.927 (each sentence names its run)."""
+def round_interval(curves: pd.DataFrame | None, run: str) -> tuple[float, float] | None:
+    """95 % t-interval of a run's best-epoch accuracy over its rounds (each round's fold-models
+    averaged; rounds are the independent repeats), or None with fewer than 2 rounds."""
+    from scipy import stats  # lazy: scipy only for the interval
+
+    if curves is None or "round" not in curves:
+        return None
+    part = curves[curves["run"] == run]
+    best = part.groupby(["round", "member"])["val_acc"].max().groupby("round").mean()
+    if len(best) < 2:
+        return None
+    half = stats.t.ppf(0.975, len(best) - 1) * best.std(ddof=1) / np.sqrt(len(best))
+    return float(best.mean() - half), float(best.mean() + half)
+
+
+def verdicts(runs: list[Mapping[str, Any]], curves: pd.DataFrame | None = None) -> list[str]:
+    """What the three runs say about the paper's 0.927 (each sentence names its run); with the
+    fold curves, a run of several rounds is judged by its 95 % interval over rounds."""
     out = []
     target = paper.BEST_VALIDATION_ACC
     for r in runs:
-        reached = "reaches" if r["acc_best_epoch"] >= target else "does not reach"
+        ci = round_interval(curves, r["run"])
+        if ci is None:
+            reached = "reaches" if r["acc_best_epoch"] >= target else "does not reach"
+            where = ""
+        else:
+            reached = "reaches" if ci[1] >= target else "does not reach"
+            where = f" [95 % interval over its {r['rounds']} rounds {ci[0]:.3f}, {ci[1]:.3f}]"
         out.append(
             f"`{r['run']}` ({describe(r)}, {r['rounds']} x {r['folds']} folds, {r['epochs']} "
             f"epochs) {reached} the paper's {target:.3f}: best epoch "
-            f"{r['acc_best_epoch']:.3f}, last epoch {r['acc_final']:.3f}; the per-fold choice "
-            f"of the best of {r['epochs']} epochs adds {r['gap']:+.3f} (its best epochs average "
-            f"{r['best_epoch_mean']:.0f}); {r['collapsed']} of {r['members']} fold-models "
+            f"{r['acc_best_epoch']:.3f}{where}, last epoch {r['acc_final']:.3f}; the per-fold "
+            f"choice of the best of {r['epochs']} epochs adds {r['gap']:+.3f} (its best epochs "
+            f"average {r['best_epoch_mean']:.0f}); {r['collapsed']} of {r['members']} fold-models "
             "collapsed."
         )
     lr01 = _run(runs, "authors", 0.01)
@@ -223,6 +246,16 @@ def selection_sentences(
             f"{role} ({entry['scaling']}, k = {entry['k']}, {entry['epochs']} epochs, "
             f"{entry['seeds']} seeds): choosing each model's best test epoch adds {gains} "
             f"(all test grasps {groups['all']['gap']:+.3f}) to the fixed-epoch accuracy."
+        )
+        fixed, chosen = (
+            np.mean([abs(groups[g][key] - paper.GENERALIZATION[g].accuracy) for g in ORIENTATIONS])
+            for key in ("acc_final", "acc_best_epoch")
+        )
+        table = ", ".join(f"{g} {paper.GENERALIZATION[g].accuracy:.3f}" for g in ORIENTATIONS)
+        out.append(
+            f"Against the paper's table ({table}) "
+            f"the {role}'s fixed epoch is {fixed:.3f} off on average over the three test sets, "
+            f"its best test epoch {chosen:.3f}."
         )
         if not entry["final_matches_generalization"]:
             out.append(
@@ -273,7 +306,7 @@ def protocol_section(
         "run's wall time here.",
         "",
         to_markdown(table),
-        *[f"- {line}" for line in verdicts(runs)],
+        *[f"- {line}" for line in verdicts(runs, protocol.curves)],
         "",
         "Validation accuracy and training loss over all epochs (thin: each fold-model, thick: "
         "their mean):",
