@@ -56,3 +56,30 @@ baselines:
   cross_seeds: 2                  # GCN models per held-out orientation (cross_orientation)
   bootstrap: 2000                 # resamples of test objects (within orientation) for 95 % intervals
   cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third
+# The paper's two figures at the paper's budget (conf/experiment/paper_budget.yaml): one frozen
+# DVC stage per published point (dvc.yaml's paper_budget@<name>), in the order they are run
+# (the depth figure first: it answers the peak question). depth5-k0 is not here: it is the
+# paper_protocol stage's run (results/paper_protocol/ours), reused by paper_budget_summary.
+paper_budget:
+  points:
+    depth1-k0: {depth: 1, k: 0}
+    depth2-k0: {depth: 2, k: 0}
+    depth3-k0: {depth: 3, k: 0}
+    depth4-k0: {depth: 4, k: 0}
+    depth6-k0: {depth: 6, k: 0}
+    depth7-k0: {depth: 7, k: 0}
+    depth8-k0: {depth: 8, k: 0}
+    depth9-k0: {depth: 9, k: 0}
+    depth10-k0: {depth: 10, k: 0}
+    depth5-k1: {depth: 5, k: 1}
+    depth5-k3: {depth: 5, k: 3}
+    depth5-k5: {depth: 5, k: 5}
+    depth5-k7: {depth: 5, k: 7}
+    depth5-k9: {depth: 5, k: 9}
+    depth5-k11: {depth: 5, k: 11}
+    depth5-k13: {depth: 5, k: 13}
+    depth5-k15: {depth: 5, k: 15}
+    depth5-k17: {depth: 5, k: 17}
+    depth5-k19: {depth: 5, k: 19}
+    depth5-k21: {depth: 5, k: 21}
+    depth5-k23: {depth: 5, k: 23}
