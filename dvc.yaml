@@ -657,6 +657,73 @@ stages:
       - ${pipeline.results_dir}/paper_protocol:
           cache: false
 
+  # The paper's two figures at the paper's budget (train=paper: 10 x 5 folds, 512 epochs): every
+  # point of pipeline.paper_budget.points is a resumable unit, trained (one Hydra multirun each,
+  # conf/experiment/paper_budget.yaml) only while its results/paper_budget/<point>/ is missing,
+  # so each can be committed as it lands. Frozen: hours of CPU, minutes on a GPU. To run what
+  # is missing: `python -m pipeline.paper_budget`, then `dvc commit paper_budget`.
+  paper_budget:
+    frozen: true
+    cmd: python -m pipeline.paper_budget
+    deps:
+      - ${graph.root}
+      - ${pipeline.results_dir}/paper_protocol/ours
+      - pipeline/__init__.py
+      - pipeline/paper_budget.py
+      - src/tactilegcn/__init__.py
+      - src/tactilegcn/closure.py
+      - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/overrides.py
+      - src/tactilegcn/config/views.py
+      - src/tactilegcn/data/__init__.py
+      - src/tactilegcn/data/graphs.py
+      - src/tactilegcn/data/schema.py
+      - src/tactilegcn/data/sensor.py
+      - src/tactilegcn/errors.py
+      - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/paper_budget.py
+      - src/tactilegcn/evaluation/repeated.py
+      - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stacked_gcn.py
+      - src/tactilegcn/runner.py
+      - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
+      - src/tactilegcn/tracking/configuration.py
+      - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
+      - src/tactilegcn/tracking/stacked_results.py
+      - src/tactilegcn/tracking/store.py
+      - src/tactilegcn/tracking/summaries.py
+      - src/tactilegcn/tracking/sweep.py
+      - src/tactilegcn/tracking/trials.py
+      - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/augment.py
+      - src/tactilegcn/training/batches.py
+      - src/tactilegcn/training/checkpoints.py
+      - src/tactilegcn/training/collapse.py
+      - src/tactilegcn/training/cv.py
+      - src/tactilegcn/training/folds.py
+      - src/tactilegcn/training/loop.py
+      - src/tactilegcn/training/members.py
+      - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
+      - train.py
+      - src/tactilegcn/data/resources
+      - conf/train/base.yaml
+      - conf/train/paper.yaml
+      - conf/experiment/paper_budget.yaml
+    outs:
+      - ${pipeline.results_dir}/paper_budget:
+          cache: false
+
   report:
     cmd: python -m pipeline.report
     deps:
@@ -721,8 +788,10 @@ stages:
       - ${pipeline.results_dir}/recipe_search
       - ${pipeline.results_dir}/authors_protocol
       - ${pipeline.results_dir}/paper_protocol
+      - ${pipeline.results_dir}/paper_budget
     params:
       - pipeline.report_dir
+      - pipeline.statistics
       - tracking.experiment
     # generated but committed (cache: false): reports/ is browsable on the forge
     outs:

@@ -200,6 +200,11 @@ pipeline:
       depth5-k23:
         depth: 5
         k: 23
+    train: true
+  statistics:
+    equivalence_margin: 0.02
+    paper_tolerance: 0.015
+    mlflow_ui: http://127.0.0.1:5000
 models:
   gin:
     _target_: tactilegcn.models.gin.GIN

@@ -14,7 +14,7 @@ generalization:          # trained on all training grasps, scored on the three t
   depth: 5
   k: 0                   # the reproduction GCN's graph (the paper's hand-made one); its scaling: train.scaling
   seeds: 5               # models per GCN (one per seed), scored alone and as their ensemble
-  bootstrap: 2000        # resamples of test objects (within each orientation) for 95 % intervals
+  bootstrap: 2000        # resamples of the 10 physical test objects (all their grasps) for 95 % intervals
   # The champion: the recipe among these with the best leave-one-session-out validation
   # (train on two training files, validate on the third), never the test sets
   candidates:
@@ -54,7 +54,7 @@ baselines:
   gcn_depth: 5
   seeds: 5                        # GCN test models per scaling (their ensemble is scored)
   cross_seeds: 2                  # GCN models per held-out orientation (cross_orientation)
-  bootstrap: 2000                 # resamples of test objects (within orientation) for 95 % intervals
+  bootstrap: 2000                 # resamples of the 10 physical test objects for 95 % intervals
   cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third
 # The paper's two figures at the paper's budget (conf/experiment/paper_budget.yaml): one frozen
 # DVC stage per published point (dvc.yaml's paper_budget@<name>), in the order they are run
@@ -83,3 +83,10 @@ paper_budget:
     depth5-k19: {depth: 5, k: 19}
     depth5-k21: {depth: 5, k: 21}
     depth5-k23: {depth: 5, k: 23}
+  # the stage trains the points without a results folder (false: only summarise the done ones)
+  train: true
+# The report's statistics, fixed before the numbers they judge (README, "The report")
+statistics:
+  equivalence_margin: 0.02  # "equivalent" only when two one-sided tests reject a difference of +-2 points
+  paper_tolerance: 0.015    # a point "matches the paper" when within +-1.5 points of its value
+  mlflow_ui: http://127.0.0.1:5000   # report links to runs point here (`mlflow ui`'s default address)

@@ -46,6 +46,10 @@ STAGES: dict[str, tuple[str, str]] = {
         "tactilegcn.evaluation.paper_protocol:paper_protocol_stage",
         "summarise the paper_protocol sweeps; test-epoch diagnostic of the generalization models",
     ),
+    "paper-budget": (
+        "tactilegcn.evaluation.paper_budget:paper_budget_stage",
+        "train the paper_budget points not yet done (train=paper), then summarise them all",
+    ),
     "report": ("tactilegcn.report.build:build_report", "render reports/ from the runs in MLflow"),
 }
 

@@ -8,6 +8,7 @@ closure (:mod:`tactilegcn.closure`). ``tests/test_dvc_deps.py`` checks that ever
 
 from __future__ import annotations
 
+import ast
 import re
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -26,8 +27,26 @@ _PYTHON_SCRIPT = re.compile(r"\bpython\s+([\w./-]+\.py)\b")
 _CONSOLE = re.compile(r"\btactilegcn\s+([a-z][\w-]*)")
 
 
-def stage_entries(cmd: str | Sequence[str], params: Mapping[str, Any]) -> list[str]:
-    """What a stage's command runs: scripts, ``-m`` modules, ``tactilegcn`` subcommands (the cli
+def launched_scripts(path: Path) -> list[str]:
+    """The scripts a stage module runs as subprocesses, which no import shows: its top-level
+    ``SUBPROCESSES = ("train.py", ...)`` (string constants), read without importing it."""
+    if not path.is_file():
+        return []
+    for node in ast.parse(path.read_text()).body:
+        if (
+            isinstance(node, ast.Assign)
+            and any(isinstance(t, ast.Name) and t.id == "SUBPROCESSES" for t in node.targets)
+            and isinstance(node.value, ast.Tuple | ast.List)
+        ):
+            return [str(e.value) for e in node.value.elts if isinstance(e, ast.Constant)]
+    return []
+
+
+def stage_entries(
+    cmd: str | Sequence[str], params: Mapping[str, Any], root: str | Path = "."
+) -> list[str]:
+    """What a stage's command runs: scripts, ``-m`` modules (and the scripts a stage module
+    declares it launches, :func:`launched_scripts`), ``tactilegcn`` subcommands (the cli
     and, for a stage subcommand, its module), and for ``train.py`` the Hydra callbacks
     (``hydra.callbacks.*._target_`` in ``params``) and, with ``hydra/launcher=stacked``, the
     project's launcher plugin."""
@@ -37,6 +56,8 @@ def stage_entries(cmd: str | Sequence[str], params: Mapping[str, Any]) -> list[s
         for m in _PYTHON_M.findall(text)
     ]
     scripts = _PYTHON_SCRIPT.findall(text)
+    for entry in [e for e in entries if e.startswith("pipeline/")]:
+        scripts += launched_scripts(Path(root) / entry)
     entries += scripts
     for command in _CONSOLE.findall(text):
         entries.append("tactilegcn.cli")
@@ -102,7 +123,7 @@ def stage_code_deps(
     name in ``_target_`` (:func:`config_targets`), and their resources, as the POSIX paths
     ``dvc.yaml`` lists."""
     root = Path(root)
-    entries = stage_entries(cmd, params) + config_targets(params, param_keys)
+    entries = stage_entries(cmd, params, root) + config_targets(params, param_keys)
     files = import_closure(list(dict.fromkeys(entries)), root)
     return [p.as_posix() for p in [*files, *package_resources(files, root)]]
 
