@@ -26,7 +26,7 @@ Every method is evaluated under every scaling of ``baselines.scalings`` (``by_sc
 * ``test_<orientation>`` / ``test_all``: trained on all training grasps, scored on the test sets;
   for the GCNs the ensemble (mean probability) of ``baselines.seeds`` models, each seed also
   scored alone. Accuracy, precision, recall and F1 (slip is the positive class) come with 95 %
-  intervals from a bootstrap over test objects within each orientation, and confusion matrices.
+  intervals from a bootstrap over the physical test objects, and confusion matrices.
 
 Each method's reported scaling is the one with the best ``cv_session`` (no test set involved);
 with it fixed, it also gets

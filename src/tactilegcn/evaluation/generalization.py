@@ -13,7 +13,7 @@ probability); nothing about the test sets influences training, the recipe or the
 
 Each test orientation is scored with accuracy, precision, recall and F1 (slip, label 1, is the
 positive class) and a confusion matrix: mean and std over the seeds, each seed, and the
-ensemble with 95 % intervals from a bootstrap over test objects within each orientation.
+ensemble with 95 % intervals from a bootstrap over the 10 physical test objects.
 """
 
 from __future__ import annotations

@@ -38,8 +38,11 @@ def _table(values: Any) -> np.ndarray:
 
 
 def friedman(values: Any) -> dict[str, Any]:
-    """Friedman's test over ``values[fold-model, configuration]`` (scipy's, tie-corrected)."""
+    """Friedman's test over ``values[fold-model, configuration]`` (scipy's, tie-corrected;
+    3 configurations or more)."""
     table = _table(values)
+    if table.shape[1] < 3:
+        raise ValueError(f"Friedman's test needs 3 configurations or more, got {table.shape[1]}")
     res = st.friedmanchisquare(*table.T)
     ranks = st.rankdata(table, axis=1).mean(0)
     return {
@@ -72,8 +75,14 @@ def rm_anova(values: Any) -> dict[str, Any]:
     else:
         f_value = (ss_conf / df1) / (ss_error / df2)
         p = float(st.f.sf(f_value, df1, df2))
-    return {"test": "repeated-measures ANOVA", "F": float(f_value), "df": [df1, df2], "p": p,
-            "n": n, "k": k}  # fmt: skip
+    return {
+        "test": "repeated-measures ANOVA",
+        "F": float(f_value),
+        "df": [df1, df2],
+        "p": p,
+        "n": n,
+        "k": k,
+    }
 
 
 def page_trend(values: Any, decreasing: bool = False) -> dict[str, Any]:
@@ -131,8 +140,11 @@ def corrected_t(
         "losses": int((d < 0).sum()),
     }
     if se == 0:
-        out.update(t=float("nan") if mean == 0 else float(np.sign(mean) * np.inf),
-                   p=1.0 if mean == 0 else 0.0, ci95=[mean, mean])  # fmt: skip
+        out.update(
+            t=float("nan") if mean == 0 else float(np.sign(mean) * np.inf),
+            p=1.0 if mean == 0 else 0.0,
+            ci95=[mean, mean],
+        )
         if margin is not None:
             out.update(margin=float(margin), p_equivalence=0.0 if abs(mean) < margin else 1.0)
         return out

@@ -90,17 +90,16 @@ def test_scores(
 ) -> dict[str, dict[str, Any]]:
     """Per test orientation and over all grasps: metrics, confusion matrix, bootstrap CIs.
 
-    95 % intervals: bootstrap over test objects within each orientation, n = 10 objects per
-    orientation (:func:`~tactilegcn.evaluation.stats.object_bootstrap_ci`): a grasp-level
-    bootstrap would treat the grasps of one object as independent and give too narrow intervals.
+    95 % intervals: bootstrap over the 10 physical test objects, each bringing its grasps in
+    every file scored (:func:`~tactilegcn.evaluation.stats.object_bootstrap_ci`): a grasp-level
+    bootstrap would treat the grasps of one object as independent and give too narrow intervals,
+    and one over object x file cells would treat an object's three files as independent.
     """
     orientations, objects = np.asarray(orientations), np.asarray(objects)
     out = {}
     for group in TEST_GROUPS:
         mask = group_mask(orientations, group)
         entry: dict[str, Any] = {"n": int(mask.sum()), **score(y_true[mask], y_pred[mask])}
-        entry["ci95"] = object_bootstrap_ci(
-            y_true[mask], y_pred[mask], objects[mask], orientations[mask], n_boot, seed
-        )
+        entry["ci95"] = object_bootstrap_ci(y_true[mask], y_pred[mask], objects[mask], n_boot, seed)
         out[group] = entry
     return out

@@ -1,0 +1,143 @@
+"""A comparison of two things, its family's multiplicity correction, and how the report words it.
+
+One wording for every claim of the report:
+
+* ``higher`` / ``lower`` only when the primary test is significant (after Holm's correction
+  where the comparison belongs to a family): "A is higher than B (Δ +0.020, 95 % CI [+0.005,
+  +0.035]; corrected resampled t, n = 10 fold-models, p = 0.012, Holm p = 0.048)";
+* ``equivalent`` only when an equivalence test (two one-sided tests at a margin fixed in
+  ``conf/`` before any number was seen) rejects a difference as large as the margin;
+* otherwise ``no significant difference``, with its Δ, interval and p: never "tie" and never
+  "no effect" without the equivalence test.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from tactilegcn.evaluation.stats import ALPHA, format_p
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """A minus B by one named test.
+
+    Attributes:
+        a, b: what is compared (as the sentence names them).
+        diff: A minus B.
+        ci95: the test's 95 % interval of ``diff`` (None where it has none).
+        p: the primary test's two-sided p.
+        test: the test's name, as the sentence gives it.
+        n: what was paired, with its unit ("10 fold-models", "10 objects, 1149 grasps").
+        floor: the smallest p the test can show (a bootstrap's 1 / resamples), or None.
+        p_holm: the Holm-adjusted p within ``family`` (set by :func:`holm`).
+        family: the family of comparisons the correction ran over, or None.
+        margin, p_equivalence: the equivalence margin and the TOST p, where tested.
+    """
+
+    a: str
+    b: str
+    diff: float
+    ci95: tuple[float, float] | None
+    p: float
+    test: str
+    n: str
+    floor: float | None = None
+    p_holm: float | None = None
+    family: str | None = None
+    margin: float | None = None
+    p_equivalence: float | None = None
+
+    @property
+    def p_decisive(self) -> float:
+        """The p a verdict rests on: Holm's where the comparison is one of a family."""
+        return self.p if self.p_holm is None else self.p_holm
+
+    @property
+    def verdict(self) -> str:
+        """``higher``, ``lower``, ``equivalent`` or ``no significant difference`` (A vs B)."""
+        if _below(self.p_decisive):
+            return "higher" if self.diff > 0 else "lower"
+        if self.p_equivalence is not None and _below(self.p_equivalence):
+            return "equivalent"
+        return "no significant difference"
+
+    def numbers(self) -> str:
+        """``Δ +0.020, 95 % CI [+0.005, +0.035]; corrected resampled t, n = 10, p = 0.012``."""
+        parts = [f"Δ {self.diff:+.3f}"]
+        if self.ci95 is not None:
+            parts[0] += f", 95 % CI [{self.ci95[0]:+.3f}, {self.ci95[1]:+.3f}]"
+        text = f"{parts[0]}; {self.test}, n = {self.n}, {format_p(self.p, self.floor)}"
+        if self.p_holm is not None:
+            text += f", Holm {format_p(self.p_holm, self.floor)}"
+        if self.p_equivalence is not None:
+            text += f"; TOST at ±{self.margin:g} {format_p(self.p_equivalence, self.floor)}"
+        return text
+
+    def sentence(self) -> str:
+        """The comparison in words, its numbers in brackets."""
+        word = self.verdict
+        if word in ("higher", "lower"):
+            head = f"{self.a} is {word} than {self.b}"
+        elif word == "equivalent":
+            head = f"{self.a} and {self.b} are equivalent within ±{self.margin:g}"
+        else:
+            head = f"no significant difference between {self.a} and {self.b}"
+        return f"{head} ({self.numbers()})"
+
+
+def _below(p: float | None, alpha: float = ALPHA) -> bool:
+    return p is not None and math.isfinite(p) and p < alpha
+
+
+def holm(comparisons: Sequence[Comparison], family: str) -> list[Comparison]:
+    """The comparisons with Holm's step-down adjusted p (``p_holm``), in their order.
+
+    Sorted by p, the i-th smallest (from 0) is multiplied by (m - i), made monotone and capped
+    at 1; an undefined p stays undefined and does not count in m.
+    """
+    finite = sorted((c.p, i) for i, c in enumerate(comparisons) if math.isfinite(c.p))
+    m = len(finite)
+    adjusted: dict[int, float] = {}
+    running = 0.0
+    for rank, (p, i) in enumerate(finite):
+        running = max(running, min(1.0, (m - rank) * p))
+        adjusted[i] = running
+    return [
+        replace(c, p_holm=adjusted.get(i, float("nan")), family=family)
+        for i, c in enumerate(comparisons)
+    ]
+
+
+def from_bootstrap(res: Mapping[str, Any], a: str, b: str) -> Comparison:
+    """A :func:`~tactilegcn.evaluation.stats.paired_object_bootstrap` result as a comparison."""
+    return Comparison(
+        a=a,
+        b=b,
+        diff=float(res["diff"]),
+        ci95=(float(res["ci95"][0]), float(res["ci95"][1])),
+        p=float(res["p"]),
+        test="paired bootstrap over the physical test objects",
+        n=f"{res['n_objects']} objects, {res['n']} grasps",
+        floor=1.0 / float(res["n_boot"]),
+        margin=res.get("margin"),
+        p_equivalence=res.get("p_equivalence"),
+    )
+
+
+def from_corrected_t(res: Mapping[str, Any], a: str, b: str, unit: str) -> Comparison:
+    """A :func:`~tactilegcn.evaluation.repeated.corrected_t` result as a comparison."""
+    return Comparison(
+        a=a,
+        b=b,
+        diff=float(res["diff"]),
+        ci95=(float(res["ci95"][0]), float(res["ci95"][1])),
+        p=float(res["p"]),
+        test="corrected resampled t (Nadeau-Bengio)",
+        n=f"{res['n']} {unit}",
+        margin=res.get("margin"),
+        p_equivalence=res.get("p_equivalence"),
+    )
