@@ -739,11 +739,11 @@ stages:
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
-      - src/tactilegcn/evaluation/baseline_data.py
-      - src/tactilegcn/evaluation/classical.py
-      - src/tactilegcn/evaluation/scoring.py
+      - src/tactilegcn/evaluation/comparison.py
+      - src/tactilegcn/evaluation/repeated.py
       - src/tactilegcn/evaluation/selection_stats.py
       - src/tactilegcn/evaluation/stats.py
+      - src/tactilegcn/evaluation/sweep_analysis.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
@@ -756,14 +756,29 @@ stages:
       - src/tactilegcn/report/figures_test.py
       - src/tactilegcn/report/frames.py
       - src/tactilegcn/report/frozen.py
+      - src/tactilegcn/report/inputs.py
       - src/tactilegcn/report/paper.py
-      - src/tactilegcn/report/sections.py
-      - src/tactilegcn/report/sections_beyond.py
-      - src/tactilegcn/report/sections_champion.py
-      - src/tactilegcn/report/sections_models.py
-      - src/tactilegcn/report/sections_protocol.py
+      - src/tactilegcn/report/provenance.py
+      - src/tactilegcn/report/section.py
+      - src/tactilegcn/report/sections/__init__.py
+      - src/tactilegcn/report/sections/champion.py
+      - src/tactilegcn/report/sections/connectivity.py
+      - src/tactilegcn/report/sections/data.py
+      - src/tactilegcn/report/sections/depth.py
+      - src/tactilegcn/report/sections/differences.py
+      - src/tactilegcn/report/sections/epoch_selection.py
+      - src/tactilegcn/report/sections/glossary.py
+      - src/tactilegcn/report/sections/models.py
+      - src/tactilegcn/report/sections/protocol.py
+      - src/tactilegcn/report/sections/recipe.py
+      - src/tactilegcn/report/sections/session.py
+      - src/tactilegcn/report/sections/summary.py
+      - src/tactilegcn/report/sections/test_table.py
+      - src/tactilegcn/report/sections/test_use.py
+      - src/tactilegcn/report/sections/validation.py
+      - src/tactilegcn/report/sweep_data.py
       - src/tactilegcn/report/tables.py
-      - src/tactilegcn/report/verdicts.py
+      - src/tactilegcn/report/test_history.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/runs.py
@@ -771,9 +786,7 @@ stages:
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
-      - src/tactilegcn/training/folds.py
       - src/tactilegcn/training/runtime.py
-      - src/tactilegcn/training/scaling.py
       - src/tactilegcn/data/resources
       - ${data.raw_dir}
       - ${pipeline.results_dir}/sweep_depth/metrics.json

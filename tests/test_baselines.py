@@ -16,7 +16,6 @@ from tactilegcn.evaluation import baseline_data, baselines, classical, gcn_basel
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.report.collect import load_results
 from tactilegcn.report.frames import baselines_frame
-from tactilegcn.report.sections_beyond import baselines_section
 
 FINGERS = ("ff", "mf", "th")
 COLUMNS = [f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25)]
@@ -217,9 +216,6 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
         assert lo <= metrics[method]["test_all"] <= hi
     frame = baselines_frame(loaded)
     assert list(frame["method"])[:3] == ["logreg", "gcn_no_edges", "gcn"]
-    text = "\n".join(baselines_section(loaded, frame))
-    assert "Does the graph help?" in text and loaded.parent_run_id in text
-    assert "Not available (run the baselines stage)" in text  # no test_predictions.csv yet
 
 
 def test_report_names_a_missing_baselines_run(tmp_path, project_params):

@@ -42,9 +42,9 @@ def test_stage_lists_exactly_the_code_it_imports(name):
 def test_a_missing_dependency_is_caught():
     # mutation check: drop one module the report stage imports from a copy of its deps
     stage = dict(STAGES["report"])
-    stage["deps"] = [d for d in stage["deps"] if d != "src/tactilegcn/report/sections.py"]
+    stage["deps"] = [d for d in stage["deps"] if d != "src/tactilegcn/report/sections/depth.py"]
     missing, extra = missing_and_extra(stage)
-    assert missing == ["src/tactilegcn/report/sections.py"] and not extra
+    assert missing == ["src/tactilegcn/report/sections/depth.py"] and not extra
 
 
 def test_entries_come_from_the_command():
@@ -56,6 +56,9 @@ def test_entries_come_from_the_command():
     assert "tactilegcn.cli" in recipe  # `$(tactilegcn recipe-winner ...)`
     stacked = stage_entries("python train.py -m hydra/launcher=stacked", PARAMS)
     assert "hydra_plugins.tactilegcn_launcher.stacked_launcher" in stacked
+    # a stage module that runs train.py as a subprocess declares it (SUBPROCESSES)
+    budget = stage_entries(STAGES["paper_budget"]["cmd"], PARAMS, REPO)
+    assert budget == ["pipeline/paper_budget.py", "train.py", "tactilegcn.tracking.sweep"]
 
 
 def test_closure_follows_function_level_and_from_package_imports(tmp_path):
@@ -105,7 +108,7 @@ def test_config_key_code_is_the_training_closure_only(tmp_path):
     assert not any(p.startswith("src/tactilegcn/report/") for p in closure)
     before = code_digest(root)
     assert before == code_digest(REPO)  # relative paths: where the checkout lies does not count
-    with open(root / "src/tactilegcn/report/sections.py", "a") as fh:
+    with open(root / "src/tactilegcn/report/sections/depth.py", "a") as fh:
         fh.write("\n# a prose fix in the report\n")
     assert code_digest(root) == before  # report edits keep sweep.reuse working
     with open(root / "src/tactilegcn/training/cv.py", "a") as fh:

@@ -11,7 +11,8 @@ import pytest
 
 from tactilegcn.data.graphs import edge_index_for
 from tactilegcn.data.sensor import taxel_coordinates_in
-from tactilegcn.report import figures_graphs
+from tactilegcn.report import figures_graphs, figures_results
+from tactilegcn.report.figures_common import pyplot
 from tactilegcn.report.figures_graphs import (
     _directed,
     _undirected_pairs,
@@ -23,12 +24,12 @@ from tactilegcn.report.figures_results import (
     COLLAPSED_LABEL,
     plot_accuracy_vs_depth,
     plot_accuracy_vs_k,
+    series_labels,
 )
-from tactilegcn.report.paper import CONNECTIVITY, DEPTH_WIDTH
+from tactilegcn.report.paper import DepthWidthPoint
+from tactilegcn.report.sweep_data import Sweep
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-BEST = "ours, best epoch (paper protocol)"
-FINAL = "ours, final epoch (selection-free)"
 PAPER = "paper (IJCNN 2019)"
 
 
@@ -43,25 +44,6 @@ def assert_png(path: Path) -> None:
 @pytest.fixture(scope="module")
 def coords() -> np.ndarray:
     return taxel_coordinates_in()
-
-
-def depth_rows() -> list[dict]:
-    return [
-        dict(depth=1, width=8, acc_best_epoch=0.87, acc_best_epoch_std=0.01, acc_final=0.85,
-             acc_final_std=0.02),
-        dict(depth=5, width=32, acc_best_epoch=0.91, acc_best_epoch_std=None, acc_final=0.88,
-             acc_final_std=math.nan),
-        dict(depth=3, width=16, acc_best_epoch=0.89, acc_best_epoch_std=0.015, acc_final=0.86,
-             acc_final_std=0.01),
-    ]  # fmt: skip
-
-
-def k_rows() -> list[dict]:
-    return [
-        dict(k=k, acc_best_epoch=0.9 - 0.02 * k, acc_best_epoch_std=0.01, acc_final=0.88 - 0.02 * k,
-             acc_final_std=None if k == 4 else 0.02)
-        for k in (0, 2, 4, 8)
-    ]  # fmt: skip
 
 
 # -- the tactile graph --------------------------------------------------------------------------
@@ -114,94 +96,254 @@ def test_sample_graphs_refuse_bad_input(coords, tmp_path):
     assert not out.exists()
 
 
-# -- accuracy vs depth --------------------------------------------------------------------------
-def test_accuracy_vs_depth_with_paper(tmp_path):
-    out = tmp_path / "depth.png"
-    labels = plot_accuracy_vs_depth(depth_rows(), out)
-    widths = sorted({p.width for p in DEPTH_WIDTH})
-    assert labels == [f"Width {w}" for w in widths] + [BEST, FINAL, PAPER]
-    assert_png(out)
+# -- accuracy vs depth and vs k: the sweeps at both budgets -------------------------------------
+PAPER_DEPTH = "paper (IJCNN 2019), one line per width"
+LAPTOP_FINAL = "laptop final epoch"
+BUDGET_BEST = "paper's budget, best epoch (bars: 95 % interval over rounds)"
+BUDGET_FINAL = "paper's budget, final epoch"
+LAPTOP_DODGE, BUDGET_DODGE = -0.14, 0.14  # our two budgets sit either side of the paper's x
 
 
-def test_accuracy_vs_depth_dataframe_without_paper_or_std(tmp_path):
-    frame = pd.DataFrame(depth_rows()).drop(columns=["acc_best_epoch_std", "acc_final_std"])
-    out = tmp_path / "depth.png"
-    labels = plot_accuracy_vs_depth(frame, out, paper=None)
-    assert labels == ["Width 8", "Width 16", "Width 32", BEST, FINAL]
-    assert_png(out)
+def laptop_best(n: int) -> str:
+    return f"laptop best epoch (bars: SD over {n} fold-models)"
 
 
-# -- accuracy vs k ------------------------------------------------------------------------------
-def test_accuracy_vs_k_three_series(tmp_path):
-    out = tmp_path / "k.png"
-    assert plot_accuracy_vs_k(k_rows(), out) == [BEST, FINAL, PAPER]
-    assert_png(out)
+def laptop_of(xs=(1, 3, 5), collapsed=(0, 0, 0), table=None) -> Sweep:
+    """Three laptop points: 10 fold-models at most, no SD at the last best-epoch point."""
+    frame = pd.DataFrame(
+        {
+            "x": list(xs),
+            "acc_best_epoch": [0.86, 0.90, 0.92],
+            "acc_final": [0.84, 0.88, 0.89],
+            "sd_best": [0.02, 0.01, math.nan],
+            "sd_final": [0.03, 0.02, 0.01],
+            "collapsed": list(collapsed),
+            "members": [10, 10, 9],
+        }
+    )
+    return Sweep("laptop budget (x)", "x", frame, table, None, [])
 
 
-def test_accuracy_vs_k_dataframe_without_paper(tmp_path):
-    out = tmp_path / "k.png"
-    assert plot_accuracy_vs_k(pd.DataFrame(k_rows()), out, paper={}) == [BEST, FINAL]
-    assert_png(out)
-    assert 0 in CONNECTIVITY  # the default overlay starts at the hand-made graph
-
-
-# -- refusals -----------------------------------------------------------------------------------
-@pytest.mark.parametrize("plot", [plot_accuracy_vs_depth, plot_accuracy_vs_k])
-def test_accuracy_plots_refuse_empty_rows(plot, tmp_path):
-    out = tmp_path / "empty.png"
-    with pytest.raises(ValueError, match="empty"):
-        plot([], out)
-    with pytest.raises(ValueError, match="empty"):
-        plot(pd.DataFrame(), out)
-    assert not out.exists()
-
-
-@pytest.mark.parametrize(
-    ("plot", "rows", "key"),
-    [
-        (plot_accuracy_vs_depth, depth_rows(), "width"),
-        (plot_accuracy_vs_depth, depth_rows(), "acc_final"),
-        (plot_accuracy_vs_k, k_rows(), "k"),
-        (plot_accuracy_vs_k, k_rows(), "acc_best_epoch"),
-    ],
+BUDGET_COLUMNS = (
+    "x",
+    "acc_best_epoch",
+    "acc_final",
+    "lo_best",
+    "hi_best",
+    "lo_final",
+    "hi_final",
+    "collapsed",
+    "members",
+    "best_epoch_mean",
+    "wall_s",
+    "device",
 )
-def test_accuracy_plots_name_the_missing_key(plot, rows, key, tmp_path):
-    del rows[1][key]
-    out = tmp_path / "missing.png"
-    with pytest.raises(ValueError, match=f"'{key}'"):
-        plot(rows, out)
-    assert not out.exists()
 
 
-def test_accuracy_plots_refuse_duplicates_and_all_missing(tmp_path):
-    rows = k_rows()
-    rows.append(dict(rows[0]))
-    with pytest.raises(ValueError, match="more than one row"):
-        plot_accuracy_vs_k(rows, tmp_path / "dup.png")
-    blank = [dict(r, acc_best_epoch=None, acc_final=math.nan) for r in k_rows()]
-    with pytest.raises(ValueError, match="missing"):
-        plot_accuracy_vs_k(blank, tmp_path / "blank.png")
-    with pytest.raises(ValueError, match="sequence of mappings"):
-        plot_accuracy_vs_depth(depth_rows()[0], tmp_path / "one.png")
-    assert list(tmp_path.iterdir()) == []
+def budget_of(xs=(1, 5), collapsed=(0, 0), pending=()) -> Sweep:
+    """Two paper-budget points (no final-epoch interval at the second) and the pending ones."""
+    frame = pd.DataFrame(
+        {
+            "x": list(xs),
+            "acc_best_epoch": [0.88, 0.93],
+            "acc_final": [0.87, 0.91],
+            "lo_best": [0.86, 0.92],
+            "hi_best": [0.90, 0.95],
+            "lo_final": [0.85, math.nan],
+            "hi_final": [0.89, math.nan],
+            "collapsed": list(collapsed),
+            "members": [50, 50],
+            "best_epoch_mean": [300.0, 410.0],
+            "wall_s": [100.0, 120.0],
+            "device": ["cuda", "cuda"],
+        }
+    )
+    assert tuple(frame.columns) == BUDGET_COLUMNS
+    return Sweep("paper's budget (x)", "x", frame, None, None, list(pending))
 
 
-# -- collapsed configurations and training curves -----------------------------------------------
-def test_collapsed_configurations_are_flagged_only_when_present(tmp_path):
-    rows = [dict(r, collapsed=0) for r in depth_rows()]
-    assert COLLAPSED_LABEL not in plot_accuracy_vs_depth(rows, tmp_path / "a.png")
-    rows[-1]["collapsed"] = 3
-    assert plot_accuracy_vs_depth(rows, tmp_path / "b.png")[-1] == COLLAPSED_LABEL
-    k = [dict(r, collapsed=(2 if r["k"] == 4 else 0)) for r in k_rows()]
-    assert plot_accuracy_vs_k(k, tmp_path / "k.png") == [BEST, FINAL, PAPER, COLLAPSED_LABEL]
+def all_pending(pending) -> Sweep:
+    """A paper-budget sweep with no point done yet."""
+    return Sweep("paper's budget (x)", "x", pd.DataFrame(columns=BUDGET_COLUMNS), None, None,
+                 list(pending))  # fmt: skip
+
+
+def series(ax, label: str):
+    """The errorbar container drawn with ``label``: (x, y, [(y_low, y_high) per bar])."""
+    (c,) = [c for c in ax.containers if c.get_label() == label]
+    line, _, (bars,) = c.lines
+    return (
+        list(line.get_xdata()),
+        list(line.get_ydata()),
+        [(seg[0][1], seg[1][1]) for seg in bars.get_segments()],
+    )
+
+
+def legend_texts(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_accuracy_vs_depth_labels_and_png(tmp_path):
+    out = tmp_path / "depth.png"
+    # laptop only: the paper, then the laptop series (n = the most members, 10)
+    assert plot_accuracy_vs_depth(laptop_of(), None, out) == [
+        PAPER_DEPTH,
+        laptop_best(10),
+        LAPTOP_FINAL,
+    ]
+    assert_png(out)
+    # the paper-budget series follow once the budget sweep has points
+    both = [PAPER_DEPTH, laptop_best(10), LAPTOP_FINAL, BUDGET_BEST, BUDGET_FINAL]
+    assert plot_accuracy_vs_depth(laptop_of(), budget_of(), tmp_path / "b.png") == both
     assert_png(tmp_path / "b.png")
-    with pytest.raises(ValueError, match="collapsed must be >= 0"):
-        plot_accuracy_vs_k([dict(r, collapsed=-1) for r in k_rows()], tmp_path / "c.png")
+    # a budget sweep with no point done draws no series of its own
+    labels = plot_accuracy_vs_depth(laptop_of(), all_pending([1, 3, 5]), tmp_path / "c.png")
+    assert labels == [PAPER_DEPTH, laptop_best(10), LAPTOP_FINAL]
+    # with a fold-model table, n is its number of rows (7 fold-models x 3 points)
+    paired = laptop_of(table=np.zeros((7, 3)))
+    assert plot_accuracy_vs_depth(paired, None, tmp_path / "d.png")[1] == laptop_best(7)
+
+
+def test_accuracy_vs_depth_draws_the_paper_as_five_width_segments(tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_results)
+    labels = plot_accuracy_vs_depth(laptop_of(), budget_of(), tmp_path / "depth.png")
+    ax = figs[0].axes[0]
+    paper = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    # the paper's figure (tests/test_paper.py checks these against its LaTeX source)
+    assert [(list(ln.get_xdata()), list(ln.get_ydata())) for ln in paper] == [
+        ([1, 2], [0.867, 0.862]),  # width 8
+        ([3, 4], [0.871, 0.899]),  # width 16
+        ([5, 6], [0.927, 0.882]),  # width 32
+        ([7, 8], [0.874, 0.865]),  # width 48
+        ([9, 10], [0.851, 0.844]),  # width 64
+    ]
+    assert [ln.get_label() == PAPER_DEPTH for ln in paper] == [True, False, False, False, False]
+    assert legend_texts(ax) == labels and legend_texts(ax).count(PAPER_DEPTH) == 1
+    assert {"w8", "w16", "w32", "w48", "w64"} <= {t.get_text() for t in ax.texts}
+    assert list(ax.get_xticks()) == list(range(1, 11))
+
+
+def test_accuracy_vs_depth_segments_follow_the_given_paper(tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_results)
+    paper = [DepthWidthPoint(4, 16, 0.70), DepthWidthPoint(1, 8, 0.60),
+             DepthWidthPoint(3, 16, 0.65), DepthWidthPoint(2, 8, 0.62)]  # fmt: skip
+    plot_accuracy_vs_depth(laptop_of(), None, tmp_path / "depth.png", paper=paper)
+    ax = figs[0].axes[0]
+    drawn = [(list(ln.get_xdata()), list(ln.get_ydata())) for ln in ax.lines
+             if ln.get_linestyle() == "--"]  # fmt: skip
+    assert drawn == [([1, 2], [0.60, 0.62]), ([3, 4], [0.65, 0.70])]  # by width, then depth
+    assert list(ax.get_xticks()) == [1, 2, 3, 4, 5]  # the paper's depths and ours (1, 3, 5)
+
+
+def test_accuracy_vs_depth_our_points_and_bars(tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_results)
+    plot_accuracy_vs_depth(laptop_of(), budget_of(), tmp_path / "depth.png")
+    ax = figs[0].axes[0]
+    x, y, bars = series(ax, laptop_best(10))
+    assert x == pytest.approx([1 + LAPTOP_DODGE, 3 + LAPTOP_DODGE, 5 + LAPTOP_DODGE])
+    assert y == pytest.approx([0.86, 0.90, 0.92])
+    # mean +- SD; no SD, no bar (zero length)
+    assert bars == [
+        pytest.approx((0.84, 0.88)),
+        pytest.approx((0.89, 0.91)),
+        pytest.approx((0.92, 0.92)),
+    ]
+    x, y, bars = series(ax, LAPTOP_FINAL)
+    assert y == pytest.approx([0.84, 0.88, 0.89])
+    assert bars[0] == pytest.approx((0.81, 0.87))
+    # the paper's budget: its 95 % interval over rounds, asymmetric about the mean
+    x, y, bars = series(ax, BUDGET_BEST)
+    assert x == pytest.approx([1 + BUDGET_DODGE, 5 + BUDGET_DODGE])
+    assert y == pytest.approx([0.88, 0.93])
+    assert bars == [pytest.approx((0.86, 0.90)), pytest.approx((0.92, 0.95))]
+    _, y, bars = series(ax, BUDGET_FINAL)
+    assert y == pytest.approx([0.87, 0.91])
+    assert bars == [pytest.approx((0.85, 0.89)), pytest.approx((0.91, 0.91))]  # no interval
+
+
+def test_pending_paper_budget_points_are_named_on_the_figure(tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_results)
+    plot_accuracy_vs_depth(laptop_of(), budget_of(pending=[3, 7]), tmp_path / "a.png")
+    plot_accuracy_vs_k(laptop_of((0, 1, 3)), all_pending([0, 1, 3]), tmp_path / "b.png")
+    plot_accuracy_vs_depth(laptop_of(), budget_of(), tmp_path / "c.png")
+    plot_accuracy_vs_depth(laptop_of(), None, tmp_path / "d.png")
+    texts = [[t.get_text() for t in f.axes[0].texts] for f in figs]
+    assert "paper's budget pending at 3, 7" in texts[0]
+    assert "paper's budget pending at 0, 1, 3" in texts[1]
+    assert not any("pending" in t for t in texts[2] + texts[3])
+
+
+def test_collapsed_fold_models_are_ringed_only_when_present(tmp_path, monkeypatch):
+    assert COLLAPSED_LABEL not in plot_accuracy_vs_depth(
+        laptop_of(), budget_of(), tmp_path / "a.png"
+    )
+    figs = drawn_figures(monkeypatch, figures_results)
+    labels = plot_accuracy_vs_depth(laptop_of(collapsed=(0, 2, 0)), None, tmp_path / "b.png")
+    assert labels == [PAPER_DEPTH, laptop_best(10), LAPTOP_FINAL, COLLAPSED_LABEL]
+    ax = figs[0].axes[0]
+    notes = [t for t in ax.texts if t.get_text() == "2 collapsed"]
+    assert len(notes) == 1 and notes[0].xy == pytest.approx((3 + LAPTOP_DODGE, 0.88))
+    rings = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markerfacecolor() == "none"
+             and len(ln.get_xdata())]  # fmt: skip
+    assert [(*ln.get_xdata(), *ln.get_ydata()) for ln in rings] == [
+        pytest.approx((3 + LAPTOP_DODGE, 0.88))
+    ]
+    # a collapse at the paper's budget only, and at both budgets: the label once, last
+    labels = plot_accuracy_vs_depth(laptop_of(), budget_of(collapsed=(0, 4)), tmp_path / "c.png")
+    assert labels[-1] == COLLAPSED_LABEL and labels[-2] == BUDGET_FINAL
+    notes = [t for t in figs[1].axes[0].texts if t.get_text() == "4 collapsed"]
+    assert len(notes) == 1 and notes[0].xy == pytest.approx((5 + BUDGET_DODGE, 0.91))
+    labels = plot_accuracy_vs_k(
+        laptop_of((0, 1, 3), collapsed=(1, 0, 0)), budget_of((0, 3), (0, 4)), tmp_path / "d.png"
+    )
+    assert labels.count(COLLAPSED_LABEL) == 1 and labels[-1] == COLLAPSED_LABEL
+    assert_png(tmp_path / "c.png")
+
+
+def test_collapsed_label_is_last_in_the_drawn_legend(tmp_path, monkeypatch):
+    # the returned labels are the legend's, in its order: the collapsed marker's entry last
+    figs = drawn_figures(monkeypatch, figures_results)
+    labels = plot_accuracy_vs_depth(laptop_of(collapsed=(0, 2, 0)), None, tmp_path / "a.png")
+    assert legend_texts(figs[0].axes[0]) == labels
+    labels = plot_accuracy_vs_k(laptop_of((0, 1, 3), (1, 0, 0)), None, tmp_path / "b.png")
+    assert legend_texts(figs[1].axes[0]) == labels
+
+
+def test_accuracy_vs_k_labels_and_the_paper_curve(tmp_path, monkeypatch):
+    out = tmp_path / "k.png"
+    laptop = laptop_of((0, 1, 3))
+    assert plot_accuracy_vs_k(laptop, None, out) == [PAPER, laptop_best(10), LAPTOP_FINAL]
+    assert_png(out)
+    figs = drawn_figures(monkeypatch, figures_results)
+    labels = plot_accuracy_vs_k(laptop, budget_of((0, 3)), tmp_path / "k2.png")
+    assert labels == [PAPER, laptop_best(10), LAPTOP_FINAL, BUDGET_BEST, BUDGET_FINAL]
+    ax = figs[0].axes[0]
+    assert legend_texts(ax) == labels
+    # the paper's connectivity figure, one joined curve (k = 0 is the hand-made graph)
+    (paper,) = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    assert paper.get_label() == PAPER
+    assert list(paper.get_xdata()) == [0, 1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23]
+    assert list(paper.get_ydata()) == [0.927, 0.862, 0.866, 0.815, 0.767, 0.737, 0.762, 0.722,
+                                       0.646, 0.716, 0.595, 0.689, 0.613]  # fmt: skip
+    x, _, _ = series(ax, BUDGET_BEST)
+    assert x == pytest.approx([0 + BUDGET_DODGE, 3 + BUDGET_DODGE])
+    # another paper curve: drawn by k
+    plot_accuracy_vs_k(laptop, None, tmp_path / "k3.png", paper={3: 0.8, 0: 0.9})
+    (paper,) = [ln for ln in figs[1].axes[0].lines if ln.get_linestyle() == "--"]
+    assert (list(paper.get_xdata()), list(paper.get_ydata())) == ([0, 3], [0.9, 0.8])
+
+
+def test_series_labels_follow_the_budgets():
+    assert series_labels(laptop_of(), None) == [laptop_best(10), LAPTOP_FINAL]
+    assert series_labels(laptop_of(), all_pending([1])) == [laptop_best(10), LAPTOP_FINAL]
+    assert series_labels(laptop_of(), budget_of())[2:] == [BUDGET_BEST, BUDGET_FINAL]
 
 
 # -- what the graph figures draw ------------------------------------------------------------------
 def drawn_figures(monkeypatch, module) -> list:
-    """The figures ``module`` saves, kept open for inspection (saved as usual)."""
+    """The figures ``module`` saves, kept open for inspection (saved as usual); those kept by
+    earlier tests are closed first."""
+    pyplot().close("all")
     figs = []
 
     def keep(fig, path):

@@ -10,45 +10,8 @@ import pytest
 
 from tactilegcn.report import figures_baselines, figures_curves
 from tactilegcn.report.figures_baselines import baseline_rows, plot_baselines
-from tactilegcn.report.figures_curves import (
-    NOT_RUN_LABEL,
-    plot_learning_curves,
-    plot_training_curves,
-)
+from tactilegcn.report.figures_curves import plot_learning_curves
 from tests.test_figures import PAPER, assert_png, drawn_figures
-
-
-def test_training_curves(tmp_path):
-    curves = [{"run_id": r, "epoch": e, "val_acc": 0.5 + 0.1 * e} for r in "ab" for e in (1, 2)]
-    out = tmp_path / "curves.png"
-    assert plot_training_curves(curves, {"a": "lr 0.01", "b": "lr 1e-4"}, out, "t", 0.927) == [
-        "lr 0.01",
-        "lr 1e-4",
-        PAPER,
-    ]
-    assert_png(out)
-    with pytest.raises(ValueError, match="no curve for run c"):
-        plot_training_curves(curves, {"c": "x"}, tmp_path / "x.png", "t")
-
-
-def test_training_curves_show_the_epochs_not_run(tmp_path, monkeypatch):
-    figs = drawn_figures(monkeypatch, figures_curves)
-    curves = [{"run_id": "a", "epoch": e, "val_acc": 0.6} for e in range(1, 129)]
-    labels = plot_training_curves(
-        curves, {"a": "lr 0.01"}, tmp_path / "c.png", "t", protocol_epochs=512
-    )
-    assert labels == ["lr 0.01", NOT_RUN_LABEL]
-    ax = figs[0].axes[0]
-    assert ax.get_xlim() == (0.0, 512.0)
-    assert any("stopped at epoch 128" in t.get_text() and "512" in t.get_text() for t in ax.texts)
-    legend = ax.get_legend()
-    # outside the axes, so it covers no curve: its left edge is right of the axes
-    fig = figs[0]
-    fig.canvas.draw()
-    assert legend.get_window_extent().x0 > ax.get_window_extent().x1
-    # a run that went the whole protocol gets no shading
-    labels = plot_training_curves(curves, {"a": "x"}, tmp_path / "d.png", "t", protocol_epochs=128)
-    assert labels == ["x"]
 
 
 def fold_rows(members: int, epochs: int, acc: float) -> pd.DataFrame:
@@ -84,6 +47,44 @@ def test_learning_curves_mean_and_every_fold(tmp_path, monkeypatch):
         plot_learning_curves({}, tmp_path / "none.png")
     with pytest.raises(ValueError, match="train_loss"):
         plot_learning_curves({"x": fold_rows(1, 2, 0.5).drop(columns="train_loss")}, tmp_path)
+
+
+def test_learning_curves_loss_on_a_log_axis(tmp_path, monkeypatch):
+    out = tmp_path / "lc.png"
+    plot_learning_curves({"a": fold_rows(2, 8, 0.8)}, out)
+    assert_png(out)  # written by the module's own (atomic) save_png
+    figs = drawn_figures(monkeypatch, figures_curves)
+    plot_learning_curves({"a": fold_rows(2, 8, 0.8)}, tmp_path / "kept.png")
+    acc_ax, loss_ax = figs[0].axes
+    assert loss_ax.get_yscale() == "log" and acc_ax.get_yscale() == "linear"
+    # the loss 1/e over epochs 1..8 spans 0.125..1: the log axis holds it with positive limits
+    low, high = loss_ax.get_ylim()
+    assert 0 < low <= 1 / 8 and high >= 1.0
+    assert "log" in loss_ax.get_ylabel()
+
+
+def test_learning_curves_reference_line_and_label(tmp_path, monkeypatch):
+    figs = drawn_figures(monkeypatch, figures_curves)
+    curves = {"depth 5, k = 0": fold_rows(3, 4, 0.8)}
+    labels = plot_learning_curves(curves, tmp_path / "a.png", reference=0.927)
+    assert labels == ["depth 5, k = 0 (3 fold-models)", PAPER]  # the default label, last
+    acc_ax, loss_ax = figs[0].axes
+    dashed = [ln for ln in acc_ax.get_lines() if ln.get_linestyle() == "--"]
+    assert len(dashed) == 1 and dashed[0].get_label() == PAPER
+    assert list(dashed[0].get_ydata()) == [0.927, 0.927]  # horizontal, at the reference
+    assert list(dashed[0].get_xdata()) == [0, 1]  # across the whole axis (axes coordinates)
+    assert not [ln for ln in loss_ax.get_lines() if ln.get_linestyle() == "--"]
+    # one legend (beside the loss axis) for both: the configurations, then the reference
+    legend = loss_ax.get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == labels
+    assert legend.legend_handles[-1].get_linestyle() == "--"
+    # a label of one's own; no reference, no line and no label
+    labels = plot_learning_curves(curves, tmp_path / "b.png", 0.9, reference_label="target")
+    assert labels[-1] == "target"
+    assert [t.get_text() for t in figs[1].axes[1].get_legend().get_texts()] == labels
+    labels = plot_learning_curves(curves, tmp_path / "c.png")
+    assert labels == ["depth 5, k = 0 (3 fold-models)"]
+    assert not [ln for ln in figs[2].axes[0].get_lines() if ln.get_linestyle() == "--"]
 
 
 def baselines() -> SimpleNamespace:

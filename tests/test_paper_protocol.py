@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 import mlflow
-import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -26,8 +25,6 @@ from tactilegcn.evaluation.paper_protocol import (
     run_label,
 )
 from tactilegcn.evaluation.selection_stats import matches_generalization, selection_summary
-from tactilegcn.report import paper
-from tactilegcn.report.sections_protocol import load_protocol, protocol_section, verdicts
 from tactilegcn.tracking.configuration import prepare
 from tactilegcn.training.cv import fit_members
 
@@ -226,7 +223,6 @@ def test_protocol_runs_name_the_missing_sweep(tmp_path):
 
 def _rows(accs: dict) -> list[dict]:
     """Rows for every test group from accs[member][epoch] (the same for every group)."""
-    from tactilegcn.config.views import TEST_GROUPS
 
     return [
         {"epoch": e + 1, "group": g, "member": m, "acc": v}
@@ -251,7 +247,6 @@ def test_selection_summary_by_hand():
 
 
 def test_matches_generalization_compares_seeds_and_ensemble():
-    from tactilegcn.config.views import TEST_GROUPS
 
     summary = {g: {"acc_final": 0.7, "ensemble_final": 0.75} for g in TEST_GROUPS}
     entry = {
@@ -358,7 +353,6 @@ def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_p
 
 def write_protocol_results(root: Path, ours_best=0.95, lr01_collapsed=5) -> None:
     """A hand-made ``results/paper_protocol/`` under ``root``, as the stage writes it."""
-    from tactilegcn.config.views import TEST_GROUPS
 
     out = root / "paper_protocol"
     out.mkdir(parents=True)
@@ -436,91 +430,3 @@ def write_protocol_results(root: Path, ours_best=0.95, lr01_collapsed=5) -> None
         for r in _rows({0: [0.6, 0.8, 0.7], 1: [0.7, 0.65, 0.75], "ensemble": [0.7, 0.7, 0.7]})
     ]
     pd.DataFrame(rows).to_csv(out / TEST_EPOCHS, index=False)
-
-
-def test_section_sets_each_run_beside_the_paper(tmp_path):
-    write_protocol_results(tmp_path, ours_best=0.95, lr01_collapsed=5)
-    tables, figures = tmp_path / "tables", tmp_path / "figures"
-    model = {"scaling": "zscore", "k": 0, "epochs": 64, "augment": "none", "seeds": 2}
-
-    def entry(ensemble):  # the generalization stage's entry: seeds 0.68 and 0.72, mean 0.70
-        test = {"acc_per_seed": [0.68, 0.72], "ensemble": {"acc": ensemble}}
-        return {**model, "run_id": "new-id", "test": dict.fromkeys(TEST_GROUPS, test)}
-
-    # the reproduction's numbers are as diagnosed (new run id: a rerun that changed nothing),
-    # the champion's are not
-    now = {"reproduction": entry(0.71), "champion": entry(0.74)}
-    text = "\n".join(protocol_section(load_protocol(tmp_path), now, tables, figures))
-    assert "## The paper's protocol, run in full" in text
-    assert (
-        f"`ours` (our recipe, the paper's budget (`train=paper`), 10 x 5 folds, 512 epochs) "
-        f"reaches the paper's {paper.BEST_VALIDATION_ACC:.3f}" in text
-    )
-    assert "`authors-lr0.0001-none`" in text and "does not reach" in text
-    assert "does not train: all 5 fold-models collapsed" in text
-    assert "never used to choose anything" in text
-    # the champion's diagnostic was made for another run than the stage reports now
-    assert "**Stale**: made for the champion run `champion-run`" in text
-    assert "Stale**: made for the reproduction" not in text
-    assert "≈ 7.3 h" in text  # 22 configurations x 20 min
-    frame = pd.read_csv(tables / "test_epoch_selection.csv")
-    down = frame[(frame["model"] == "reproduction") & (frame["test"] == "palm_down")].iloc[0]
-    assert down["paper"] == paper.GENERALIZATION["palm_down"].accuracy
-    assert down["selection_gain"] == pytest.approx(0.06)
-    runs = pd.read_csv(tables / "paper_protocol.csv")
-    assert list(runs["run"])[-1] == "paper"
-    assert runs["val_acc_best_epoch"].iloc[-1] == paper.BEST_VALIDATION_ACC
-    for name in ("paper_protocol_curves.png", "test_epoch_selection.png"):
-        assert (figures / name).stat().st_size > 0
-
-
-def test_section_without_the_stage_says_how_to_run_it(tmp_path):
-    lines = protocol_section(None, {}, tmp_path, tmp_path)
-    assert "`dvc unfreeze paper_protocol && dvc repro paper_protocol`" in "\n".join(lines)
-
-
-def test_lr01_verdicts_by_collapsed_count():
-    base = {
-        "run": "authors-lr0.01-minmax",
-        "rounds": 1,
-        "folds": 5,
-        "epochs": 512,
-        "lr": 0.01,
-        "scaling": "minmax",
-        "acc_best_epoch": 0.8,
-        "acc_final": 0.7,
-        "gap": 0.1,
-        "best_epoch_mean": 100.0,
-        "members": 5,
-    }
-    said = {c: verdicts([{**base, "collapsed": c}])[-1] for c in (0, 2, 5)}
-    assert "trains: no fold-model collapsed" in said[0]
-    assert "trains in part: 2 of 5" in said[2]
-    assert "does not train: all 5" in said[5]
-
-
-def test_round_interval_by_hand():
-    from scipy import stats
-
-    from tactilegcn.report.sections_protocol import round_interval
-
-    # round 0: members best 0.8 and 0.9 (mean 0.85); round 1: 0.9 and 1.0 (0.95); round 2: 0.9
-    rows = []
-    for rnd, bests in enumerate([(0.8, 0.9), (0.9, 1.0), (0.9, 0.9)]):
-        for m, best in enumerate(bests):
-            for e, v in enumerate((0.5, best, 0.6)):
-                rows.append(
-                    {
-                        "run": "ours",
-                        "round": rnd,
-                        "member": 2 * rnd + m,
-                        "epoch": e + 1,
-                        "val_acc": v,
-                    }
-                )
-    lo, hi = round_interval(pd.DataFrame(rows), "ours")
-    means = np.array([0.85, 0.95, 0.9])
-    half = stats.t.ppf(0.975, 2) * means.std(ddof=1) / np.sqrt(3)
-    assert (lo, hi) == pytest.approx((0.9 - half, 0.9 + half))
-    one = pd.DataFrame(rows)
-    assert round_interval(one[one["round"] == 0], "ours") is None  # one round: no interval

@@ -1,4 +1,5 @@
-"""The report stage over a small MLflow store made here: what it reads and how it fails."""
+"""The report stage over a small MLflow store made here: its structure, its numbers against the
+store's, and how it fails."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ import mlflow
 import pytest
 from test_paper_protocol import write_protocol_results
 
-from tactilegcn.report.build import build_report
+from tactilegcn.report import inputs as report_inputs
+from tactilegcn.report.build import BODY_END, build_report
+from tactilegcn.report.provenance import Provenance
+from tactilegcn.report.sections import BEYOND, REPRODUCTION
 from tactilegcn.tracking.summaries import MissingRunError, write_json, write_sweep_summary
 
 ACC = {1: 0.81, 2: 0.83, 5: 0.86}  # made-up accuracies for the store
@@ -38,8 +42,8 @@ def log_configuration(client, exp, parent, depth, k, acc, folds_dir):
         "val/members": 5,
     }.items():
         client.log_metric(run.info.run_id, key, value)
-    rows = ["round,fold,val_acc_best,val_acc_final"] + [
-        f"0,{f},{a + 0.02:.6f},{a:.6f}" for f, a in enumerate(fold_accuracies(depth, k, acc))
+    rows = ["round,fold,val_acc_best,val_acc_final,n_train,n_val"] + [
+        f"0,{f},{a + 0.02:.6f},{a:.6f},80,20" for f, a in enumerate(fold_accuracies(depth, k, acc))
     ]
     folds = folds_dir / f"folds-{run.info.run_id}" / "folds.csv"
     folds.parent.mkdir(parents=True)
@@ -95,7 +99,13 @@ def log_generalization(client, exp, role, tmp_path, acc):
         (("palm_down", 316), ("palm_side", 322), ("palm_45", 511), ("all", 1149))
     ):
         a = acc + 0.01 * i
-        ensemble = {"acc": a + 0.01, "ci95": {"acc": [a - 0.05, a + 0.05]}}
+        ensemble = {
+            "acc": a + 0.01,
+            "precision": a,
+            "recall": a,
+            "f1": a,
+            "ci95": {"acc": [a - 0.05, a + 0.05]},
+        }
         test[group] = {
             "n": n,
             "confusion": [[100.0, 50.0], [60.0, n - 210.0]],
@@ -117,6 +127,7 @@ def log_generalization(client, exp, role, tmp_path, acc):
         "depth": 5,
         "k": 0 if role == "reproduction" else 1,
         "scaling": "zscore" if role == "reproduction" else "per_session",
+        "augment": "none",
         "test": test,
     }
     if role == "champion":
@@ -193,105 +204,111 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     params["data"]["raw_dir"] = str(raw_dir)
     params["tracking"]["uri"] = uri
     params["pipeline"].update(results_dir=str(results), report_dir=str(tmp_path / "reports"))
+    clean = Provenance("c" * 40, False, "c" * 40, False)
+    monkeypatch.setattr(report_inputs, "provenance", lambda: clean)
     return params, client, ids, tmp_path / "reports"
 
 
+def section_titles(readme):
+    return [line[4:] for line in readme.splitlines() if line.startswith("### ")]
+
+
 @pytest.mark.slow
-def test_report_renders_from_mlflow(store):
+def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(store):
     params, _, _, out = store
-    headline = build_report(params)
+    metrics = build_report(params)
+    readme = (out / "README.md").read_text()
+    parts = [line for line in readme.splitlines() if line.startswith(("# ", "## "))]
+    assert parts == [
+        "# TactileGCN: a reproduction, checked",
+        "## Summary",
+        "## Reproduction",
+        "## Beyond the paper",
+        BODY_END,
+    ]
+    body = readme.split(BODY_END)[0]
+    titles = [m.TITLE for m in (*REPRODUCTION, *BEYOND)]
+    assert section_titles(body) == titles  # every section, in the order of the lists
+    assert body.count("\n") <= 250
+    # the claims table is the summary's first table, one row per claim
+    summary = body.split("## Reproduction")[0]
+    table = [line for line in summary.splitlines() if line.startswith("|")]
+    assert table[0].startswith("| the paper's claim | paper | ours | measured with | verdict |")
+    assert len(table) - 2 == len(metrics["claims"]) >= 5
+    for claim in metrics["claims"]:
+        assert f"| {claim['claim']} | {claim['paper']} | {claim['ours']} |" in summary
+    # wording: no "tie", no test-set target, no warning on a clean tree
+    assert " tie" not in readme and "Target (" not in readme and "Warning" not in readme
+    assert f"- code: commit `{'c' * 40}`" in readme
     for rel in (
         "README.md",
         "metrics.json",
+        "headline.json",
         "tables/dataset.md",
-        "tables/dataset.csv",
-        "tables/taxel_coordinates.csv",
         "tables/depth_sweep.md",
         "tables/connectivity_sweep.csv",
         "tables/generalization.md",
         "figures/tactile_graph_3d.png",
         "figures/sample_graphs_stable.png",
-        "figures/sample_graphs_slip.png",
         "figures/accuracy_vs_depth.png",
         "figures/accuracy_vs_k.png",
+        "tables/paper_protocol.md",
+        "figures/paper_protocol_curves.png",
+        "figures/test_epoch_selection.png",
     ):
         assert (out / rel).stat().st_size > 0, rel
-    assert headline["dataset_matches_paper"] is True and headline["profile"] == "ci"
-    # read back from the store: depth 5 at k = 0 was logged with final 0.86, best 0.88
-    assert headline["depth5_k0"]["val_acc_final"] == pytest.approx(0.86)
-    assert headline["depth5_k0"]["val_acc_best_epoch"] == pytest.approx(0.88)
-    assert headline["depth5_k0"]["paper"] == 0.927
-    assert headline["test_accuracy"]["palm_45"] == {"paper": 0.774, "ours": pytest.approx(0.72)}
-    readme = (out / "README.md").read_text()
-    assert "profile: **ci**" in readme and "Warning:** profile `ci`" in readme
-    assert "| 5 | 32 | 0.927 | 0.880 | 0.010 | 0.860 | 0.010 | 0 | 5 |" in readme
-    assert "| 2 | 8 | 0.862 | 0.850 | 0.010 | 0.830 | 0.010 | 1 | 5 |" in readme
-    assert "Identical to the paper's table." in readme
-    # the sweeps' verdicts, each with its test, n and p (expected: scipy on the made-up folds)
-    from scipy import stats as st
-
-    anova = st.f_oneway(*(fold_accuracies(d, 0, ACC[d]) for d in ACC))
-    assert f"(n = 5 per depth): F = {anova.statistic:.2f}" in readme
-    best = headline["best_depth_by_final"]
-    assert best["p"] == pytest.approx(anova.pvalue, rel=1e-3) and best["n_per_depth"] == 5
-    assert best["optimum"] == 5 and best["depths_within_noise_of_best"] == [5]
-    assert readme.count("`_std`: SD over n = 5 fold-models (1 round(s) × 5 folds).") == 2
-    t = st.ttest_rel(fold_accuracies(5, 1, 0.76), fold_accuracies(5, 0, 0.86))
-    assert "k = 1 is higher on 0 of 5 folds (0 ties)" in readme
-    assert (
-        "k = 0 (hand-made) beats k = 1 by 0.100 (paired t-test over the same folds, n = 5, "
-        f"p = {t.pvalue:.1e})." in readme
-    )
-    assert "≈ 2.3–3.0 h per configuration" in readme and "about 4 h" not in readme
-    assert "per-grasp inputs: 1 of 2" in readme  # lr 0.01 + Glorot in the made-up search
-    assert "so the paper likely selects the epoch on the test set" in readme
-    assert json.loads((out / "metrics.json").read_text()) == headline
-    assert headline["collapsed"] == {"sweep_depth": 1, "sweep_connectivity": 0}
-    # the frozen stages' sections, from their committed summaries
-    assert "## How the training recipe was chosen" in readme
-    assert headline["recipe"]["profile_matches_winner"] is True
-    assert "The profile of this report uses exactly that recipe." in readme
-    assert (
-        "| 2 | per_grasp lr=0.01 b64 cosine wu=2 wd=0.0005 glorot | 0.860 | 0.500 | 0.680 | 5/10 "
-        "| 40.000 | no: collapsed |" in readme
-    )
-    assert "| train.lr | 0.01 | 2 | 1 | 5/10 |" in readme  # the factor table counts it
-    assert "lr 0.01: 1 of 2 runs with collapsed fold-models (5 of 10 fold-models)" in readme
-    assert "## The authors' protocol (partial)" in readme
-    assert "| 0.01 | 1 | none | 3 | 1 x 5 | 0.927 | 0.503 | 0.503 | 5/5 | 10.000 |" in readme
-    assert (out / "figures" / "authors_protocol.png").stat().st_size > 0
-    assert (out / "tables" / "recipe_search.md").stat().st_size > 0
-    assert "## Where we differ from the paper, and why" in readme
-    assert "## The paper's protocol, run in full (depth 5, k = 0)" in readme
-    assert "### How much of the paper's test accuracy is test-epoch selection" in readme
-    # made for other generalization models than this store's: labelled stale
-    assert "**Stale**: made for the champion run `champion-run`" in readme
-    assert (out / "tables" / "paper_protocol.md").stat().st_size > 0
-    assert (out / "figures" / "test_epoch_selection.png").stat().st_size > 0
-    # the champion's section: its selection by session CV and its test beside the reproduction
-    assert "chosen by **session** validation: the best mean session CV" in readme
-    assert "| per_session | none | 1 | 12 | 0.710 | 0.700 | 0.700 | 0.700 | 0 |" in readme
-    assert "**Champion: per_session, k = 1, 12 epochs**, 2 seeds" in readme
-    assert "| palm_45 | 511 | 0.780 [0.720, 0.820] | 0.770 ± 0.010 | 0.760 0.780 |" in readme
-    assert "all grasps 0.790 (not reached); below on palm_down (0.760)" in readme
+    assert json.loads((out / "metrics.json").read_text()) == metrics
 
 
 @pytest.mark.slow
-def test_report_says_when_frozen_stages_never_ran_or_the_recipe_differs(store):
-    import shutil
+def test_report_numbers_come_from_the_store_and_the_right_tests(store):
+    from scipy import stats as st
 
     params, _, _, out = store
-    results = params["pipeline"]["results_dir"]
-    shutil.rmtree(f"{results}/authors_protocol")
-    shutil.rmtree(f"{results}/paper_protocol")
-    params = copy.deepcopy(params)
-    params["train"]["lr"] = 0.001
-    headline = build_report(params)
+    metrics = build_report(params)
     readme = (out / "README.md").read_text()
-    assert "`dvc unfreeze authors_protocol && dvc repro authors_protocol`" in readme
-    assert "`dvc unfreeze paper_protocol && dvc repro paper_protocol`" in readme
-    assert headline["recipe"]["profile_matches_winner"] is False
-    assert "train.lr: profile 0.001, search winner 0.003" in readme
+    claims = {c["claim"]: c for c in metrics["claims"]}
+    # depth: Friedman over the made-up fold-models (5 per depth, shared), scipy's value
+    folds = [fold_accuracies(d, 0, ACC[d]) for d in (1, 2, 5)]
+    friedman = st.friedmanchisquare(*folds)
+    depth = claims["a depth optimum at 5 (8-8-16-16-32); shallower and deeper worse"]
+    assert depth["test"].startswith(f"Friedman p = {friedman.pvalue:.2g}")
+    assert f"Friedman chi2 = {friedman.statistic:.1f} (df 2, n = 5 fold-models" in readme
+    assert depth["ours"].startswith("0.860 at 5 (final epoch)")
+    assert metrics["depth_friedman_p_laptop"] == pytest.approx(friedman.pvalue)
+    # k = 1 against k = 0: the corrected resampled t (n_val / n_train = 20 / 80), by hand
+    import numpy as np
+
+    # as the folds.csv holds them: 6 decimals
+    d = np.round(fold_accuracies(5, 1, 0.76), 6) - np.round(fold_accuracies(5, 0, 0.86), 6)
+    t = d.mean() / np.sqrt(d.var(ddof=1) * (1 / 5 + 0.25))
+    p = 2 * st.t.sf(abs(t), 4)
+    assert metrics["k1_minus_k0_p_laptop"] == pytest.approx(p)
+    assert metrics["k1_minus_k0_laptop"] == pytest.approx(-0.1)
+    # the test table: the generalization results' ensemble numbers, the paper's beside them
+    test = claims["test accuracy on new objects, palm down / 45 / side"]
+    assert test["paper"] == "0.741 / 0.774 / 0.751"
+    assert test["ours"].startswith("0.710 / 0.730 / 0.720")  # acc + 0.01 i + 0.01 per group
+    assert "| palm_45 | 511 | 0.774 | 0.730 [0.670, 0.770] |" in readme
+    # the full protocol's headline: the interval over the made-up rounds
+    head = claims["92.7 % validation accuracy at depth 5, k = 0"]
+    assert head["ours"].startswith("0.950")
+    assert metrics["headline_best_epoch"] == pytest.approx(0.95)
+    # sections that need the baselines stage say so
+    assert readme.count("*Pending:* the baselines stage has not run") == 2
+    assert "Not run" not in readme
+
+
+@pytest.mark.slow
+def test_a_report_from_a_dirty_tree_says_so(store, monkeypatch):
+    params, _, _, out = store
+    dirty = Provenance("d" * 40, True, "e" * 40, True)
+    monkeypatch.setattr(report_inputs, "provenance", lambda: dirty)
+    metrics = build_report(params)
+    readme = (out / "README.md").read_text()
+    assert "> **Warning: this report is no record of a commit:** the code had uncommitted" in readme
+    assert f"`results/` had uncommitted changes (on top of `{'e' * 40}`)" in readme
+    assert metrics["clean"] is False and metrics["code_commit"] == "d" * 40
 
 
 def test_report_fails_clearly_when_a_run_is_missing(store):
@@ -315,49 +332,3 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     with pytest.raises(MissingRunError, match=r"run `dvc repro generalization`"):
         build_report(params)
     assert not out.exists()
-
-
-@pytest.mark.slow
-def test_report_draws_learning_curves_and_test_diagnostics_when_their_files_exist(store):
-    import pandas as pd
-
-    params, client, ids, out = store
-    build_report(params)
-    assert not (out / "figures" / "learning_curves.png").exists()  # no fold_curves.csv logged
-    assert "test_roc.png" not in (out / "README.md").read_text()
-    art = out.parent / "curves_art"
-    art.mkdir()
-    pd.DataFrame(
-        [
-            {"member": m, "round": 0, "fold": m, "epoch": e, "val_acc": 0.8, "train_loss": 1.0 / e}
-            for m in range(2)
-            for e in (1, 2, 3)
-        ]
-    ).to_csv(art / "fold_curves.csv", index=False)
-    client.log_artifacts(ids["connectivity"][0], str(art))  # depth 5, k = 0
-    results = out.parent / "results"
-    rows = [
-        {
-            "grasp": i,
-            "orientation": o,
-            "object": "o",
-            "slipped": i % 2,
-            "p_slip": 0.3 + 0.4 * (i % 2),
-            "pred": i % 2,
-        }
-        for o in ("palm_down", "palm_45")
-        for i in range(4)
-    ]
-    pd.DataFrame(rows).to_csv(results / "generalization" / "test_predictions.csv", index=False)
-    pd.DataFrame(
-        [
-            {"n": n, "draw": d, "orientation": "palm_45", "acc": 0.7 + 0.01 * d}
-            for n in (5, "all")
-            for d in range(2)
-        ]
-    ).to_csv(results / "generalization" / "calibration_size.csv", index=False)
-    build_report(params)
-    readme = (out / "README.md").read_text()
-    for name in ("learning_curves", "test_roc", "test_reliability", "calibration_size"):
-        assert (out / "figures" / f"{name}.png").stat().st_size > 0, name
-        assert f"(figures/{name}.png)" in readme

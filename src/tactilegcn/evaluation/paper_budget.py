@@ -49,11 +49,28 @@ BUDGET_DIR = "paper_budget"  # results/<this>/<point>/ and its summary files
 HEADLINE = ("depth5-k0", "paper_protocol/ours")  # the point the paper_protocol stage ran
 MACHINE = "machine.json"  # beside a point's trials: where it trained
 POINT_COLUMNS = (
-    "point", "figure", "depth", "k", "width", "status", "acc_best_epoch",
-    "acc_best_epoch_lo", "acc_best_epoch_hi", "acc_final", "acc_final_lo", "acc_final_hi",
-    "best_epoch_mean", "collapsed", "members", "rounds", "folds", "epochs", "wall_s", "device",
+    "point",
+    "figure",
+    "depth",
+    "k",
+    "width",
+    "status",
+    "acc_best_epoch",
+    "acc_best_epoch_lo",
+    "acc_best_epoch_hi",
+    "acc_final",
+    "acc_final_lo",
+    "acc_final_hi",
+    "best_epoch_mean",
+    "collapsed",
+    "members",
+    "rounds",
+    "folds",
+    "epochs",
+    "wall_s",
+    "device",
     "run_id",
-)  # fmt: skip
+)
 
 
 def point_name(depth: int, k: int) -> str:
@@ -87,10 +104,14 @@ def point_dir(results_dir: str | Path, point: str) -> Path:
 def train_command(point: Mapping[str, Any], results_dir: str | Path) -> list[str]:
     """The multirun that trains one point (what the stage runs for a point not yet done)."""
     return [
-        sys.executable, "train.py", "-m", "+experiment=paper_budget",
-        f"model.depth={point['depth']}", f"graph.k={point['k']}",
+        sys.executable,
+        "train.py",
+        "-m",
+        "+experiment=paper_budget",
+        f"model.depth={point['depth']}",
+        f"graph.k={point['k']}",
         f"sweep.summary={point_dir(results_dir, point['point']).as_posix()}",
-    ]  # fmt: skip
+    ]
 
 
 def machine_record() -> dict[str, Any]:
@@ -222,10 +243,15 @@ def summarise(params: Mapping[str, Any]) -> dict[str, Any]:
         tables.append(folds)
         log.info(
             "%s: best epoch %.4f [%.4f, %.4f], final %.4f, %d collapsed, %.0f s on %s",
-            point["point"], row["acc_best_epoch"], row["acc_best_epoch_lo"],
-            row["acc_best_epoch_hi"], row["acc_final"], row["collapsed"], row["wall_s"],
+            point["point"],
+            row["acc_best_epoch"],
+            row["acc_best_epoch_lo"],
+            row["acc_best_epoch_hi"],
+            row["acc_final"],
+            row["collapsed"],
+            row["wall_s"],
             row["device"],
-        )  # fmt: skip
+        )
     root = Path(results) / BUDGET_DIR
     frame = pd.DataFrame(rows).reindex(columns=list(POINT_COLUMNS))
     for column in ("collapsed", "members", "rounds", "folds", "epochs"):  # pending rows: empty

@@ -125,9 +125,11 @@ FOLDS_ARTIFACT = "folds.csv"  # one row per fold-model: round, fold, val_acc_bes
 def fold_accuracies(client: Any, run_id: str) -> dict[str, list[float]]:
     """A configuration run's per-fold-model validation accuracies, in (round, fold) order.
 
-    ``fold_final`` and ``fold_best`` (final and best epoch) and ``fold_round`` (each fold-model's
-    round), from the run's ``folds.csv`` artifact; empty when the run has none (then the report
-    can only give the spread of the round means).
+    ``fold_final`` and ``fold_best`` (final and best epoch), ``fold_round`` (each fold-model's
+    round) and ``test_share`` (the mean n_validation / n_training of its fold-models, what the
+    overlap correction of :func:`tactilegcn.evaluation.repeated.corrected_t` needs), from the
+    run's ``folds.csv`` artifact; empty when the run has none (then the report can only give
+    the spread of the round means).
     """
     if FOLDS_ARTIFACT not in {a.path for a in client.list_artifacts(run_id)}:
         return {}
@@ -135,10 +137,12 @@ def fold_accuracies(client: Any, run_id: str) -> dict[str, list[float]]:
         path = Path(client.download_artifacts(run_id, FOLDS_ARTIFACT, tmp))
         with path.open(newline="") as fh:
             rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["round"]), int(r["fold"])))
+    shares = [float(r["n_val"]) / float(r["n_train"]) for r in rows if r.get("n_train")]
     return {
         "fold_round": [int(r["round"]) for r in rows],
         "fold_best": [float(r["val_acc_best"]) for r in rows],
         "fold_final": [float(r["val_acc_final"]) for r in rows],
+        "test_share": sum(shares) / len(shares) if shares else None,
     }
 
 

@@ -143,8 +143,8 @@ def plot_baselines(
             _dots(ax_or, y + (i - 1) * 0.22, t[:, 0], t[:, 1], t[:, 2], color, marker, g)
         titles = (
             "Cross-validation: mean ± SD over folds",
-            "Test, all grasps: 95 % bootstrap CI",
-            "Test per orientation: 95 % bootstrap CI",
+            "Test, all grasps: 95 % CI (bootstrap over objects)",
+            "Test per orientation: 95 % CI (bootstrap over objects)",
         )
         for ax, title in zip(axes, titles, strict=True):
             ax.axvline(CHANCE, color="0.3", ls="--", lw=1.0, label="chance (0.5)")
@@ -157,7 +157,9 @@ def plot_baselines(
             ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False, ncol=1)
         ax_cv.set_yticks(y, names)
         ax_cv.set_ylim(len(rows) - 0.5, -0.5)  # first method on top
-        fig.suptitle("Baselines: cross-validation vs the test objects (10 new objects per set)")
+        fig.suptitle(
+            "Baselines: cross-validation vs the test (10 new objects, each in all three test files)"
+        )
         save_png(fig, path)
     return names
 

@@ -1,4 +1,4 @@
-"""The report's per-epoch plots: the authors'-protocol runs and the sweeps' learning curves.
+"""The report's per-epoch plots: learning curves of a few configurations, fold by fold.
 
 Every function renders one PNG (:mod:`tactilegcn.report.figures_common`) and returns the labels
 of the series it plotted, in legend order, so callers and tests can check what was drawn.
@@ -13,93 +13,26 @@ from typing import Any
 import numpy as np
 
 from tactilegcn.report.figures_common import FONT, as_records, pyplot, save_png
-from tactilegcn.report.figures_results import PAPER_LABEL
-
-NOT_RUN_LABEL = "not run"
 
 
-def plot_training_curves(
-    curves: Any,
-    labels: Mapping[str, str],
+def plot_learning_curves(
+    curves: Mapping[str, Any],
     path: str | os.PathLike,
-    title: str,
     reference: float | None = None,
-    reference_label: str = PAPER_LABEL,
-    protocol_epochs: int | None = None,
+    reference_label: str = "paper (IJCNN 2019)",
 ) -> list[str]:
-    """Mean validation accuracy per epoch of several runs, one line each.
-
-    Args:
-        curves: mappings (or a DataFrame) with keys ``run_id``, ``epoch`` and ``val_acc``.
-        labels: run id -> legend label; runs not named here are left out.
-        path: the PNG to write.
-        title: the figure's title.
-        reference: a horizontal line (e.g. the paper's number) to draw, or None.
-        protocol_epochs: the epochs the protocol asks for; when the runs stopped earlier, the
-            x axis still reaches it and the epochs not run are shaded and labelled
-            :data:`NOT_RUN_LABEL`.
-
-    Returns:
-        The legend labels, in drawing order (:data:`NOT_RUN_LABEL` last when shaded).
-
-    Raises:
-        ValueError: no curve of a named run.
-    """
-    what = "plot_training_curves"
-    records = as_records(curves, ("run_id", "epoch", "val_acc"), what)
-    plt = pyplot()
-    drawn = []
-    with plt.rc_context(FONT):
-        fig, ax = plt.subplots(figsize=(9.0, 4.2))
-        last = 0
-        for run_id, label in labels.items():
-            pts = sorted(
-                (int(r["epoch"]), float(r["val_acc"])) for r in records if r["run_id"] == run_id
-            )
-            if not pts:
-                raise ValueError(f"{what}: no curve for run {run_id}")
-            ax.plot(*zip(*pts, strict=True), lw=1.4, label=label)
-            last = max(last, pts[-1][0])
-            drawn.append(label)
-        if reference is not None:
-            ax.axhline(reference, color="0.25", linestyle="--", lw=1.0, label=reference_label)
-            drawn.append(reference_label)
-        if protocol_epochs is not None and protocol_epochs > last:
-            ax.axvspan(last, protocol_epochs, color="0.88", zorder=0, label=NOT_RUN_LABEL)
-            ax.axvline(last, color="0.4", lw=1.0, zorder=1)
-            ax.text(
-                (last + protocol_epochs) / 2,
-                0.5,
-                f"not run: stopped at epoch {last}\nof the protocol's {protocol_epochs}",
-                transform=ax.get_xaxis_transform(),
-                ha="center",
-                va="center",
-                color="0.3",
-            )
-            ax.set_xlim(0, protocol_epochs)
-            ax.set_xticks(np.linspace(0, protocol_epochs, 5))
-            drawn.append(NOT_RUN_LABEL)
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("validation accuracy (mean over folds)")
-        ax.set_title(title)
-        ax.grid(alpha=0.3)
-        # Outside the axes: inside it would cover some curve wherever it lies.
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-        save_png(fig, path)
-    return drawn
-
-
-def plot_learning_curves(curves: Mapping[str, Any], path: str | os.PathLike) -> list[str]:
     """Validation accuracy and training loss per epoch of a few configurations, fold by fold.
 
     A thin line per fold-model and a thick line for their mean, one colour per configuration;
-    left validation accuracy, right training loss.
+    left validation accuracy, right training loss on a log axis (a loss that falls from 0.7 to
+    0.01 is flat on a linear one).
 
     Args:
         curves: label -> rows (mappings or a DataFrame) with keys ``member``, ``epoch``,
             ``val_acc`` and ``train_loss``, one row per fold-model and epoch (a configuration
             run's ``fold_curves.csv``), in the legend order wanted.
         path: the PNG to write.
+        reference: a validation accuracy to mark (the paper's number), or None.
 
     Returns:
         The legend labels: each configuration's label with its number of fold-models.
@@ -132,17 +65,24 @@ def plot_learning_curves(curves: Mapping[str, Any], path: str | os.PathLike) -> 
                 ax.plot(epochs, values, color=color, lw=0.6, alpha=0.3)
                 ax.plot(epochs, np.nanmean(values, axis=1), color=color, lw=2.0, label=label)
             labels.append(label)
-        ax_acc.set_ylabel("validation accuracy")
+        if reference is not None:
+            ax_acc.axhline(reference, color="0.2", linestyle="--", lw=1.0, label=reference_label)
+            labels.append(reference_label)
+        ax_acc.set_ylabel("validation accuracy [fraction]")
         ax_acc.set_title("Validation accuracy per epoch")
-        ax_loss.set_ylabel("training loss (NLL)")
+        ax_loss.set_yscale("log")
+        ax_loss.set_ylabel("training loss [NLL, log scale]")
         ax_loss.set_title("Training loss per epoch")
         for ax in (ax_acc, ax_loss):
             ax.set_xlabel("epoch")
             ax.grid(alpha=0.3)
-        ax_loss.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+        handles = ax_loss.get_legend_handles_labels()[0] + (
+            ax_acc.get_legend_handles_labels()[0][-1:] if reference is not None else []
+        )
+        ax_loss.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         fig.suptitle("Learning curves: thin lines one fold-model each, thick lines their mean")
         save_png(fig, path)
     return labels
 
 
-__all__ = ["NOT_RUN_LABEL", "plot_learning_curves", "plot_training_curves"]
+__all__ = ["plot_learning_curves"]

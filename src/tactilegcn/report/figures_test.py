@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,12 @@ CHAMPION = "gcn (champion ensemble)"
 GENERALIZATION_COLUMNS = ("grasp", "orientation", "object", "slipped", "p_slip", "pred")
 BASELINE_COLUMNS = ("grasp", "orientation", "object", "slipped")
 BINS = 10
-REPRODUCTION = "reproduction GCN (paper's recipe)"
+REPRODUCTION = "reproduction GCN (z-score, k = 0)"
+#: the models the figures draw, at most six (one colour each): the champion, the reproduction
+#: GCN, the baselines' GCN, and one model of each other kind (linear, trees, image CNN)
+ROC_MODELS = (CHAMPION, REPRODUCTION, "gcn", "logreg", "hist_gb", "tactile_cnn")
+#: the reliability diagram's, with a 95 % interval per bin (more would hide one another)
+RELIABILITY_MODELS = (CHAMPION, REPRODUCTION, "logreg")
 
 
 def _read(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
@@ -140,8 +145,10 @@ def _styles(models: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _panels(frames: Mapping[str, pd.DataFrame], what: str) -> tuple[list[str], list[str]]:
-    models = [m for m, f in frames.items() if _has_p(f)]
+def _panels(
+    frames: Mapping[str, pd.DataFrame], what: str, shown: Sequence[str] | None = None
+) -> tuple[list[str], list[str]]:
+    models = [m for m, f in frames.items() if _has_p(f) and (shown is None or m in shown)]
     if not models:
         raise ValueError(f"{what}: no model with probabilities")
     present = set().union(*(set(frames[m]["orientation"]) for m in models))
@@ -149,14 +156,15 @@ def _panels(frames: Mapping[str, pd.DataFrame], what: str) -> tuple[list[str], l
 
 
 def plot_test_roc(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike) -> list[str]:
-    """ROC curve per test file (one panel per orientation), one curve per model with its AUC.
+    """ROC curve per test file (one panel per orientation), one curve per model of
+    :data:`ROC_MODELS` with its AUC.
 
     Models without probabilities are left out. Returns the legend labels, panel by panel, as
     ``"<orientation>: <model> (AUC 0.xxx)"``.
     """
     from sklearn.metrics import roc_curve  # lazy: sklearn only when test files exist
 
-    models, orientations = _panels(frames, "plot_test_roc")
+    models, orientations = _panels(frames, "plot_test_roc", ROC_MODELS)
     scores, style, plt = scores_by_orientation(frames), _styles(models), pyplot()
     labels = []
     with plt.rc_context(FONT):
@@ -187,8 +195,21 @@ def plot_test_roc(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike) -
     return labels
 
 
+def wilson_interval(successes: Any, n: Any, z: float = 1.959964) -> tuple[np.ndarray, np.ndarray]:
+    """The Wilson score 95 % interval of a binomial rate (arrays of successes and trials)."""
+    k, n = np.asarray(successes, dtype=np.float64), np.asarray(n, dtype=np.float64)
+    rate = k / n
+    centre = (rate + z**2 / (2 * n)) / (1 + z**2 / n)
+    half = z * np.sqrt(rate * (1 - rate) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
+    # the interval holds the rate and lies in [0, 1]; rounding must not put an end past either
+    return np.clip(np.minimum(centre - half, rate), 0, 1), np.clip(
+        np.maximum(centre + half, rate), 0, 1
+    )
+
+
 def reliability_bins(slipped: Any, p_slip: Any, bins: int = BINS) -> pd.DataFrame:
-    """Per non-empty bin of equal width: mean predicted probability, observed slip rate, count."""
+    """Per non-empty bin of equal width: mean predicted probability, observed slip rate, count
+    and the rate's Wilson 95 % interval (``lo``, ``hi``)."""
     p = np.asarray(p_slip, dtype=np.float64)
     frame = pd.DataFrame(
         {
@@ -197,14 +218,19 @@ def reliability_bins(slipped: Any, p_slip: Any, bins: int = BINS) -> pd.DataFram
             "y": np.asarray(slipped, dtype=np.float64),
         }
     )
-    return frame.groupby("bin").agg(mean_p=("p", "mean"), rate=("y", "mean"), n=("y", "size"))
+    out = frame.groupby("bin").agg(
+        mean_p=("p", "mean"), rate=("y", "mean"), n=("y", "size"), slips=("y", "sum")
+    )
+    out["lo"], out["hi"] = wilson_interval(out["slips"], out["n"])
+    return out.drop(columns="slips")
 
 
 def plot_reliability(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike) -> list[str]:
-    """Reliability diagram per orientation (10 bins, ECE in the legend) over the histogram of
-    the predicted slip probabilities. Returns the legend labels, panel by panel, as
-    ``"<orientation>: <model> (ECE 0.xxx)"``."""
-    models, orientations = _panels(frames, "plot_reliability")
+    """Reliability diagram per orientation (10 bins; per bin the observed slip rate with its
+    Wilson 95 % interval, marker area by the bin's grasps; ECE in the legend) over the histogram
+    of the predicted slip probabilities, for :data:`RELIABILITY_MODELS`. Returns the legend
+    labels, panel by panel, as ``"<orientation>: <model> (ECE 0.xxx)"``."""
+    models, orientations = _panels(frames, "plot_reliability", RELIABILITY_MODELS)
     scores, style, plt = scores_by_orientation(frames), _styles(models), pyplot()
     edges = np.linspace(0.0, 1.0, BINS + 1)
     labels = []
@@ -227,8 +253,22 @@ def plot_reliability(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike
                     continue
                 b = reliability_bins(f["slipped"], f["p_slip"])
                 label = f"{m} (ECE {scores[m][o]['ece']:.3f})"
-                top.plot(
-                    b["mean_p"], b["rate"], marker="o", markersize=3.5, label=label, **style[m]
+                top.errorbar(
+                    b["mean_p"],
+                    b["rate"],
+                    yerr=[(b["rate"] - b["lo"]).clip(0), (b["hi"] - b["rate"]).clip(0)],
+                    capsize=2,
+                    elinewidth=0.8,
+                    label=label,
+                    **style[m],
+                )
+                top.scatter(
+                    b["mean_p"],
+                    b["rate"],
+                    s=4 + 0.6 * b["n"],
+                    color=style[m]["color"],
+                    alpha=0.6,
+                    zorder=style[m]["zorder"],
                 )
                 hist.hist(
                     f["p_slip"],
@@ -239,7 +279,7 @@ def plot_reliability(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike
                 )
                 labels.append(f"{o}: {label}")
             top.set(xlim=(0, 1), ylim=(0, 1), title=f"{o} test set")
-            top.set_ylabel("observed slip rate in the bin")
+            top.set_ylabel("observed slip rate in the bin (95 % Wilson interval)")
             top.grid(alpha=0.3)
             hist.set_xlabel("predicted slip probability (10 bins)")
             hist.set_ylabel("grasps")
@@ -249,7 +289,10 @@ def plot_reliability(frames: Mapping[str, pd.DataFrame], path: str | os.PathLike
             hist.legend(
                 handles, texts, loc="upper center", bbox_to_anchor=(0.5, -0.32), frameon=False
             )
-        fig.suptitle("Reliability on the test objects: calibration (top), predictions (bottom)")
+        fig.suptitle(
+            "Reliability on the test objects: calibration (top; marker area: grasps in the bin), "
+            "predictions (bottom)"
+        )
         save_png(fig, path)
     return labels
 

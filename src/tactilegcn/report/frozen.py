@@ -1,7 +1,8 @@
-"""The frozen stages' results as the report reads them: the recipe search, the authors' protocol.
+"""The frozen stages' results as the report reads them: the recipe search, the authors' protocol
+(partial, 128 epochs), the paper's protocol in full, and the paper's figures at its budget.
 
-Both stages are long measurements that ``dvc repro`` never reruns (``frozen: true``). When they
-ran, their sweeps wrote summaries from their MLflow runs (:mod:`tactilegcn.tracking.trials`) into
+These stages are long measurements that ``dvc repro`` never reruns (``frozen: true``). When they
+ran, they wrote summaries from their MLflow runs (:mod:`tactilegcn.tracking.trials`) into
 ``results/``, which is committed; those files are the record the report renders, so it renders
 the same on a fresh clone whose MLflow store never saw the runs.
 """
@@ -13,12 +14,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from tactilegcn.tracking.summaries import MissingRunError, read_json
 from tactilegcn.tracking.trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 
 SEARCH_STAGES = ("a", "a23", "b", "b23", "b1", "b1_23")  # results/recipe_search/<stage>
 SEARCH_DIR = "recipe_search"
 AUTHORS_DIR = "authors_protocol"
+PROTOCOL_DIR = "paper_protocol"
+BUDGET_DIR = "paper_budget"
 
 
 @dataclass
@@ -67,8 +72,6 @@ def load_search(results_dir: str | Path) -> SearchResults | None:
 
 def load_authors(results_dir: str | Path) -> AuthorsResults | None:
     """The authors'-protocol stage's committed summary, or None when it never ran."""
-    import pandas as pd  # lazy: pandas only for tables
-
     root = Path(results_dir) / AUTHORS_DIR
     if not (root / "trials.csv").is_file():
         return None
@@ -94,3 +97,55 @@ def recipe_mismatches(train: Mapping[str, Any], best: Mapping[str, Any]) -> list
         if not same:
             out.append(f"train.{key}: profile {ours!r}, search winner {theirs!r}")
     return out
+
+
+@dataclass
+class ProtocolResults:
+    """The paper_protocol stage's summary (``metrics.json``), fold curves and per-epoch test
+    accuracies of the test-epoch diagnostic."""
+
+    meta: dict[str, Any]
+    curves: pd.DataFrame
+    test_epochs: pd.DataFrame
+
+
+def load_protocol(results_dir: str | Path) -> ProtocolResults | None:
+    """The paper_protocol stage's committed summary, or None when it never ran."""
+    root = Path(results_dir) / PROTOCOL_DIR
+    if not (root / "metrics.json").is_file():
+        return None
+    meta = read_json(root / "metrics.json", "paper_protocol")
+    found = {}
+    for name in ("fold_curves.csv.gz", "test_epochs.csv"):
+        if not (root / name).is_file():
+            raise MissingRunError(f"{root / name}: missing beside {root / 'metrics.json'}")
+        found[name] = pd.read_csv(root / name)
+    return ProtocolResults(meta, found["fold_curves.csv.gz"], found["test_epochs.csv"])
+
+
+@dataclass
+class BudgetResults:
+    """The paper_budget stage's summary: one row per published point (done or pending) and the
+    fold-models of the done ones (:mod:`tactilegcn.evaluation.paper_budget`)."""
+
+    points: pd.DataFrame
+    fold_models: pd.DataFrame
+
+    def done(self, figure: str) -> pd.DataFrame:
+        p = self.points
+        return p[(p["figure"] == figure) & (p["status"] == "done")]
+
+    def pending(self, figure: str) -> list[str]:
+        p = self.points
+        return list(p[(p["figure"] == figure) & (p["status"] == "pending")]["point"])
+
+
+def load_budget(results_dir: str | Path) -> BudgetResults | None:
+    """The paper_budget stage's committed summary, or None when it never ran."""
+    root = Path(results_dir) / BUDGET_DIR
+    if not (root / "points.csv").is_file():
+        return None
+    points = pd.read_csv(root / "points.csv")
+    path = root / "fold_models.csv"
+    folds = pd.read_csv(path) if path.is_file() and path.stat().st_size > 1 else pd.DataFrame()
+    return BudgetResults(points, folds)

@@ -1,0 +1,187 @@
+"""Section "Connectivity": the paper's second figure, at the laptop budget and the paper's.
+
+Two claims of the paper: accuracy falls as the k-NN graph gets denser, and no k-NN graph beats
+the hand-made one (k = 0, 0.927). The first is tested with Page's trend test over the k-NN
+graphs (k = 1 ... 23, the same fold-models at every k), the second by each k against k = 0
+with the overlap-corrected t-test, Holm-corrected over the twelve; Friedman is the omnibus test.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from tactilegcn.evaluation.stats import format_p
+from tactilegcn.evaluation.sweep_analysis import SweepAnalysis, analyse_sweep
+from tactilegcn.report import paper
+from tactilegcn.report.figures_results import plot_accuracy_vs_k
+from tactilegcn.report.inputs import ReportInputs
+from tactilegcn.report.section import Claim, Section, heading
+from tactilegcn.report.sweep_data import (
+    Sweep,
+    against_text,
+    analyse,
+    budget_sweep,
+    laptop_sweep,
+    omnibus_text,
+    paper_agreement,
+)
+from tactilegcn.report.tables import to_markdown, write_table
+
+TITLE = "Connectivity (depth 5)"
+REFERENCE = 0  # the hand-made graph
+
+
+def rises(xs: list[int], ys: list[float]) -> list[int]:
+    """The k where a curve goes up from the previous k (the paper's zig-zag)."""
+    return [x for x, a, b in zip(xs[1:], ys, ys[1:], strict=False) if b > a]
+
+
+def trend(sweep: Sweep) -> dict | None:
+    """Page's test for a fall along the k-NN graphs (k >= 1) of a complete, paired sweep."""
+    if sweep.table is None or sweep.pending or sweep.test_share is None:
+        return None
+    xs = list(sweep.points["x"])
+    knn = [i for i, x in enumerate(xs) if x >= 1]
+    if len(knn) < 3:
+        return None
+    res = analyse_sweep(
+        sweep.table[:, knn],
+        [xs[i] for i in knn],
+        "k",
+        xs[knn[0]],
+        sweep.test_share,
+        trend="decreasing",
+    )
+    return res.trend
+
+
+def k_table(laptop: Sweep, budget: Sweep | None) -> pd.DataFrame:
+    rows = []
+    for r in laptop.points.itertuples(index=False):
+        row = {
+            "k": r.x,
+            "paper": paper.CONNECTIVITY.get(r.x),
+            "laptop_best_epoch": r.acc_best_epoch,
+            "laptop_final": r.acc_final,
+            "laptop_final_sd": r.sd_final,
+            "laptop_collapsed": f"{r.collapsed}/{r.members}",
+        }
+        if budget is not None:
+            b = budget.points[budget.points["x"] == r.x]
+            if len(b):
+                b = b.iloc[0]
+                row.update(
+                    budget_best_epoch=b.acc_best_epoch,
+                    budget_best_ci95=f"{b.lo_best:.3f}–{b.hi_best:.3f}",
+                    budget_final=b.acc_final,
+                    budget_final_ci95=f"{b.lo_final:.3f}–{b.hi_final:.3f}",
+                    budget_collapsed=f"{b.collapsed}/{b.members}",
+                )
+            else:
+                row.update(budget_best_epoch=None, budget_final=None)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _sweep_lines(name: str, sweep: Sweep, a: SweepAnalysis, fall: dict | None, tol: float):
+    agree = paper_agreement(
+        list(sweep.points["x"]), sweep.points["acc_best_epoch"], paper.CONNECTIVITY, tol
+    )
+    text = [f"- **{name}** ({sweep.detail}; tests on the final epoch): {omnibus_text(a)}"]
+    if fall is not None:
+        text[0] += (
+            f"; Page's trend test for a fall over k = 1–23: L = {fall['L']:.0f}, "
+            f"{format_p(fall['p'])}"
+        )
+    text[0] += f"; {against_text(a)}."
+    text.append(
+        f"- **Against the paper's points** ({name.lower()}, best epoch): {len(agree['within'])} of "
+        f"{agree['n']} within ±{tol:g}; ours minus the paper at k ≥ 1: "
+        + ", ".join(f"{d:+.2f}" for k, d in agree["diffs"].items() if k >= 1)
+        + "."
+    )
+    return text
+
+
+def render(inp: ReportInputs) -> Section:
+    laptop = laptop_sweep(inp.points("sweep_connectivity"), "k", inp.train)
+    budget = budget_sweep(inp.budget, "k")
+    plot_accuracy_vs_k(laptop, budget, inp.figures / "accuracy_vs_k.png")
+    table = k_table(laptop, budget)
+    write_table(table, inp.tables / "connectivity_sweep")
+    lap, full = analyse(laptop, "k", REFERENCE), analyse(budget, "k", REFERENCE) if budget else None
+    lap_fall = trend(laptop)
+    full_fall = trend(budget) if budget is not None else None
+    ks = sorted(paper.CONNECTIVITY)
+    paper_rises = rises(ks, [paper.CONNECTIVITY[k] for k in ks])
+    lines = [
+        *heading(TITLE),
+        "The paper's best network on the hand-made graph (k = 0) and on k-nearest-neighbour "
+        "graphs (k = 1, 3, ..., 23; each electrode linked to its k nearest in the sensor's "
+        "X-Z plane; k = 23 links every pair). Same folds at every k.",
+        "",
+        "![accuracy vs k](figures/accuracy_vs_k.png)",
+        "",
+    ]
+    if lap is not None:
+        lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance)
+        lap_rises = rises(list(laptop.points["x"]), list(laptop.points["acc_best_epoch"]))
+        lines.append(
+            f"- **Shape.** The paper's curve rises again at k = {', '.join(map(str, paper_rises))} "
+            f"(a zig-zag); the laptop curve (best epoch) rises at "
+            f"{', '.join(map(str, lap_rises)) or 'no k'}."
+        )
+    if budget is None:
+        lines.append("- **Paper's budget:** not run (`results/paper_budget/` is missing).")
+    elif full is None:
+        done = list(budget.points["x"])
+        lines.append(
+            f"- **Paper's budget** ({budget.detail}): {len(done)} of "
+            f"{len(done) + len(budget.pending)} k done ({', '.join(map(str, done))}); *pending:* "
+            f"k = {', '.join(map(str, budget.pending))}. The verdicts below are the laptop "
+            "budget's until all are in."
+        )
+    else:
+        lines += _sweep_lines("Paper's budget", budget, full, full_fall, inp.settings.tolerance)
+    lines += ["- Per k: [tables/connectivity_sweep.md](tables/connectivity_sweep.md).", ""]
+    primary, which, fall = (
+        (full, budget, full_fall) if full is not None else (lap, laptop, lap_fall)
+    )
+    claims = []
+    if primary is not None:
+        knn = [x for x in primary.xs if x >= 1]
+        means = dict(zip(primary.xs, primary.means, strict=True))
+        claims.append(
+            Claim(
+                claim="accuracy falls as the k-NN graph gets denser",
+                paper=f"{paper.CONNECTIVITY[1]:.3f} at k = 1 to {paper.CONNECTIVITY[23]:.3f} at 23",
+                ours=f"{means[knn[0]]:.3f} to {means[knn[-1]]:.3f} (final epoch)",
+                protocol=which.label,
+                verdict="reproduced" if fall is not None and fall["p"] < 0.05 else "not reproduced",
+                test="Page's trend test over k = 1–23"
+                + (f", {format_p(fall['p'])}" if fall else ""),
+                section=TITLE,
+            )
+        )
+        k1 = next(c for c in primary.against if c.a == "k = 1")
+        claims.append(
+            Claim(
+                claim="no k-NN graph beats the hand-made one (k = 0)",
+                paper=f"{paper.CONNECTIVITY[0]:.3f} at k = 0, {paper.CONNECTIVITY[1]:.3f} at k = 1",
+                ours=f"k = 1 minus k = 0: {k1.diff:+.3f} [{k1.ci95[0]:+.3f}, {k1.ci95[1]:+.3f}]",
+                protocol=which.label,
+                verdict="reproduced: none higher (not significantly different: k = "
+                + ", ".join(map(str, primary.not_different()))
+                + ")"
+                if not primary.higher()
+                else f"not reproduced: k = {', '.join(map(str, primary.higher()))} higher",
+                test=f"each k vs 0: corrected resampled t, Holm (k = 1: Holm p = {k1.p_holm:.2g})",
+                section=TITLE,
+            )
+        )
+    appendix = ["### Connectivity sweep, every point", "", to_markdown(table)]
+    metrics = {}
+    if lap is not None:
+        k1 = next(c for c in lap.against if c.a == "k = 1")
+        metrics.update(k1_minus_k0_laptop=k1.diff, k1_minus_k0_p_laptop=k1.p)
+    return Section(TITLE, lines, claims=claims, appendix=appendix, metrics=metrics)

@@ -1,0 +1,173 @@
+"""Section "Depth and width": the paper's first figure, at the laptop budget and the paper's.
+
+The paper claims a peak at depth 5 (8-8-16-16-32, 0.927) with shallower and deeper networks
+worse. Every depth is trained on the same fold-models, so the verdict comes from a
+repeated-measures test over them (Friedman), then each depth against depth 5 with the
+overlap-corrected t-test, Holm-corrected over the nine (:mod:`tactilegcn.evaluation.
+sweep_analysis`); the claims table uses the paper's budget once all ten depths are in.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from tactilegcn.evaluation.sweep_analysis import SweepAnalysis
+from tactilegcn.report import paper
+from tactilegcn.report.figures_results import plot_accuracy_vs_depth
+from tactilegcn.report.inputs import ReportInputs
+from tactilegcn.report.section import Claim, Section, heading
+from tactilegcn.report.sweep_data import (
+    Sweep,
+    against_text,
+    analyse,
+    budget_sweep,
+    laptop_sweep,
+    omnibus_text,
+    paper_agreement,
+    ranks_text,
+)
+from tactilegcn.report.tables import to_markdown, write_table
+
+TITLE = "Depth and width (k = 0)"
+REFERENCE = 5  # the paper's chosen depth
+PAPER = {p.depth: p.acc for p in paper.DEPTH_WIDTH}
+
+
+def depth_table(laptop: Sweep, budget: Sweep | None, widths: list[int]) -> pd.DataFrame:
+    """Per depth: width, the paper's value, ours at each budget (appendix)."""
+    rows = []
+    for r in laptop.points.itertuples(index=False):
+        row = {
+            "depth": r.x,
+            "width": widths[r.x - 1],
+            "paper": PAPER.get(r.x),
+            "laptop_best_epoch": r.acc_best_epoch,
+            "laptop_final": r.acc_final,
+            "laptop_final_sd": r.sd_final,
+            "laptop_collapsed": f"{r.collapsed}/{r.members}",
+        }
+        if budget is not None:
+            b = budget.points[budget.points["x"] == r.x]
+            if len(b):
+                b = b.iloc[0]
+                row.update(
+                    budget_best_epoch=b.acc_best_epoch,
+                    budget_best_ci95=f"{b.lo_best:.3f}–{b.hi_best:.3f}",
+                    budget_final=b.acc_final,
+                    budget_final_ci95=f"{b.lo_final:.3f}–{b.hi_final:.3f}",
+                    budget_best_epoch_mean=b.best_epoch_mean,
+                    budget_collapsed=f"{b.collapsed}/{b.members}",
+                )
+            else:
+                row.update(budget_best_epoch=None, budget_final=None)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def omnibus_p(a: SweepAnalysis) -> str:
+    test = a.friedman or a.rm_anova
+    name = "Friedman" if a.friedman else "repeated-measures ANOVA"
+    return f"{name} p = {test['p']:.2g}"
+
+
+def peak_verdict(a: SweepAnalysis) -> str:
+    """Reproduced only when every other depth is significantly below depth 5."""
+    if not a.not_different() and not a.higher():
+        return "reproduced: every other depth is lower"
+    if a.higher():
+        return f"not reproduced: depth {', '.join(map(str, a.higher()))} higher than 5"
+    lower = a.lower()
+    tail = f"; lower at {', '.join(map(str, lower))}" if lower else ""
+    return "not reproduced: no peak at 5" + tail
+
+
+def budget_lines(budget: Sweep | None, analysis: SweepAnalysis | None, tolerance: float):
+    if budget is None:
+        return ["- **Paper's budget:** not run (`results/paper_budget/` is missing)."]
+    done = list(budget.points["x"])
+    if analysis is None:
+        return [
+            f"- **Paper's budget** ({budget.detail}): {len(done)} of "
+            f"{len(done) + len(budget.pending)} depths done ({', '.join(map(str, done))}); "
+            "*pending:* depths "
+            f"{', '.join(map(str, budget.pending))} (the frozen `paper_budget` stage, resumable "
+            "point by point). The verdict below is the laptop budget's until all are in."
+        ]
+    agree = paper_agreement(done, budget.points["acc_best_epoch"], PAPER, tolerance)
+    return [
+        f"- **Paper's budget** ({budget.detail}; tests on the final epoch): "
+        f"{omnibus_text(analysis)}: {ranks_text(analysis)}; {against_text(analysis)}.",
+        f"- **Against the paper's points** (best epoch, the paper's statistic): "
+        f"{len(agree['within'])} of {agree['n']} within ±{tolerance:g} "
+        f"(mean |difference| {agree['mean_abs_diff']:.3f}).",
+    ]
+
+
+def render(inp: ReportInputs) -> Section:
+    widths = list(inp.params["model"]["width_schedule"])
+    laptop = laptop_sweep(inp.points("sweep_depth"), "depth", inp.train)
+    budget = budget_sweep(inp.budget, "depth")
+    plot_accuracy_vs_depth(laptop, budget, inp.figures / "accuracy_vs_depth.png")
+    table = depth_table(laptop, budget, widths)
+    write_table(table, inp.tables / "depth_sweep")
+    lap = analyse(laptop, "depth", REFERENCE)
+    full = analyse(budget, "depth", REFERENCE) if budget is not None else None
+    primary, which = (full, budget) if full is not None else (lap, laptop)
+    lines = [
+        *heading(TITLE),
+        "The paper trains ten networks, depth 1 to 10, each layer's width from the schedule "
+        "8-8-16-16-32-32-48-48-64-64 (so depth and last width change together), on the "
+        "hand-made graph. Every depth is trained on the same folds: fold-model i of one depth "
+        "is fold-model i of every other, and the tests pair them.",
+        "",
+        "![accuracy vs depth](figures/accuracy_vs_depth.png)",
+        "",
+    ]
+    claims = []
+    if lap is not None:
+        agree = paper_agreement(
+            list(laptop.points["x"]), laptop.points["acc_best_epoch"], PAPER, inp.settings.tolerance
+        )
+        lines += [
+            f"- **Laptop budget** ({laptop.detail}; the tests use the final epoch, free of "
+            f"selection): {omnibus_text(lap)}: depth matters, {ranks_text(lap)}; "
+            f"{against_text(lap)}. Highest "
+            f"mean: depth {lap.xs[int(pd.Series(lap.means).idxmax())]} "
+            f"({max(lap.means):.3f}); depth 5: {lap.means[lap.xs.index(REFERENCE)]:.3f}.",
+            f"- **Against the paper's points** (laptop, best epoch): {len(agree['within'])} of "
+            f"{agree['n']} within ±{inp.settings.tolerance:g}.",
+        ]
+    lines += budget_lines(budget, full, inp.settings.tolerance)
+    lines += [
+        "- Per depth: [tables/depth_sweep.md](tables/depth_sweep.md) (and the appendix).",
+        "",
+    ]
+    if primary is not None:
+        ref_mean = primary.means[primary.xs.index(REFERENCE)]
+        claims.append(
+            Claim(
+                claim="a depth optimum at 5 (8-8-16-16-32); shallower and deeper worse",
+                paper="0.927 at 5; 0.844–0.899 elsewhere",
+                ours=f"{ref_mean:.3f} at 5 (final epoch); range {min(primary.means):.3f}–"
+                f"{max(primary.means):.3f}",
+                protocol=which.label,
+                verdict=peak_verdict(primary),
+                test=f"{omnibus_p(primary)}; each depth vs 5: corrected resampled t, Holm",
+                section=TITLE,
+            )
+        )
+    appendix = [
+        "### Depth sweep, every point",
+        "",
+        "`laptop_*`: the pipeline's sweep (SD over its fold-models); `budget_*`: the paper's "
+        "budget (95 % interval over its rounds' means); `collapsed`: fold-models that ended "
+        "no better than guessing.",
+        "",
+        to_markdown(table),
+    ]
+    metrics = {}
+    if lap is not None and lap.friedman is not None:
+        metrics["depth_friedman_p_laptop"] = lap.friedman["p"]
+    if full is not None and full.friedman is not None:
+        metrics["depth_friedman_p_paper_budget"] = full.friedman["p"]
+    return Section(TITLE, lines, claims=claims, appendix=appendix, metrics=metrics)

@@ -1,0 +1,347 @@
+"""The report's sections and their helpers on small hand-made inputs with known answers."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as st
+
+from tactilegcn.evaluation.sweep_analysis import analyse_sweep
+from tactilegcn.report.frozen import BudgetResults
+from tactilegcn.report.provenance import provenance, run_link
+from tactilegcn.report.section import anchor
+from tactilegcn.report.sections.connectivity import rises
+from tactilegcn.report.sections.depth import peak_verdict
+from tactilegcn.report.sections.differences import lr01_glorot_collapses
+from tactilegcn.report.sections.epoch_selection import is_current
+from tactilegcn.report.sections.models import summary_of
+from tactilegcn.report.sections.protocol import headline_verdict, rounds_of
+from tactilegcn.report.sections.test_use import champion_history
+from tactilegcn.report.sections.validation import bias_table
+from tactilegcn.report.sweep_data import budget_sweep, laptop_sweep
+from tactilegcn.report.test_history import scoring_history
+
+NOISE = np.array([0.010, -0.020, 0.015, -0.005, 0.0, 0.020, -0.010, 0.005, -0.015, 0.010])
+
+
+def peaked_table():
+    """10 fold-models x depths 1, 5, 9: depth 5 above depth 1 by 0.05 on every fold-model
+    (give or take 0.002), depth 9 equal to depth 5 up to noise of SD 0.002."""
+    base = 0.85 + NOISE
+    jitter = np.array([0.001, -0.002, 0.002, 0.0, -0.001, 0.001, 0.002, -0.002, 0.0, -0.001])
+    return np.column_stack([base - 0.05 + jitter, base, base + jitter[::-1]])
+
+
+def test_sweep_analysis_pairs_fold_models_and_corrects_for_the_family():
+    table = peaked_table()
+    a = analyse_sweep(table, [1, 5, 9], "depth", 5, test_share=0.25)
+    ref = st.friedmanchisquare(*table.T)
+    assert a.friedman["chi2"] == pytest.approx(ref.statistic)
+    assert a.friedman["p"] == pytest.approx(ref.pvalue)
+    assert [c.a for c in a.against] == ["depth = 1", "depth = 9"]
+    # by hand: the corrected t of depth 1 - depth 5, then Holm over the two comparisons
+    d = table[:, 0] - table[:, 1]
+    t = d.mean() / np.sqrt(d.var(ddof=1) * (1 / 10 + 0.25))
+    p1 = 2 * st.t.sf(abs(t), 9)
+    assert a.against[0].p == pytest.approx(p1)
+    p9 = a.against[1].p
+    assert p1 < p9  # Holm by hand: the smaller p times 2, the larger times 1 (monotone)
+    assert a.against[0].p_holm == pytest.approx(2 * p1)
+    assert a.against[1].p_holm == pytest.approx(max(2 * p1, p9))
+    assert a.lower() == [1] and a.higher() == [] and a.not_different() == [9]
+    assert peak_verdict(a) == "not reproduced: no peak at 5; lower at 1"
+    clear = analyse_sweep(table[:, :2], [1, 5], "depth", 5, test_share=0.25)
+    assert peak_verdict(clear) == "reproduced: every other depth is lower"
+    assert clear.friedman is None  # two configurations: the pairwise test is the test
+    with pytest.raises(ValueError, match="reference"):
+        analyse_sweep(table, [1, 5, 9], "depth", 4, test_share=0.25)
+
+
+def test_laptop_sweep_pairs_fold_models_in_order():
+    points = [
+        {
+            "depth": d,
+            "acc_best_epoch": 0.9,
+            "acc_final": 0.88,
+            "collapsed": 0,
+            "members": 10,
+            "fold_final": list(0.88 + NOISE + 0.01 * d),
+            "fold_best": list(0.9 + NOISE),
+            "test_share": 0.25,
+        }
+        for d in (3, 1, 2)
+    ]
+    train = {"rounds": 2, "folds": 5, "epochs": 64, "profile": "laptop"}
+    sweep = laptop_sweep(points, "depth", train)
+    assert list(sweep.points["x"]) == [1, 2, 3]  # sorted, and the table's columns with them
+    np.testing.assert_allclose(sweep.table[:, 0], 0.88 + NOISE + 0.01)
+    assert sweep.points["sd_final"].iloc[0] == pytest.approx(np.std(NOISE, ddof=1))
+    assert sweep.test_share == 0.25 and sweep.label.startswith("laptop budget (2 x 5 folds")
+    unpaired = laptop_sweep([{**points[0], "fold_final": []}, points[1]], "depth", train)
+    assert unpaired.table is None
+
+
+def budget(points_done):
+    rows, folds = [], []
+    for depth in (1, 2, 5):
+        done = depth in points_done
+        rows.append(
+            {
+                "point": f"depth{depth}-k0",
+                "figure": "depth",
+                "depth": depth,
+                "k": 0,
+                "status": "done" if done else "pending",
+                "acc_best_epoch": 0.9,
+                "acc_best_epoch_lo": 0.89,
+                "acc_best_epoch_hi": 0.91,
+                "acc_final": 0.88,
+                "acc_final_lo": 0.87,
+                "acc_final_hi": 0.89,
+                "best_epoch_mean": 200.0,
+                "collapsed": 0,
+                "members": 4,
+                "rounds": 2,
+                "wall_s": 60.0,
+                "device": "cpu (2 cores)",
+            }
+        )
+        if done:
+            for r in range(2):
+                for f in range(2):
+                    folds.append(
+                        {
+                            "point": f"depth{depth}-k0",
+                            "depth": depth,
+                            "k": 0,
+                            "round": r,
+                            "fold": f,
+                            "acc_final": 0.8 + 0.01 * depth + f,
+                            "n_train": 300,
+                            "n_val": 100,
+                        }
+                    )
+    return BudgetResults(pd.DataFrame(rows), pd.DataFrame(folds))
+
+
+def test_budget_sweep_tests_only_a_complete_figure():
+    partial = budget_sweep(budget({1, 5}), "depth")
+    assert list(partial.points["x"]) == [1, 5] and partial.pending == [2]
+    assert partial.table is None  # pending points: no repeated-measures table yet
+    full = budget_sweep(budget({1, 2, 5}), "depth")
+    assert full.pending == [] and full.table.shape == (4, 3)
+    assert full.test_share == pytest.approx(1 / 3)
+    np.testing.assert_allclose(full.table[:, 2], [0.85, 1.85, 0.85, 1.85])
+    assert full.label == "paper's budget (2 x 5 folds, 512 epochs, `train=paper`)"
+
+
+def test_rises_mark_the_zig_zag():
+    assert rises([0, 1, 3, 5], [0.9, 0.8, 0.85, 0.7]) == [3]
+
+
+def test_headline_verdict():
+    assert headline_verdict([0.91, 0.93], 0.92, 0.927, 0.015).startswith("reproduced")
+    assert headline_verdict([0.910, 0.915], 0.912, 0.927, 0.015) == (
+        "not reproduced: -0.015, within ±0.015 but outside our interval"
+    )
+    assert headline_verdict(None, 0.85, 0.927, 0.015) == "not reproduced: -0.077"
+
+
+def test_rounds_of_by_hand():
+    # round 0: fold-models' best 0.8 and 0.9 (mean 0.85); round 1: 0.9 and 1.0; round 2: 0.9
+    rows = []
+    for rnd, bests in enumerate([(0.8, 0.9), (0.9, 1.0), (0.9, 0.9)]):
+        for m, best in enumerate(bests):
+            for e, v in enumerate((0.5, best, 0.6)):
+                rows.append(
+                    {
+                        "run": "ours",
+                        "round": rnd,
+                        "member": 2 * rnd + m,
+                        "epoch": 3 - e,
+                        "val_acc": v,
+                    }
+                )
+    frame = pd.DataFrame(rows)  # epochs out of order: the last epoch is epoch 3 (0.5)
+    res = rounds_of(frame, "ours", "best")
+    means = np.array([0.85, 0.95, 0.9])
+    half = st.t.ppf(0.975, 2) * means.std(ddof=1) / np.sqrt(3)
+    assert res["ci95"] == pytest.approx([0.9 - half, 0.9 + half])
+    assert rounds_of(frame, "ours", "final")["mean"] == pytest.approx(0.5)
+
+
+def test_a_diagnostic_of_another_model_is_stale():
+    model = {"scaling": "zscore", "k": 0, "epochs": 64, "augment": "none", "seeds": 2}
+    groups = {
+        g: {"acc_final": 0.70, "ensemble_final": 0.71}
+        for g in ("palm_down", "palm_side", "palm_45", "all")
+    }
+    entry = {**model, "groups": groups}
+
+    def gen(ensemble, **change):
+        test = {"acc_per_seed": [0.68, 0.72], "ensemble": {"acc": ensemble}}
+        return {
+            "reproduction": {
+                **model,
+                **change,
+                "run_id": "new",
+                "test": dict.fromkeys(groups, test),
+            }
+        }
+
+    assert is_current(entry, gen(0.71), "reproduction")  # new run id, same numbers
+    assert not is_current(entry, gen(0.74), "reproduction")
+    assert not is_current(entry, gen(0.71, epochs=16), "reproduction")
+    assert not is_current(entry, {}, "reproduction")
+
+
+def test_lr01_glorot_collapses_are_counted_per_scaling():
+    trials = [
+        {"lr": 0.01, "init": "glorot", "scaling": "zscore", "collapsed": 0},
+        {"lr": 0.01, "init": "glorot", "scaling": "none", "collapsed": 2},
+        {"lr": 0.01, "init": "glorot", "scaling": "none", "collapsed": 0},
+        {"lr": 0.001, "init": "glorot", "scaling": "none", "collapsed": 5},
+    ]
+    assert lr01_glorot_collapses(trials) == {"none": (1, 2), "zscore": (0, 1)}
+
+
+def test_bias_table_by_hand_and_against_scipy():
+    metrics = {
+        f"m{i}": {"cv_random": r, "cv_grouped": g, "cv_session": s, "test/all/acc": t}
+        for i, (r, g, s, t) in enumerate(
+            [(0.90, 0.80, 0.72, 0.71), (0.92, 0.78, 0.70, 0.73), (0.88, 0.79, 0.75, 0.72)]
+        )
+    }
+    table = bias_table(metrics).set_index("protocol")
+    random = table.loc["random folds (the paper's)"]
+    assert random["mean_minus_test"] == pytest.approx(np.mean([0.19, 0.19, 0.16]))
+    assert random["min"] == pytest.approx(0.16) and random["methods"] == 3
+    session = table.loc["leave one session (= orientation) out"]
+    ref = st.spearmanr([0.72, 0.70, 0.75], [0.71, 0.73, 0.72])
+    assert session["spearman_rho"] == pytest.approx(ref.statistic)
+
+
+def test_summary_of_a_family_names_each_verdict():
+    from tactilegcn.evaluation.comparison import Comparison
+
+    comps = [
+        Comparison("`a`", "g", 0.05, (0.01, 0.09), 0.01, "t", "10", p_holm=0.02),
+        Comparison(
+            "`b`",
+            "g",
+            0.001,
+            (-0.01, 0.01),
+            0.9,
+            "t",
+            "10",
+            p_holm=1.0,
+            margin=0.02,
+            p_equivalence=0.01,
+        ),
+        Comparison("`c`", "g", 0.01, (-0.05, 0.07), 0.6, "t", "10", p_holm=1.0),
+    ]
+    assert summary_of(comps, "against g") == (
+        "against g: higher: `a`; equivalent: `b`; no significant difference (and not shown "
+        "equivalent): `c`"
+    )
+
+
+def test_anchors_follow_github_headings():
+    assert anchor("Depth and width (k = 0)") == "#depth-and-width-k--0"
+    assert anchor("The paper's protocol in full") == "#the-papers-protocol-in-full"
+
+
+def git(repo, *args):
+    return subprocess.run(
+        ["git", "-C", str(repo), *args],
+        check=True,
+        capture_output=True,
+        text=True,
+        env={
+            "GIT_AUTHOR_NAME": "t",
+            "GIT_AUTHOR_EMAIL": "t@t",
+            "GIT_COMMITTER_NAME": "t",
+            "GIT_COMMITTER_EMAIL": "t@t",
+            "PATH": "/usr/bin:/bin",
+        },
+    ).stdout
+
+
+def champion_metrics(acc, augments, k=1, note=0):
+    cands = [{"scaling": "per_session", "augment": a, "k": 1, "epochs": 16} for a in augments]
+    test = {
+        g: {"acc": acc - 0.01, "ensemble": {"acc": acc}}
+        for g in ("all", "palm_down", "palm_45", "palm_side")
+    }
+    repro = {g: {"acc": 0.66} for g in test}
+    return {
+        "champion": {
+            "scaling": "per_session",
+            "augment": augments[-1],
+            "k": k,
+            "epochs": 16,
+            "selection": {"candidates": cands},
+            "test": test,
+        },
+        "reproduction": {"scaling": "zscore", "k": 0, "epochs": 64, "test": repro},
+        "note": note,
+    }
+
+
+def test_test_history_reads_every_scoring_from_git(tmp_path):
+    repo = tmp_path / "repo"
+    path = repo / "results" / "generalization" / "metrics.json"
+    path.parent.mkdir(parents=True)
+    git(repo, "init", "-q")
+    for i, (acc, augments) in enumerate(
+        [(0.77, ["none"]), (0.77, ["none"]), (0.78, ["none", "noise"])]
+    ):
+        path.write_text(json.dumps(champion_metrics(acc, augments, note=i)))
+        git(repo, "add", ".")
+        git(repo, "commit", "-q", "--allow-empty", "-m", f"scoring {i}")
+    path.write_text(json.dumps(champion_metrics(0.79, ["none", "noise"], k=0)))
+    h = scoring_history("results", cwd=repo)
+    champ = h[h["model"] == "champion"]
+    assert list(champ["what changed"]) == [
+        "first scoring",
+        "rerun, same numbers",
+        "candidate space widened: augment none → noise, none",
+        "recipe per_session, augment noise, k = 1, 16 epochs → per_session, augment noise, "
+        "k = 0, 16 epochs",
+    ]
+    assert list(champ["commit"])[-1] == "working copy"
+    assert list(champ["test_all"]) == pytest.approx([0.77, 0.77, 0.78, 0.79])
+    assert list(h[h["model"] == "reproduction"]["statistic"]) == ["per-model mean"] * 4
+    shown = champion_history(h)
+    assert len(shown) == 3  # the rerun with the same numbers left out
+    assert list(champ["commit subject"])[:3] == ["scoring 0", "scoring 1", "scoring 2"]
+
+
+def test_provenance_names_dirty_code_and_results(tmp_path):
+    repo = tmp_path / "repo"
+    (repo / "results").mkdir(parents=True)
+    git(repo, "init", "-q")
+    (repo / "code.py").write_text("x = 1\n")
+    (repo / "results" / "r.json").write_text("{}\n")
+    git(repo, "add", ".")
+    git(repo, "commit", "-q", "-m", "one")
+    head = git(repo, "rev-parse", "HEAD").strip()
+    p = provenance(repo)
+    assert (p.code_commit, p.results_commit, p.clean) == (head, head, True)
+    (repo / "results" / "r.json").write_text('{"a": 1}\n')
+    p = provenance(repo)
+    assert p.results_dirty and not p.code_dirty and not p.clean
+    assert p.warnings() == [f"`results/` had uncommitted changes (on top of `{head}`)"]
+    (repo / "code.py").write_text("x = 2\n")
+    assert provenance(repo).code_dirty
+    assert provenance(tmp_path / "nowhere").code_commit == "unknown"
+
+
+def test_run_links_open_the_machine_learning_view():
+    assert run_link("a" * 32, "http://127.0.0.1:5000/") == (
+        f"[`aaaaaaaa`](http://127.0.0.1:5000/#/runs/{'a' * 32}?workflowType=machine_learning)"
+    )
