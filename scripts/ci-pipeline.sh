@@ -6,13 +6,14 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-env.sh
 export PATH="$PWD/.venv/bin:$PATH"
+step() { printf 'ci-pipeline: [%5d s] %s\n' "$SECONDS" "$*"; }  # where CI's time goes
 
-echo "ci-pipeline: a fresh clone's main command (committed params) restores every cited run"
+step "a fresh clone's main command (committed params) restores every cited run"
 dvc repro graphs  # the data and graph caches, which a clone lacks; nothing else may be stale
 dvc status --quiet || { dvc status >&2; echo "ci-pipeline: dvc.lock is stale" >&2; exit 1; }
 start=$SECONDS
 bash scripts/repro.sh
-echo "ci-pipeline: scripts/repro.sh on a fresh clone took $((SECONDS - start)) s"
+step "scripts/repro.sh on a fresh clone took $((SECONDS - start)) s"
 check_restored() {
   python - "$@" <<'PY'
 import json, os, sys, mlflow, pandas as pd, subprocess
@@ -39,20 +40,19 @@ PY
 }
 check_restored
 
-tactilegcn export-params train=ci
-echo "ci-pipeline: dvc repro (ci profile)"
+tactilegcn export-params train=ci pipeline=ci
+step "dvc repro (ci profile)"
 dvc repro
 
-echo "ci-pipeline: checking reports/"
+step "checking reports/"
 for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.csv tables/taxel_coordinates.md \
          tables/depth_sweep.md tables/connectivity_sweep.md tables/generalization.md \
          tables/generalization.csv figures/tactile_graph_3d.png figures/sample_graphs_stable.png \
          figures/sample_graphs_slip.png figures/accuracy_vs_depth.png figures/accuracy_vs_k.png \
-         tables/recipe_search.md tables/recipe_factors.md tables/authors_protocol.md \
-         figures/authors_protocol.png tables/baselines.md tables/baselines.csv \
-         tables/baselines_test.md tables/cross_orientation.md figures/baselines.png \
-         figures/learning_curves.png figures/test_roc.png figures/test_reliability.png \
-         tables/model_families.md tables/gin_vs_gcn_k.md figures/gin_vs_gcn_k.png \
+         tables/recipe_search.md tables/recipe_factors.md tables/baselines.md tables/baselines.csv \
+         tables/baselines_test.md tables/cross_orientation.md tables/validation_bias.md \
+         figures/baselines.png figures/test_roc.png figures/test_reliability.png \
+         figures/calibration_size.png tables/gin_vs_gcn_k.md figures/gin_vs_gcn_k.png \
          tables/paper_protocol.md figures/paper_protocol_curves.png \
          tables/test_epoch_selection.md figures/test_epoch_selection.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
@@ -83,18 +83,19 @@ PY
 python - <<'PY'
 # the baselines stage: at least 5 classical methods, 2 graph ablations and the GCN, six keys each,
 # every run in the store, and the report's section
-import json, os, mlflow
+import json, os, mlflow, yaml
 m = json.load(open("results/baselines/metrics.json"))
+b = yaml.safe_load(open("params.yaml"))["pipeline"]["baselines"]
 keys = {"cv_random", "cv_grouped", "cv_session", "test_palm_down", "test_palm_45",
         "test_palm_side", "test_all"}
 families = {"gin", "sage", "cheb", "resgcn", "tactile_cnn"}  # the model zoo (conf/model/)
 expected = {"logreg", "svm_rbf", "random_forest", "hist_gb", "mlp", "gcn_no_edges", "gcn_complete",
             "gcn"} | families
-scalings = {"zscore", "per_grasp", "per_session", "per_session_grasp"}
+scalings = set(b["scalings"])  # conf/pipeline/ci.yaml's, fewer than the committed results'
 assert expected <= set(m), sorted(m)
 for name, v in m.items():  # every method under its scalings, the reported one by session CV
     assert set(v) == keys | {"scaling", "by_scaling"} and all(0 <= v[k] <= 1 for k in keys), v
-    own = {"per_session", "per_session_grasp"} if name in families else scalings
+    own = set(b["family_scalings"]) if name in families else scalings
     assert set(v["by_scaling"]) == own, (name, v)
     assert v["scaling"] == max(v["by_scaling"], key=lambda s: v["by_scaling"][s]["cv_session"])
 runs = json.load(open("results/baselines/runs.json"))
@@ -104,10 +105,14 @@ for method, run_id in runs["run_ids"].items():
     assert run.data.tags["tactilegcn.kind"] == "baseline", run.data.tags
     assert abs(run.data.metrics["test/all/acc"] - m[method]["test_all"]) < 1e-9
 report = open("reports/README.md").read()
-assert "## Beyond the paper" in report
-assert "## Model families on the same folds" in report and "**Verdict:**" in report
+assert report.index("## Summary") < report.index("## Reproduction") < report.index(
+    "## Beyond the paper") < report.index("## Appendix")
+assert "### Baselines and model families" in report and "Over-smoothing?" in report
+body = report.split("## Appendix")[0]
+assert body.count("\n") <= 250, body.count("\n")
+assert " tie " not in report and "(within noise)" not in report
 PY
-echo "ci-pipeline: the registered model predicts what its run logged"
+step "the registered model predicts what its run logged"
 tactilegcn predict --model models:/tactilegcn-stability@champion \
   --calibrate data/raw/bts3v2_palm_45_test.csv data/raw/bts3v2_palm_45_test.csv \
   -o /tmp/tactilegcn-ci-predictions.csv
@@ -123,7 +128,7 @@ acc = (pred["label"] == pred["slipped"]).mean()
 assert abs(acc - logged) <= 0.005, (acc, logged)
 print("ci-pipeline: predict", acc, "vs logged", logged)
 PY
-echo "ci-pipeline: the ci profile's runs restored into an empty store equal the originals"
+step "the ci profile's runs restored into an empty store equal the originals"
 # a copy of the clone's results/ and params in a folder with no store (the data linked)
 fresh=$(mktemp -d)
 cp -r params.yaml results "$fresh/" && ln -s "$PWD/data" "$fresh/data"
@@ -173,7 +178,7 @@ for row, counts in paper.DATASET.items():
     assert tuple(int(v) for v in t.loc[row]) == tuple(counts), (row, tuple(t.loc[row]), counts)
 PY
 
-echo "ci-pipeline: one configuration rerun by hand reproduces the sweep's number"
+step "one configuration rerun by hand reproduces the sweep's number"
 # the sweep trained it in a joblib worker with 1 thread; by hand it runs with torch's default
 python train.py --config-path . --config-name params model.depth=5 graph.k=0 train.threads=0 \
   > /dev/null 2>&1
@@ -190,12 +195,12 @@ for key in ("acc_final", "acc_best_epoch"):
 print("ci-pipeline: depth 5, k = 0 again:", again["val/acc_final"], "vs", swept["acc_final"])
 PY
 
-echo "ci-pipeline: a second dvc repro must do nothing"
+step "a second dvc repro must do nothing"
 again=$(dvc repro 2>&1)
 if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
-echo "ci-pipeline: changing only the k list reruns only sweep_connectivity and report"
+step "changing only the k list reruns only sweep_connectivity and report"
 # only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own)
 sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
 changed=$(dvc repro 2>&1)
@@ -203,14 +208,15 @@ ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
 expected="Running stage 'report' Running stage 'sweep_connectivity' "
 [[ "$ran" == "$expected" ]] || { echo "ci-pipeline: ran [$ran], expected [$expected]" >&2; exit 1; }
 git checkout -- params.yaml
-tactilegcn export-params train=ci
+tactilegcn export-params train=ci pipeline=ci
 
-echo "ci-pipeline: a DVC experiment with another train.epochs, listed by dvc exp show"
+step "a DVC experiment with another train.epochs (one stage), listed by dvc exp show"
 export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
 export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_COMMITTER_EMAIL:-ci@localhost}
-dvc exp run -S train.epochs=2 -n ci-epochs2
+# one stage is enough to show the mechanism (the whole pipeline again would double CI's time)
+dvc exp run sweep_depth -S train.epochs=2 -n ci-epochs2
 shown=$(dvc exp show --no-pager --csv)
-grep -q "ci-epochs2" <<<"$shown" && grep -q "depth5_k0.val_acc_final" <<<"$shown" \
+grep -q "ci-epochs2" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
   || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
 git checkout -- params.yaml
-echo "ci-pipeline: ok"
+step "ok"

@@ -1,0 +1,26 @@
+# The CI pipeline's comparison stages, smaller (scripts/ci-pipeline.sh composes
+#   tactilegcn export-params train=ci pipeline=ci):
+# every stage, method and family still runs end to end, on fewer scalings, candidates, seeds,
+# calibration draws and bootstrap resamples, so CI checks the mechanics in minutes (the
+# classical models' grid searches cost the same in every training profile). Nothing it
+# produces is a result; the committed results come from the default (`pipeline=paper`).
+defaults:
+  - paper
+  - _self_
+
+generalization:
+  seeds: 2
+  bootstrap: 200
+  candidates:
+    scaling: [zscore, per_session_grasp]
+    augment: [none, noise]
+    k: [0, 1]
+    epochs_share: [1.0]
+  calibration_sizes: [10, all]
+  calibration_draws: 2
+baselines:
+  scalings: [zscore, per_session]
+  family_scalings: [per_session]
+  seeds: 2
+  cross_seeds: 1
+  bootstrap: 200
