@@ -89,13 +89,17 @@ def test_test_set_headlines_are_their_per_grasp_predictions(repo_root):
 
 def test_report_headline_holds_the_papers_numbers_beside_ours(repo_root):
     head = json.loads((repo_root / "reports/headline.json").read_text())
-    # the paper's own numbers (tactilegcn.tex): 0.927 at depth 5, k = 0; 0.741 / 0.774 / 0.751
-    assert head["depth5_k0"]["paper"] == 0.927
-    assert head["test_paper"] == {"palm_down": 0.741, "palm_45": 0.774, "palm_side": 0.751}
-    assert head["dataset_matches_paper"] is True
-    for stage in ("sweep_depth", "sweep_connectivity"):
-        points = pd.read_csv(repo_root / "results" / stage / "points.csv")
-        assert head["collapsed"][stage] == int(points["collapsed"].sum())
+    # the paper's own number (tactilegcn.tex): 0.927 at depth 5, k = 0
+    assert head["paper"] == 0.927 and head["dataset_matches_paper"] is True
+    protocol = json.loads((repo_root / "results/paper_protocol/metrics.json").read_text())
+    ours = next(r for r in protocol["runs"] if r["run"] == "ours")
+    assert head["headline_best_epoch"] == pytest.approx(ours["acc_best_epoch"], abs=1e-12)
+    assert head["headline_final"] == pytest.approx(ours["acc_final"], abs=1e-12)
+    gen = json.loads((repo_root / "results/generalization/headline.json").read_text())
+    for group in ("palm_down", "palm_45", "palm_side", "all"):
+        key = f"reproduction_test_{group}_ensemble"
+        assert head[key] == pytest.approx(gen["reproduction"][f"test_{group}"], abs=1e-12)
+    assert head["champion_test_all_ensemble"] == pytest.approx(gen["champion"]["test_all"])
 
 
 def test_dvc_metrics_show_fits_a_terminal(repo_root):

@@ -175,25 +175,23 @@ def write_frozen_results(results):
     write_json(auth / "metrics.json", {"sweep": "authors_partial", "parent_run_id": "q" * 32})
 
 
-@pytest.fixture
-def store(tmp_path, raw_dir, project_params, monkeypatch):
-    """A tmp MLflow store holding two sweeps and a generalization run, plus results files."""
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+def make_store(root, raw_dir, project_params):
+    """A tmp MLflow store under ``root`` holding two sweeps and a generalization run, plus
+    results files; returns the params that point at them, the client, the run ids, reports/."""
+    uri = f"sqlite:///{root}/mlflow.db"
     client = mlflow.MlflowClient(uri)
-    exp = client.create_experiment("tactilegcn", artifact_location=(tmp_path / "art").as_uri())
-    results = tmp_path / "results"
+    exp = client.create_experiment("tactilegcn", artifact_location=(root / "art").as_uri())
+    results = root / "results"
     ids = {}
     for name, configs in (("depth", [(1, 0), (2, 0), (5, 0)]), ("connectivity", [(5, 0), (5, 1)])):
         parent = client.create_run(exp, tags={"tactilegcn.kind": "sweep"}).info.run_id
         ids[name] = [
-            log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k, tmp_path)
-            for d, k in configs
+            log_configuration(client, exp, parent, d, k, ACC[d] - 0.1 * k, root) for d, k in configs
         ]
         write_sweep_summary(client, parent, name, "ci", results / f"sweep_{name}")
         client.set_terminated(parent)  # the report uses FINISHED runs only
     entries = {
-        role: log_generalization(client, exp, role, tmp_path, 0.7 + 0.05 * j)
+        role: log_generalization(client, exp, role, root, 0.7 + 0.05 * j)
         for j, role in enumerate(("reproduction", "champion"))
     }
     write_json(results / "generalization" / "metrics.json", {"seeds": 2, **entries})
@@ -203,10 +201,29 @@ def store(tmp_path, raw_dir, project_params, monkeypatch):
     params["train"].update(RECIPE)
     params["data"]["raw_dir"] = str(raw_dir)
     params["tracking"]["uri"] = uri
-    params["pipeline"].update(results_dir=str(results), report_dir=str(tmp_path / "reports"))
-    clean = Provenance("c" * 40, False, "c" * 40, False)
-    monkeypatch.setattr(report_inputs, "provenance", lambda: clean)
-    return params, client, ids, tmp_path / "reports"
+    params["pipeline"].update(results_dir=str(results), report_dir=str(root / "reports"))
+    return params, client, ids, root / "reports"
+
+
+CLEAN = Provenance("c" * 40, False, "c" * 40, False)
+
+
+@pytest.fixture
+def store(tmp_path, raw_dir, project_params, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.setattr(report_inputs, "provenance", lambda: CLEAN)
+    return make_store(tmp_path, raw_dir, project_params)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, raw_dir, project_params):
+    """The report built once from a store (its params, reports/, metrics and README)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delenv("MLFLOW_TRACKING_URI", raising=False)
+        mp.setattr(report_inputs, "provenance", lambda: CLEAN)
+        params, _, _, out = make_store(tmp_path_factory.mktemp("built"), raw_dir, project_params)
+        metrics = build_report(params)
+    return params, out, metrics, (out / "README.md").read_text()
 
 
 def section_titles(readme):
@@ -214,10 +231,8 @@ def section_titles(readme):
 
 
 @pytest.mark.slow
-def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(store):
-    params, _, _, out = store
-    metrics = build_report(params)
-    readme = (out / "README.md").read_text()
+def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(built):
+    _, out, metrics, readme = built
     parts = [line for line in readme.splitlines() if line.startswith(("# ", "## "))]
     assert parts == [
         "# TactileGCN: a reproduction, checked",
@@ -261,12 +276,10 @@ def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(store
 
 
 @pytest.mark.slow
-def test_report_numbers_come_from_the_store_and_the_right_tests(store):
+def test_report_numbers_come_from_the_store_and_the_right_tests(built):
     from scipy import stats as st
 
-    params, _, _, out = store
-    metrics = build_report(params)
-    readme = (out / "README.md").read_text()
+    _, _, metrics, readme = built
     claims = {c["claim"]: c for c in metrics["claims"]}
     # depth: Friedman over the made-up fold-models (5 per depth, shared), scipy's value
     folds = [fold_accuracies(d, 0, ACC[d]) for d in (1, 2, 5)]
@@ -299,16 +312,18 @@ def test_report_numbers_come_from_the_store_and_the_right_tests(store):
     assert "Not run" not in readme
 
 
-@pytest.mark.slow
-def test_a_report_from_a_dirty_tree_says_so(store, monkeypatch):
-    params, _, _, out = store
+def test_a_report_from_a_dirty_tree_says_so():
+    from types import SimpleNamespace
+
+    from tactilegcn.report.sections.summary import header
+
     dirty = Provenance("d" * 40, True, "e" * 40, True)
-    monkeypatch.setattr(report_inputs, "provenance", lambda: dirty)
-    metrics = build_report(params)
-    readme = (out / "README.md").read_text()
-    assert "> **Warning: this report is no record of a commit:** the code had uncommitted" in readme
-    assert f"`results/` had uncommitted changes (on top of `{'e' * 40}`)" in readme
-    assert metrics["clean"] is False and metrics["code_commit"] == "d" * 40
+    text = "\n".join(header(SimpleNamespace(provenance=dirty, profile="ci")))
+    assert "> **Warning: this report is no record of a commit:** the code had uncommitted" in text
+    assert f"`results/` had uncommitted changes (on top of `{'e' * 40}`)" in text
+    assert f"- code: commit `{'d' * 40}` (with uncommitted changes)" in text
+    clean = "\n".join(header(SimpleNamespace(provenance=CLEAN, profile="ci")))
+    assert "Warning" not in clean and f"- results: commit `{'c' * 40}`\n" in clean
 
 
 def test_report_fails_clearly_when_a_run_is_missing(store):

@@ -82,8 +82,11 @@ def headline_numbers(metrics: Mapping[str, Any]) -> dict[str, Any]:
 def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table, figure and the README into ``pipeline.report_dir``."""
     inp = load_inputs(params)
-    inp.tables.mkdir(parents=True, exist_ok=True)
-    inp.figures.mkdir(parents=True, exist_ok=True)
+    for folder in (inp.tables, inp.figures):  # only what this build writes (as dvc repro does)
+        folder.mkdir(parents=True, exist_ok=True)
+        for old in folder.glob("*"):
+            if old.is_file() and old.suffix in (".md", ".csv", ".png"):
+                old.unlink()
     text, sections = render_readme(inp)
     metrics = report_metrics(inp, sections)
     write_json(inp.out / "metrics.json", metrics)

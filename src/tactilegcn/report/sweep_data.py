@@ -110,6 +110,43 @@ def budget_sweep(budget: BudgetResults | None, figure: str) -> Sweep | None:
     return Sweep(f"paper's budget ({detail})", detail, frame, table, share, pending)
 
 
+def points_table(
+    laptop: Sweep,
+    budget: Sweep | None,
+    key: str,
+    paper: Mapping[int, float],
+    widths: Sequence[int] | None = None,
+) -> pd.DataFrame:
+    """Per swept value: (the last width,) the paper's value, ours at each budget (appendix)."""
+    rows = []
+    for r in laptop.points.itertuples(index=False):
+        row: dict[str, Any] = {key: r.x}
+        if widths is not None:
+            row["width"] = widths[r.x - 1]
+        row.update(
+            paper=paper.get(r.x),
+            laptop_best_epoch=r.acc_best_epoch,
+            laptop_final=r.acc_final,
+            laptop_final_sd=r.sd_final,
+            laptop_collapsed=f"{r.collapsed}/{r.members}",
+        )
+        b = budget.points[budget.points["x"] == r.x] if budget is not None else []
+        if len(b):
+            b = b.iloc[0]
+            row.update(
+                budget_best_epoch=b.acc_best_epoch,
+                budget_best_ci95=f"{b.lo_best:.3f}–{b.hi_best:.3f}",
+                budget_final=b.acc_final,
+                budget_final_ci95=f"{b.lo_final:.3f}–{b.hi_final:.3f}",
+                budget_best_epoch_mean=b.best_epoch_mean,
+                budget_collapsed=f"{b.collapsed}/{b.members}",
+            )
+        elif budget is not None:
+            row.update(budget_best_epoch=None, budget_final=None)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def analyse(
     sweep: Sweep, factor: str, reference: int, trend: str | None = None, margin: float | None = None
 ) -> SweepAnalysis | None:

@@ -8,8 +8,6 @@ with the overlap-corrected t-test, Holm-corrected over the twelve; Friedman is t
 
 from __future__ import annotations
 
-import pandas as pd
-
 from tactilegcn.evaluation.stats import format_p
 from tactilegcn.evaluation.sweep_analysis import SweepAnalysis, analyse_sweep
 from tactilegcn.report import paper
@@ -24,6 +22,7 @@ from tactilegcn.report.sweep_data import (
     laptop_sweep,
     omnibus_text,
     paper_agreement,
+    points_table,
 )
 from tactilegcn.report.tables import to_markdown, write_table
 
@@ -55,34 +54,6 @@ def trend(sweep: Sweep) -> dict | None:
     return res.trend
 
 
-def k_table(laptop: Sweep, budget: Sweep | None) -> pd.DataFrame:
-    rows = []
-    for r in laptop.points.itertuples(index=False):
-        row = {
-            "k": r.x,
-            "paper": paper.CONNECTIVITY.get(r.x),
-            "laptop_best_epoch": r.acc_best_epoch,
-            "laptop_final": r.acc_final,
-            "laptop_final_sd": r.sd_final,
-            "laptop_collapsed": f"{r.collapsed}/{r.members}",
-        }
-        if budget is not None:
-            b = budget.points[budget.points["x"] == r.x]
-            if len(b):
-                b = b.iloc[0]
-                row.update(
-                    budget_best_epoch=b.acc_best_epoch,
-                    budget_best_ci95=f"{b.lo_best:.3f}–{b.hi_best:.3f}",
-                    budget_final=b.acc_final,
-                    budget_final_ci95=f"{b.lo_final:.3f}–{b.hi_final:.3f}",
-                    budget_collapsed=f"{b.collapsed}/{b.members}",
-                )
-            else:
-                row.update(budget_best_epoch=None, budget_final=None)
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
 def _sweep_lines(name: str, sweep: Sweep, a: SweepAnalysis, fall: dict | None, tol: float):
     agree = paper_agreement(
         list(sweep.points["x"]), sweep.points["acc_best_epoch"], paper.CONNECTIVITY, tol
@@ -107,7 +78,7 @@ def render(inp: ReportInputs) -> Section:
     laptop = laptop_sweep(inp.points("sweep_connectivity"), "k", inp.train)
     budget = budget_sweep(inp.budget, "k")
     plot_accuracy_vs_k(laptop, budget, inp.figures / "accuracy_vs_k.png")
-    table = k_table(laptop, budget)
+    table = points_table(laptop, budget, "k", paper.CONNECTIVITY)
     write_table(table, inp.tables / "connectivity_sweep")
     lap, full = analyse(laptop, "k", REFERENCE), analyse(budget, "k", REFERENCE) if budget else None
     lap_fall = trend(laptop)

@@ -7,6 +7,7 @@ from tactilegcn.config.views import data_config, graph_config
 from tactilegcn.data.graphs import edge_index_for
 from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import taxel_coordinates_in
+from tactilegcn.report import paper
 from tactilegcn.report.figures_graphs import (
     plot_sample_graphs,
     plot_tactile_graph_3d,
@@ -64,8 +65,8 @@ def render(inp: ReportInputs) -> Section:
         "",
         "![tactile graph](figures/tactile_graph_3d.png)",
         "",
-        "Two training grasps (the first stable and the first slip of the palm_down file) on the "
-        "graphs k = 0, 2, 4, 8. Fill: the raw reading interpolated between electrodes "
+        f"Two training grasps (the first stable and the first slip of the {first.orientation} "
+        "file) on the graphs k = 0, 2, 4, 8. Fill: the raw reading interpolated between electrodes "
         "(linear over a triangulation of their positions, for the eye only; the network sees "
         "the 24 values). Circle area: the electrode's |reading − median of its finger's 24|, "
         "on one scale for both grasps.",
@@ -75,10 +76,11 @@ def render(inp: ReportInputs) -> Section:
         "![slipping grasp](figures/sample_graphs_slip.png)",
         "",
     ]
-    total = inp.dataset.loc["total"]
+    total, ref = inp.dataset.loc["total"], paper.DATASET["total"]
     claim = Claim(
         claim="dataset: grasps per split and label",
-        paper="train 2328 / 2354, test 560 / 589 (stable / slip)",
+        paper=f"train {ref.train_stable} / {ref.train_slip}, test {ref.test_stable} / "
+        f"{ref.test_slip} (stable / slip)",
         ours=f"train {total['train_stable']} / {total['train_slip']}, test "
         f"{total['test_stable']} / {total['test_slip']}",
         protocol="counted from the downloaded CSVs",

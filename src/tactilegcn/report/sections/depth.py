@@ -24,6 +24,7 @@ from tactilegcn.report.sweep_data import (
     laptop_sweep,
     omnibus_text,
     paper_agreement,
+    points_table,
     ranks_text,
 )
 from tactilegcn.report.tables import to_markdown, write_table
@@ -31,37 +32,6 @@ from tactilegcn.report.tables import to_markdown, write_table
 TITLE = "Depth and width (k = 0)"
 REFERENCE = 5  # the paper's chosen depth
 PAPER = {p.depth: p.acc for p in paper.DEPTH_WIDTH}
-
-
-def depth_table(laptop: Sweep, budget: Sweep | None, widths: list[int]) -> pd.DataFrame:
-    """Per depth: width, the paper's value, ours at each budget (appendix)."""
-    rows = []
-    for r in laptop.points.itertuples(index=False):
-        row = {
-            "depth": r.x,
-            "width": widths[r.x - 1],
-            "paper": PAPER.get(r.x),
-            "laptop_best_epoch": r.acc_best_epoch,
-            "laptop_final": r.acc_final,
-            "laptop_final_sd": r.sd_final,
-            "laptop_collapsed": f"{r.collapsed}/{r.members}",
-        }
-        if budget is not None:
-            b = budget.points[budget.points["x"] == r.x]
-            if len(b):
-                b = b.iloc[0]
-                row.update(
-                    budget_best_epoch=b.acc_best_epoch,
-                    budget_best_ci95=f"{b.lo_best:.3f}–{b.hi_best:.3f}",
-                    budget_final=b.acc_final,
-                    budget_final_ci95=f"{b.lo_final:.3f}–{b.hi_final:.3f}",
-                    budget_best_epoch_mean=b.best_epoch_mean,
-                    budget_collapsed=f"{b.collapsed}/{b.members}",
-                )
-            else:
-                row.update(budget_best_epoch=None, budget_final=None)
-        rows.append(row)
-    return pd.DataFrame(rows)
 
 
 def omnibus_p(a: SweepAnalysis) -> str:
@@ -108,7 +78,7 @@ def render(inp: ReportInputs) -> Section:
     laptop = laptop_sweep(inp.points("sweep_depth"), "depth", inp.train)
     budget = budget_sweep(inp.budget, "depth")
     plot_accuracy_vs_depth(laptop, budget, inp.figures / "accuracy_vs_depth.png")
-    table = depth_table(laptop, budget, widths)
+    table = points_table(laptop, budget, "depth", PAPER, widths)
     write_table(table, inp.tables / "depth_sweep")
     lap = analyse(laptop, "depth", REFERENCE)
     full = analyse(budget, "depth", REFERENCE) if budget is not None else None

@@ -67,13 +67,46 @@ def summary_of(comps: Sequence[Comparison], family: str) -> str:
     return f"{family}: " + "; ".join(out)
 
 
-def gin_over_k(inp: ReportInputs) -> tuple[list[str], list[Finding]]:
+def family_finding(fam: Sequence[Comparison], margin: float) -> str:
+    """What the families against the GCN say, by their verdicts (after Holm)."""
+    apart = [
+        f"{c.a} ({c.verdict}, Δ {c.diff:+.3f})" for c in fam if c.verdict in ("higher", "lower")
+    ]
+    same = [c.a for c in fam if c.verdict == "equivalent"]
+    half = np.mean([(c.ci95[1] - c.ci95[0]) / 2 for c in fam])
+    head = (
+        f"Against the paper's GCN on the test, {'; '.join(apart)}"
+        if apart
+        else "No graph family differs significantly from the paper's GCN on the test"
+    )
+    tail = (
+        f"equivalent within ±{margin:g}: {', '.join(same)}"
+        if same
+        else f"none is shown equivalent within ±{margin:g}: the intervals (about "
+        f"±{half:.2f}) are too wide to say the network does not matter"
+    )
+    return f"{head} ({len(fam)} families, paired object bootstrap, Holm); {tail}."
+
+
+def champion_against(pred: pd.DataFrame, inp: ReportInputs, methods: Sequence[str]):
+    """The champion against every method of the baselines stage on the same test grasps."""
+    gen = inp.gen_predictions
+    if gen is None or not (gen["slipped"].to_numpy() == pred["slipped"].to_numpy()).all():
+        return []
+    both = pred.assign(**{"pred:champion": gen["pred"].to_numpy()})
+    return holm(
+        [compare(both, "champion", m, inp, {"champion": "the champion"}) for m in methods],
+        family="the champion against every method",
+    )
+
+
+def gin_over_k(inp: ReportInputs) -> list[str]:
     """GIN's k sweep against the GCN's, fold-model by fold-model (the same folds)."""
     gcn = {int(p["k"]): p for p in inp.points("sweep_connectivity") if p.get("fold_final")}
     gin = {int(p["k"]): p for p in inp.points("sweep_gin_connectivity") if p.get("fold_final")}
     ks = sorted(set(gcn) & set(gin))
     if len(ks) < 2:
-        return [], []
+        return []
     share = float(np.mean([p["test_share"] for p in gcn.values() if p.get("test_share")]))
     lo, hi = ks[0], ks[-1]
     drop = {
@@ -110,28 +143,29 @@ def gin_over_k(inp: ReportInputs) -> tuple[list[str], list[Finding]]:
     write_table(rows, inp.tables / "gin_vs_gcn_k")
     plot_gin_vs_gcn(rows, gcn, gin, inp.figures / "gin_vs_gcn_k.png")
     g_drop, i_drop = float(drop["gcn"].mean()), float(drop["gin"].mean())
+    gin_fall = corrected_t(gin[hi]["fold_final"], gin[lo]["fold_final"], share)
+    if gin_fall["p"] < 0.05 and gin_fall["diff"] < 0 and did.verdict not in ("higher", "lower"):
+        head = (
+            "the fall with k is not the GCN's averaging (over-smoothing): GIN, which does "
+            "not average, falls as the GCN does"
+        )
+    elif did.verdict == "higher":
+        head = "GIN falls significantly less than the GCN with k: part of the fall is averaging"
+    else:
+        head = f"GIN's change with k against the GCN's: {did.verdict}"
     lines = [
-        f"**Over-smoothing?** At k = 23 the GCN's first layer gives every node the mean of all "
+        "**Over-smoothing?** At k = 23 the GCN's first layer gives every node the mean of all "
         "24 electrodes. GIN (sum of neighbours plus (1 + ε) times the node, then an MLP) does "
         "not average, so if the fall with k were over-smoothing, GIN would not fall. Both at "
         f"depth 5, the laptop profile, the same folds: from k = {lo} to {hi} the GCN changes by "
-        f"{g_drop:+.3f}, GIN by {i_drop:+.3f}; {did.sentence()}. Per k: "
-        "[tables/gin_vs_gcn_k.md](tables/gin_vs_gcn_k.md).",
+        f"{g_drop:+.3f}, GIN by {i_drop:+.3f} (GIN's fall: corrected resampled t, "
+        f"p = {gin_fall['p']:.1e}). **Verdict:** {head} (difference of the falls: "
+        f"{did.numbers()}). Per k: [tables/gin_vs_gcn_k.md](tables/gin_vs_gcn_k.md).",
         "",
         "![GIN against GCN over k](figures/gin_vs_gcn_k.png)",
         "",
     ]
-    verdict = (
-        "GIN falls with k as the GCN does"
-        if did.verdict in ("equivalent", "no significant difference")
-        else f"GIN's fall is {did.verdict} than the GCN's"
-    )
-    finding = Finding(
-        f"The fall with k is not the GCN's averaging (over-smoothing): {verdict} "
-        f"({g_drop:+.3f} and {i_drop:+.3f} from k = {lo} to {hi}; {did.numbers()}).",
-        TITLE,
-    )
-    return lines, [finding]
+    return lines
 
 
 def plot_gin_vs_gcn(
@@ -193,6 +227,7 @@ def render(inp: ReportInputs) -> Section:
     )
     ours = frame[~frame["method"].str.startswith("paper")].set_index("method")
     best = ours["test_all"].idxmax()
+    champ = champion_against(pred, inp, methods)
     lines += [
         f"Every method sees the 72 readings of a grasp, the same folds and test grasps "
         f"(the `baselines` stage, parent run {inp.link(b.parent_run_id)}). Classical models "
@@ -212,21 +247,40 @@ def render(inp: ReportInputs) -> Section:
         "- **Does the graph help?** " + "; ".join(c.sentence() for c in graph) + ".",
         f"- **Model families** ({summary_of(fam, 'against the GCN, Holm over ' + str(len(fam)))}). "
         f"Largest difference: {max(fam, key=lambda c: abs(c.diff)).sentence()}.",
-        "",
     ]
-    extra, findings = gin_over_k(inp)
-    lines += extra
-    findings.insert(
-        0,
-        Finding(
-            f"No graph family differs significantly from the paper's GCN on the test "
-            f"({len(fam)} families, paired object bootstrap, Holm), and none is shown equivalent "
-            f"within ±{inp.settings.margin:g}: the intervals (about ±"
-            f"{np.mean([(c.ci95[1] - c.ci95[0]) / 2 for c in fam]):.2f}) are too wide to say the "
-            "network does not matter.",
-            TITLE,
-        ),
-    )
+    against_best = next((c for c in champ if c.b == f"`{best}`"), None)
+    if against_best is not None:
+        family = summary_of(champ, f"Holm over {len(champ)}")
+        lines.append(
+            f"- **The champion against every method** ({family}). Against the best, "
+            f"{against_best.sentence()}."
+        )
+    lines.append("")
+    lines += gin_over_k(inp)
+    findings: list[Finding] = []
+    if against_best is not None:
+        beats = [c.b for c in champ if c.verdict == "lower"]
+        same = [c.b for c in champ if c.verdict == "equivalent"]
+        head = (
+            f"{', '.join(beats)} beat the champion significantly on the test"
+            if beats
+            else "No method is significantly better than the champion on the test"
+        )
+        findings.insert(
+            0,
+            Finding(
+                f"{head} ({len(champ)} methods, paired object bootstrap, Holm): `{best}` "
+                f"({ours.loc[best, 'test_all']:.3f}) is numerically best, "
+                f"{-against_best.diff:+.3f} over the champion; "
+                + (
+                    f"equivalent within ±{inp.settings.margin:g}: {', '.join(same)}."
+                    if same
+                    else f"none is shown equivalent within ±{inp.settings.margin:g}."
+                ),
+                TITLE,
+            ),
+        )
+    findings.insert(0, Finding(family_finding(fam, inp.settings.margin), TITLE))
     appendix = [
         "### Every method of the baselines stage",
         "",

@@ -71,7 +71,7 @@ def render(inp: ReportInputs) -> Section:
     lines += [
         "The test files were recorded in other sessions than the training files, and the "
         "electrodes' baselines moved: a test file's mean reading differs from its training "
-        f"file's by up to {drift} counts (index, middle, thumb). Random and object-grouped "
+        f"file's by up to {drift} counts. Random and object-grouped "
         "folds keep every session on both sides and cannot see this; leaving a session out can.",
         "",
         "**Per-session calibration reads the test inputs.** `per_session` standardises each "
@@ -89,11 +89,18 @@ def render(inp: ReportInputs) -> Section:
         "",
     ]
     champ = float((gen["pred"] == gen["slipped"]).mean())
+    z, ps = by["zscore"], by["per_session"]
+    share = (ps - z) / (champ - z) if champ != z else float("nan")
     finding = Finding(
-        f"Calibrating each session on its own unlabeled readings (transductive) carries most of "
-        f"the gain on the test: the GCN goes from {by.get('zscore', float('nan')):.3f} (z-score) "
-        f"to {by.get('per_session', float('nan')):.3f} (per-session), the champion reaches "
-        f"{champ:.3f}; champion vs per-session GCN: {comps[1].numbers()}.",
+        f"Calibrating each session on its own unlabeled readings (transductive) carries "
+        f"{share:.0%} of the test gain from the z-score GCN ({z:.3f}) to the champion "
+        f"({champ:.3f}): the per-session GCN reaches {ps:.3f}; champion vs per-session GCN: "
+        f"{comps[1].numbers()}.",
         TITLE,
     )
+    lines += [
+        "*Pending:* established domain-adaptation methods (DANN, AdaBN or TENT, Deep CORAL) "
+        "chosen by leave-one-session-out validation, beside these calibrations.",
+        "",
+    ]
     return Section(TITLE, lines, findings=[finding])
