@@ -1,11 +1,12 @@
 # @package _global_
 # One point of the paper's two figures at the paper's budget (train=paper: 10 x 5-fold random CV,
-# 512 epochs, 50 fold-models), our recipe (base.yaml). The frozen DVC stages
-# `paper_budget@depth<d>-k<k>` (pipeline.paper_budget.points) run one point each:
+# 512 epochs, 50 fold-models), our recipe (base.yaml). The frozen DVC stage `paper_budget` trains
+# every point of pipeline.paper_budget.points that has no results/paper_budget/<point>/ yet, one
+# multirun each:
 #   python train.py -m +experiment=paper_budget model.depth=3 graph.k=0 \
 #     sweep.summary=results/paper_budget/depth3-k0
-# and `paper_budget_summary` gathers them into results/paper_budget/ (the report's depth and k
-# figures at the paper's budget). The depth 5, k = 0 point is the `paper_protocol` stage's run
+# and gathers them into results/paper_budget/ (points.csv, fold_models.csv: the report's depth and
+# k figures at the paper's budget). The depth 5, k = 0 point is the `paper_protocol` stage's run
 # (conf/experiment/paper_protocol_ours.yaml): the same recipe and budget, never trained twice.
 # ~20-60 min per point on a 2-core CPU (one thread each, two points at a time); minutes on a GPU.
 defaults:

@@ -56,10 +56,10 @@ baselines:
   cross_seeds: 2                  # GCN models per held-out orientation (cross_orientation)
   bootstrap: 2000                 # resamples of the 10 physical test objects for 95 % intervals
   cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third
-# The paper's two figures at the paper's budget (conf/experiment/paper_budget.yaml): one frozen
-# DVC stage per published point (dvc.yaml's paper_budget@<name>), in the order they are run
-# (the depth figure first: it answers the peak question). depth5-k0 is not here: it is the
-# paper_protocol stage's run (results/paper_protocol/ours), reused by paper_budget_summary.
+# The paper's two figures at the paper's budget (conf/experiment/paper_budget.yaml): the frozen
+# DVC stage paper_budget trains each published point not yet in results/paper_budget/, in the
+# order they are listed (the depth figure first: it answers the peak question). depth5-k0 is not
+# here: it is the paper_protocol stage's run (results/paper_protocol/ours), reused.
 paper_budget:
   points:
     depth1-k0: {depth: 1, k: 0}

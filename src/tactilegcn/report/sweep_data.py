@@ -195,9 +195,12 @@ def ranks_text(a: SweepAnalysis, lowest: int = 3) -> str:
 def against_text(a: SweepAnalysis) -> str:
     """Which points lie below, above or not significantly apart from the reference."""
     ref = a.reference
+    head = f"against {a.factor} = {ref} (corrected resampled t, Holm over {len(a.against)}): "
+    lower, higher = a.lower(), a.higher()
+    if not lower and not higher:
+        return head + f"no {a.factor} significantly lower or higher"
     return (
-        f"against {a.factor} = {ref} (corrected resampled t, Holm over {len(a.against)}): "
-        f"lower at {a.factor} {_values(a.lower())}; higher at {_values(a.higher())}; "
+        head + f"lower at {a.factor} {_values(lower)}; higher at {_values(higher)}; "
         f"no significant difference at {_values(a.not_different())}"
     )
 
