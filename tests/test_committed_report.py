@@ -29,17 +29,25 @@ def header_commit(readme: str, what: str) -> str:
     return found.group(1)
 
 
-def test_the_report_was_built_from_a_clean_tree_at_its_results_commit(report, repo_root):
+def test_the_report_was_built_from_a_clean_tree_and_names_its_results_commit(report, repo_root):
     readme, metrics = report
     assert "Warning: this report is no record of a commit" not in readme
     code, results = header_commit(readme, "code"), header_commit(readme, "results")
-    assert code == results == metrics["code_commit"] == metrics["results_commit"]
+    assert (code, results) == (metrics["code_commit"], metrics["results_commit"])
     assert metrics["clean"] is True
     git = ["git", "-C", str(repo_root)]
     if subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True).returncode:
         pytest.skip("not a git checkout")
     if subprocess.run([*git, "cat-file", "-e", f"{code}^{{commit}}"]).returncode:
         pytest.skip("a shallow clone without the report's commit")
+    # the results commit is, by git, the last one that changed results/ at the code commit
+    last = subprocess.run(
+        [*git, "log", "-1", "--format=%H", code, "--", "results"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    assert results == last
     # the results have not changed since the commit the report was built from
     changed = subprocess.run(
         [*git, "diff", "--name-only", code, "HEAD", "--", "results"],

@@ -164,6 +164,12 @@ def analyse(
     )
 
 
+def done_values(sweep: Sweep) -> str:
+    """The done points' best-epoch accuracies, ``1: 0.906, 2: 0.907``."""
+    p = sweep.points
+    return ", ".join(f"{x}: {a:.3f}" for x, a in zip(p["x"], p["acc_best_epoch"], strict=True))
+
+
 def _values(xs: Sequence[int]) -> str:
     return ", ".join(str(x) for x in xs) if xs else "none"
 

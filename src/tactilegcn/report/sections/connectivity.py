@@ -19,6 +19,7 @@ from tactilegcn.report.sweep_data import (
     against_text,
     analyse,
     budget_sweep,
+    done_values,
     laptop_sweep,
     omnibus_text,
     paper_agreement,
@@ -108,9 +109,9 @@ def render(inp: ReportInputs) -> Section:
         done = list(budget.points["x"])
         lines.append(
             f"- **Paper's budget** ({budget.detail}): {len(done)} of "
-            f"{len(done) + len(budget.pending)} k done ({', '.join(map(str, done))}); *pending:* "
-            f"k = {', '.join(map(str, budget.pending))}. The verdicts below are the laptop "
-            "budget's until all are in."
+            f"{len(done) + len(budget.pending)} k done (best epoch: {done_values(budget)}); "
+            f"*pending:* k = {', '.join(map(str, budget.pending))}. The verdicts above are the "
+            "laptop budget's until all are in."
         )
     else:
         lines += _sweep_lines("Paper's budget", budget, full, full_fall, inp.settings.tolerance)

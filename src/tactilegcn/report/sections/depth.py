@@ -21,6 +21,7 @@ from tactilegcn.report.sweep_data import (
     against_text,
     analyse,
     budget_sweep,
+    done_values,
     laptop_sweep,
     omnibus_text,
     paper_agreement,
@@ -58,10 +59,10 @@ def budget_lines(budget: Sweep | None, analysis: SweepAnalysis | None, tolerance
     if analysis is None:
         return [
             f"- **Paper's budget** ({budget.detail}): {len(done)} of "
-            f"{len(done) + len(budget.pending)} depths done ({', '.join(map(str, done))}); "
-            "*pending:* depths "
+            f"{len(done) + len(budget.pending)} depths done (best epoch: "
+            f"{done_values(budget)}); *pending:* depths "
             f"{', '.join(map(str, budget.pending))} (the frozen `paper_budget` stage, resumable "
-            "point by point). The verdict below is the laptop budget's until all are in."
+            "point by point). The verdict above is the laptop budget's until all are in."
         ]
     agree = paper_agreement(done, budget.points["acc_best_epoch"], PAPER, tolerance)
     return [
