@@ -165,18 +165,37 @@ def test_a_family_saved_and_served_predicts_what_it_computed(project_params, gra
 
 
 def test_a_familys_configurations_stack_as_they_train_alone(project_params, graph_root):
-    """Two graphs of one family in one stack (the `stacked` launcher's path): each block's
-    members compute what they compute in a run of their own, up to rounding."""
+    """Two graphs of one family in one stack (the `stacked` launcher's path, what
+    `cross_validate_group` calls): each block's members compute what they compute in a run of
+    their own, up to rounding. The outputs are compared where they are continuous (training loss,
+    validation probabilities); a validation prediction may differ only where the two runs'
+    outputs lie within their rounding difference of the decision boundary (after 2 epochs many
+    grasps sit there, and how the CPU's kernels round differs between hosts)."""
     from tactilegcn.data.graphs import load_graphs
-    from tactilegcn.training.cv import cross_validate, cross_validate_group
+    from tactilegcn.training.cv import MemberBlock, fit_blocks, fit_members
 
     run = run_config(project_params)
     cfg = model_config(project_params["models"]["gin"])
-    train = replace(run.train, epochs=2, rounds=1, folds=2, batch_size=256)
+    train = replace(run.train, epochs=2, batch_size=256, scaling="zscore", augment="none")
     graphs = [load_graphs(k, "train", graph_root) for k in (0, 3)]
+    train_idx = [torch.arange(0, 1200), torch.arange(600, 1800)]
+    val_idx = [torch.arange(1800, 2600)] * 2
     cpu = torch.device("cpu")
-    together = cross_validate_group(graphs, cfg, train, cpu)
+    blocks = [MemberBlock(g, train_idx, val_idx, train.seed) for g in graphs]
+    together = fit_blocks(blocks, cfg, train, cpu)
     for g, stacked in zip(graphs, together, strict=True):
-        alone = cross_validate(g, cfg, train, cpu)
+        alone = fit_members(g, train_idx, val_idx, cfg, train, cpu)
         assert torch.allclose(stacked.history.train_loss, alone.history.train_loss, atol=1e-4)
-        assert torch.allclose(stacked.history.val_acc, alone.history.val_acc, atol=2e-3)
+        readings = g.readings[val_idx[0]]
+        a, b = stacked.log_proba(readings).exp()[..., 1], alone.log_proba(readings).exp()[..., 1]
+        # p(slip) of every member and grasp: two epochs amplify rounding to 0.0014 at most on an
+        # AMD EPYC host; another seed (initialisation, shuffle) moves it by 0.31 on average
+        assert torch.allclose(a, b, atol=1e-2)
+        rounding = (a - b).abs().max()
+        flipped = (a > 0.5) != (b > 0.5)
+        assert ((b[flipped] - 0.5).abs() <= rounding).all()
+        labels = g.labels[val_idx[0]]
+        acc_a = ((a > 0.5).long() == labels).float().mean(-1)
+        acc_b = ((b > 0.5).long() == labels).float().mean(-1)
+        assert torch.allclose(acc_a, stacked.history.val_acc[-1], atol=1e-6)
+        assert ((acc_a - acc_b).abs() <= flipped.float().mean(-1) + 1e-6).all()
