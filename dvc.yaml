@@ -81,8 +81,10 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/dense.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
@@ -108,6 +110,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
     params:
@@ -154,8 +157,10 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/dense.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
@@ -181,6 +186,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
     params:
@@ -234,6 +240,7 @@ stages:
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
       - src/tactilegcn/models/gin.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
@@ -259,6 +266,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
     params:
@@ -304,8 +312,10 @@ stages:
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/dense.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
@@ -330,6 +340,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - src/tactilegcn/data/resources
       - ${graph.root}
     params:
@@ -386,6 +397,7 @@ stages:
       - src/tactilegcn/models/gin.py
       - src/tactilegcn/models/resgcn.py
       - src/tactilegcn/models/sage.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/models/tactile_cnn.py
       - src/tactilegcn/runner.py
@@ -408,6 +420,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - src/tactilegcn/data/resources
       - ${graph.root}
     params:
@@ -484,6 +497,7 @@ stages:
       - src/tactilegcn/models/backward.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
@@ -510,6 +524,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
       - conf/experiment/_recipe_protocol.yaml
@@ -547,6 +562,7 @@ stages:
       - src/tactilegcn/models/backward.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
@@ -572,6 +588,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
       - conf/train/authors.yaml
@@ -618,6 +635,7 @@ stages:
       - src/tactilegcn/models/backward.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
@@ -644,6 +662,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
       - conf/train/base.yaml
@@ -689,6 +708,7 @@ stages:
       - src/tactilegcn/models/backward.py
       - src/tactilegcn/models/ensemble.py
       - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
       - src/tactilegcn/tracking/__init__.py
@@ -715,6 +735,7 @@ stages:
       - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/training/scaling.py
+      - src/tactilegcn/training/state.py
       - train.py
       - src/tactilegcn/data/resources
       - conf/train/base.yaml

@@ -177,7 +177,7 @@ def bench_stacked(
     model = setup.new_model()
     stamps: list[float] = []
 
-    def on_epoch(epoch: int, loss: torch.Tensor, acc: torch.Tensor) -> None:
+    def on_epoch(state: object) -> None:
         stamps.append(now(device))
 
     t0 = now(device)

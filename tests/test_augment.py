@@ -131,8 +131,8 @@ def train(epochs, augment=None, batch_size=200, checkpoint=None, stop_after=None
     model = StackedDenseGCN(2, in_channels=3, widths=(8, 16), num_nodes=24)
     model.reset_parameters(torch.Generator().manual_seed(0))
 
-    def on_epoch(epoch, loss, acc):
-        if stop_after is not None and epoch + 1 == stop_after:
+    def on_epoch(state):
+        if stop_after is not None and state.epoch == stop_after:
             raise Stop
 
     history = train_stacked(

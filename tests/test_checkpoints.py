@@ -32,8 +32,8 @@ def fit(checkpoint=None, stop_after=None, init_seed=0, shuffle_seed=1, device="c
     model.reset_parameters(torch.Generator().manual_seed(init_seed))
     model.to(device)
 
-    def on_epoch(epoch, loss, acc):
-        if stop_after is not None and epoch + 1 == stop_after:
+    def on_epoch(state):
+        if stop_after is not None and state.epoch == stop_after:
             raise Stop
 
     history = train_stacked(

@@ -11,11 +11,11 @@ from tactilegcn.config.views import ConfigError
 LAUNCHERS = ("basic", "joblib", "slurm")
 
 BAD = [
-    ("model.depth=0", "model.depth=0: expected an integer in 1..10"),
-    ("model.depth=11", "model.depth=11: expected an integer in 1..10"),
-    ("model.depth=1..3,12", "model.depth=12: expected an integer in 1..10"),
-    ("model.depth=two", "model.depth=two: expected an integer in 1..10"),
-    ("model.depth=2.5", "model.depth=2.5: expected an integer in 1..10"),
+    # the upper bound is the composed config's len(model.width_schedule): check_sweep's
+    ("model.depth=0", "model.depth=0: expected an integer >= 1"),
+    ("model.depth=1..3,-2", "model.depth=-2: expected an integer >= 1"),
+    ("model.depth=two", "model.depth=two: expected an integer >= 1"),
+    ("model.depth=2.5", "model.depth=2.5: expected an integer >= 1"),
     ("graph.k=-1", "graph.k=-1: expected an integer in 0..23"),
     ("graph.k=0,1,24", "graph.k=24: expected an integer in 0..23"),
     (
@@ -87,8 +87,12 @@ def test_composed_config_is_checked_with_its_caches(graph_root, tmp_path):
         check_config(composed(graph_root, epochs=0))
     conf = composed(graph_root)
     conf["model"]["depth"] = 6
-    with pytest.raises(ConfigError, match=r"model.depth=6: expected at most len\(model.width"):
+    with pytest.raises(ConfigError, match=r"model.depth=6: expected an integer in 1..5 \(len\(model.width"):
         check_config(conf)
+    ten = composed(graph_root)  # the paper's schedule, 10 widths: depth 11 is one too many
+    ten["model"]["width_schedule"] = [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
+    with pytest.raises(ConfigError, match=r"^model.depth=11: expected an integer in 1..10 \("):
+        check_sweep(ten, check_overrides(["-m", "model.depth=1..3,11"], LAUNCHERS)[1:])
     with pytest.raises(ConfigError, match=r"graph.k=5: expected one of graph.cache_ks \(0, 3\)"):
         check_sweep(composed(graph_root), ["graph.k=0,5"])
     empty = composed(tmp_path)

@@ -188,7 +188,11 @@ def test_typed_views_hold_exactly_what_conf_composes(repo_root, overrides):
         for key, value in conf[name].items():
             got = view[key]
             assert (list(got) if isinstance(got, tuple) else got) == value, f"{name}.{key}"
-    assert run.model.widths == tuple(conf["model"]["width_schedule"][: conf["model"]["depth"]])
+    from tactilegcn.training.members import model_widths
+
+    assert model_widths(run.model) == tuple(
+        conf["model"]["width_schedule"][: conf["model"]["depth"]]
+    )
 
 
 def test_composed_conf_and_params_yaml_give_the_same_typed_config(repo_root, project_params):

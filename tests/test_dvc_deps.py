@@ -118,8 +118,9 @@ def test_config_key_code_is_the_training_closure_only(tmp_path):
 
 def test_a_stage_depends_on_the_model_families_its_params_name():
     """A family is built from `_target_`, which no import statement shows: the stages that read
-    the families' config depend on their modules; the GCN-only stages on none of them (the
-    paper's GCN trains by its stacked twin, its `_target_` class is never imported)."""
+    the families' config depend on their modules; the GCN-only stages on the GCN's class alone
+    (models/dense.py: it declares the stacked twin that trains it)."""
+    gcn = "src/tactilegcn/models/dense.py"
     families = {
         "src/tactilegcn/models/gin.py",
         "src/tactilegcn/models/sage.py",
@@ -127,17 +128,12 @@ def test_a_stage_depends_on_the_model_families_its_params_name():
         "src/tactilegcn/models/resgcn.py",
         "src/tactilegcn/models/tactile_cnn.py",
         "src/tactilegcn/data/tactile_image.py",
-        "src/tactilegcn/models/dense.py",
     }
     deps = {
         n: set(stage_code_deps(s["cmd"], PARAMS, REPO, param_keys(s))) for n, s in STAGES.items()
     }
-    assert families <= deps["baselines"]
-    assert {"src/tactilegcn/models/gin.py", "src/tactilegcn/models/dense.py"} <= deps[
-        "sweep_gin_connectivity"
-    ]
-    assert not deps["sweep_gin_connectivity"] & (families - {
-        "src/tactilegcn/models/gin.py", "src/tactilegcn/models/dense.py"
-    })  # fmt: skip
+    assert families | {gcn} <= deps["baselines"]
+    assert {"src/tactilegcn/models/gin.py", gcn} <= deps["sweep_gin_connectivity"]
+    assert not deps["sweep_gin_connectivity"] & (families - {"src/tactilegcn/models/gin.py"})
     for name in ("sweep_depth", "sweep_connectivity", "generalization"):
-        assert not deps[name] & families, name
+        assert gcn in deps[name] and not deps[name] & families, name

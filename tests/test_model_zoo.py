@@ -141,8 +141,8 @@ def test_a_familys_bad_option_or_target_is_named(project_params):
     with pytest.raises(ConfigError, match="model._target_=tactilegcn.models.nope.Net: cannot"):
         check_model(model_config({**node, "_target_": "tactilegcn.models.nope.Net"}))
     gcn = copy.deepcopy(project_params["model"])
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['K'\]"):
-        model_config({**gcn, "K": 3})  # the paper's GCN takes exactly its four keys
+    with pytest.raises(ConfigError, match=r"DenseGCN takes no argument\(s\) \['K'\]"):
+        check_model(model_config({**gcn, "K": 3}))  # the paper's GCN takes exactly its four keys
 
 
 def test_a_family_saved_and_served_predicts_what_it_computed(project_params, graph_root):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import mlflow
 import pandas as pd
@@ -303,14 +304,19 @@ def test_probe_scores_each_epoch_as_a_run_stopped_there(small_setup, graph_root)
     assert len({r["acc"] for r in rows if r["group"] == "all" and r["member"] == 0}) > 1
 
 
-def test_probe_never_resumes_and_keeps_copies():
+def test_probe_keeps_copies_of_every_epoch_but_the_last():
+    model = torch.nn.Linear(2, 1)  # stands in for a stack: the probe reads its state_dict
+    state = SimpleNamespace(model=model, epoch=1, epochs=3)
     probe = EpochProbe()
-    weight = torch.ones(2)
-    probe.save({"epoch": 1, "model": {"w": weight}})
-    weight.add_(1.0)  # training goes on in place
-    assert probe.load(2, 3) is None
-    assert torch.equal(probe.weights[1]["w"], torch.ones(2))
-    assert not Path("epoch-probe").exists()
+    probe(state)
+    first = model.weight.detach().clone()
+    with torch.no_grad():
+        model.weight.add_(1.0)  # training goes on in place
+    for state.epoch in (2, 3):
+        probe(state)
+    assert sorted(probe.weights) == [1, 2]  # the last epoch's weights are the fitted model
+    assert torch.equal(probe.weights[1]["weight"], first)
+    assert torch.equal(probe.weights[2]["weight"], first + 1)
 
 
 @pytest.mark.slow

@@ -147,8 +147,8 @@ def fit_toy_blocks(checkpoint=None, stop_after=None):
     class Stop(Exception):
         pass
 
-    def on_epoch(epoch, loss, acc):
-        if stop_after is not None and epoch + 1 == stop_after:
+    def on_epoch(state):
+        if stop_after is not None and state.epoch == stop_after:
             raise Stop
 
     try:

@@ -182,12 +182,14 @@ def test_stacked_member_matches_lone_pyg_training(use_scale: bool) -> None:
         stacked, x, y, train_idx, val_idx, adj,
         epochs=epochs, batch_size=batch_size, lr=lr, weight_decay=weight_decay,
         generator=gen, scale=scale,
-        on_epoch=lambda e, loss, acc: seen.append((e, loss.shape, acc.shape)),
+        on_epoch=lambda st: seen.append(
+            (st.epoch, st.train_loss[st.epoch - 1].shape, st.val_acc[st.epoch - 1].shape)
+        ),
     )  # fmt: skip
     assert isinstance(history, StackedHistory)
     assert history.train_loss.shape == history.val_acc.shape == (epochs, 3)
     assert history.train_loss.device.type == "cpu" and history.train_loss.is_floating_point()
-    assert seen == [(e, (3,), (3,)) for e in range(epochs)]
+    assert seen == [(e, (3,), (3,)) for e in range(1, epochs + 1)]
 
     schedules = [batch_schedule(train_idx, batch_size, replay) for _ in range(epochs)]
     for i, model in enumerate(lone):

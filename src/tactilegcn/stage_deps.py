@@ -19,7 +19,6 @@ import yaml
 
 from tactilegcn.cli import STAGES
 from tactilegcn.closure import import_closure, imported_modules
-from tactilegcn.config.views import GCN_TARGET
 
 CODE_ROOTS = ("src/", "pipeline/", "train.py")  # what counts as code among a stage's deps
 _PYTHON_M = re.compile(r"\bpython\s+-m\s+([\w.]+)")
@@ -84,13 +83,13 @@ def package_resources(files: Iterable[Path], root: Path) -> list[Path]:
 
 def config_targets(params: Mapping[str, Any], keys: Iterable[str]) -> list[str]:
     """The modules named by ``_target_`` in the params sections ``keys`` (a stage's ``params:``,
-    dotted): the model families a stage builds from config, which no import statement shows.
-    The paper's GCN is left out: its stacked twin trains it and its class is never imported."""
+    dotted): the model classes a stage builds from config (the paper's GCN among them: its class
+    declares the stack that trains it), which no import statement shows."""
     found: list[str] = []
 
     def walk(node: Any) -> None:
         if isinstance(node, Mapping):
-            if "_target_" in node and node["_target_"] != GCN_TARGET:
+            if "_target_" in node:
                 found.append(str(node["_target_"]).rpartition(".")[0])
             for value in node.values():
                 walk(value)

@@ -25,7 +25,6 @@ from tactilegcn.config.views import (
 )
 
 K_MAX = 23  # 24 electrodes: k = 23 is the complete graph
-DEPTH_MAX = 10  # the width schedule's length (conf/model/gcn.yaml)
 BUILTIN_LAUNCHERS = ("basic", "joblib")  # Hydra's own and hydra-joblib-launcher
 
 _OVERRIDE = re.compile(r"^([+~]{0,2})([\w./@-]+)=(.*)$")
@@ -66,7 +65,7 @@ def _one_of(names: Sequence[str]) -> Callable[[Any], str | None]:
 def rules() -> dict[str, Callable[[Any], str | None]]:
     """Field -> check (None when the value is allowed, else what is allowed)."""
     return {
-        "model.depth": _int_in(1, DEPTH_MAX),
+        "model.depth": _int_in(1, None),  # at most the composed width schedule's length
         "graph.k": _int_in(0, K_MAX),
         "train.batch_size": _int_in(1, None),
         "train.epochs": _int_in(1, None),
@@ -147,7 +146,9 @@ def check_config(conf: Mapping[str, Any]) -> None:
     schedule = conf.get("model", {}).get("width_schedule")
     depth = conf.get("model", {}).get("depth")
     if schedule is not None and depth is not None and int(depth) > len(schedule):
-        raise _fail("model.depth", depth, f"at most len(model.width_schedule) = {len(schedule)}")
+        raise _fail(
+            "model.depth", depth, f"an integer in 1..{len(schedule)} (len(model.width_schedule))"
+        )
     graph = conf.get("graph", {})
     if "k" in graph and "root" in graph:
         k = int(graph["k"])

@@ -221,8 +221,6 @@ class TrainConfig:
     threads: int
 
 
-#: The paper's GCN (``conf/model/gcn.yaml``): the trainer gives it its fast stacked twin.
-GCN_TARGET = "tactilegcn.models.dense.DenseGCN"
 #: The keys every model section has (the paper's architecture: depth, widths, head); a family's
 #: own constructor arguments come on top (``ModelConfig.options``).
 MODEL_KEYS = ("_target_", "depth", "width_schedule", "hidden_channels", "head_activation")
@@ -239,16 +237,6 @@ class ModelConfig:
     head_activation: str | None
     target: str
     options: tuple[tuple[str, Any], ...]
-
-    @property
-    def widths(self) -> tuple[int, ...]:
-        """The layer widths of this depth: the first ``depth`` of the schedule."""
-        return self.width_schedule[: self.depth]
-
-    @property
-    def is_gcn(self) -> bool:
-        """The paper's GCN, trained by its stacked fast path."""
-        return self.target == GCN_TARGET
 
     @property
     def family(self) -> str:
@@ -332,12 +320,11 @@ def train_config(section: Mapping[str, Any], where: str = "train") -> TrainConfi
 
 def model_config(section: Mapping[str, Any], where: str = "model") -> ModelConfig:
     """Parse a ``model`` section: the keys of :data:`MODEL_KEYS` required; other keys are the
-    family's own (none for the paper's GCN; the member class checks them when it is built)."""
+    family's own, which the member class checks when it is built
+    (:func:`tactilegcn.training.members.check_model`)."""
     if not isinstance(section, Mapping):
         raise ConfigError(f"{where}: expected a mapping, got {section!r}")
     target = _get(section, "_target_", where, str)
-    if target == GCN_TARGET:
-        _exact_keys(section, where, MODEL_KEYS)
     schedule = tuple(_get(section, "width_schedule", where, (list, tuple)))
     if not schedule or any(
         not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in schedule

@@ -8,10 +8,9 @@ does, and scores the three test sets after *every* epoch. It is a **diagnostic o
 protocol, never used to choose anything**: the generalization stage's reported numbers stay the
 fixed last epoch.
 
-The per-epoch scores come through the training loop's checkpoint hook: :class:`EpochProbe` is a
-:class:`~tactilegcn.training.checkpoints.Checkpoint` that never resumes and, where a checkpoint
-would be written (after every epoch but the last), keeps a copy of the members' weights; the
-last epoch's weights are the fitted model itself. So the training is the generalization stage's
+The per-epoch scores come through the training loop's epoch callback: :class:`EpochProbe`
+keeps a copy of the members' weights after every epoch but the last; the last epoch's weights
+are the fitted model itself. So the training is the generalization stage's
 own, batch for batch, and its last epoch must give that stage's test accuracies (checked:
 ``final_matches_generalization``; the arithmetic is :mod:`~tactilegcn.evaluation.selection_stats`).
 """
@@ -21,7 +20,6 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,8 +29,8 @@ from tactilegcn.config.views import ORIENTATIONS, TEST_GROUPS
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.evaluation.selection_stats import RECIPE
 from tactilegcn.files import progress_enabled
-from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.state import TrainState
 
 log = logging.getLogger(__name__)
 
@@ -40,27 +38,17 @@ ROLES = ("reproduction", "champion")  # the generalization stage's models, in it
 
 
 @dataclass
-class EpochProbe(Checkpoint):
-    """A checkpoint that keeps every epoch's weights in memory instead of writing a file.
+class EpochProbe:
+    """An epoch callback of the training loop that keeps a copy of the members' weights after
+    every epoch but the last (``weights[epoch]``, 1-based; the last is the fitted model)."""
 
-    :func:`~tactilegcn.training.loop.train_stacked` calls ``save`` after every ``every``-th epoch
-    but the last; with ``every=1`` that is each epoch ``1 .. E-1``. ``load`` never resumes.
-    """
+    weights: dict[int, dict[str, torch.Tensor]] = field(default_factory=dict)
 
-    path: Path = Path("epoch-probe")  # never written
-    every: int = 1
-    weights: dict[int, dict[str, torch.Tensor]] = field(default_factory=dict, init=False)
-
-    def load(self, members: int, epochs: int) -> dict | None:
-        return None
-
-    def save(self, state: dict) -> None:
-        self.weights[int(state["epoch"])] = {
-            name: t.detach().clone() for name, t in state["model"].items()
-        }
-
-    def remove(self) -> None:
-        self.weights.clear()
+    def __call__(self, state: TrainState) -> None:
+        if state.epoch < state.epochs:
+            self.weights[state.epoch] = {
+                name: t.detach().clone() for name, t in state.model.state_dict().items()
+            }
 
 
 def group_masks(test: TactileGraphs) -> dict[str, np.ndarray]:
@@ -144,6 +132,6 @@ def probe_model(
         train_cfg,
         device,
         progress=progress_enabled(),
-        checkpoint=probe,
+        on_epoch=[probe],
     )
     return epoch_accuracies(fitted, probe, test), fitted.seconds

@@ -47,6 +47,7 @@ from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_headline, write_json
 from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.members import model_widths
 from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)
@@ -101,7 +102,11 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
         experiment_id=experiment_id,
         run_name=name,
         tags=run_tags(
-            conf, setup.model.widths, train_set.meta["sources"], kind, "pipeline/generalization.py"
+            conf,
+            model_widths(setup.model),
+            train_set.meta["sources"],
+            kind,
+            "pipeline/generalization.py",
         ),
     ) as run:
         mlflow.log_params(run_params(conf))
@@ -195,16 +200,6 @@ def generalize(cfg: Any) -> dict[str, Any]:
     out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
     entries, fits, frames = {}, {}, {}
     for role, cand in (("reproduction", reproduction), ("champion", champion)):
-        run_conf = {
-            **conf,
-            "graph": {**conf["graph"], "k": cand.k},
-            "train": {
-                **conf["train"],
-                "scaling": cand.scaling,
-                "epochs": cand.epochs,
-                "augment": cand.augment,
-            },
-        }
         if cand not in fits:
             log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
             fits[cand] = _train(train_sets[cand.k], setup, cand, seeds, device)
@@ -217,30 +212,12 @@ def generalize(cfg: Any) -> dict[str, Any]:
         noise = "-noise" if cand.augment != "none" else ""
         name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
         kind = "generalization" if role == "reproduction" else "champion"
+        run_conf = _run_conf(conf, cand)
         entries[role] = _log_run(
-            client,
-            experiment_id,
-            name,
-            kind,
-            run_conf,
-            setup,
-            train_sets[cand.k],
-            fitted,
-            results,
-            extra,
-        )
-        for group in ("palm_down", "palm_45", "palm_side", "all"):
-            e = results[group]["ensemble"]
-            log.info(
-                "%s %s: ensemble acc %.3f [%.3f, %.3f]; seeds %.3f +- %.3f (n = %d seeds)",
-                role,
-                group,
-                e["acc"],
-                *e["ci95"]["acc"],
-                results[group]["acc"],
-                results[group]["acc_std"],
-                seeds,
-            )
+            client, experiment_id, name, kind, run_conf, setup, train_sets[cand.k], fitted,
+            results, extra,
+        )  # fmt: skip
+        _log_scores(role, results, seeds)
     test = test_sets[champion.k]
     _write_predictions(out_dir / PREDICTIONS, test, frames)
     rows = calibration_curve(
@@ -266,6 +243,31 @@ def generalize(cfg: Any) -> dict[str, Any]:
     run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def _run_conf(conf: Mapping[str, Any], cand: Candidate) -> dict[str, Any]:
+    """The stage's config with a candidate's graph and recipe: what its run logs."""
+    recipe = {"scaling": cand.scaling, "epochs": cand.epochs, "augment": cand.augment}
+    return {
+        **conf,
+        "graph": {**conf["graph"], "k": cand.k},
+        "train": {**conf["train"], **recipe},
+    }
+
+
+def _log_scores(role: str, results: Mapping[str, Any], seeds: int) -> None:
+    for group in ("palm_down", "palm_45", "palm_side", "all"):
+        e = results[group]["ensemble"]
+        log.info(
+            "%s %s: ensemble acc %.3f [%.3f, %.3f]; seeds %.3f +- %.3f (n = %d seeds)",
+            role,
+            group,
+            e["acc"],
+            *e["ci95"]["acc"],
+            results[group]["acc"],
+            results[group]["acc_std"],
+            seeds,
+        )
 
 
 def generalization_headline(payload: Mapping[str, Any]) -> dict[str, Any]:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import Tensor
 
-from tactilegcn.models.stacked_gcn import StackedDenseGCN
+if TYPE_CHECKING:
+    from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
 
 class StackedBackprop:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import ClassVar
 
 import torch
 import torch.nn.functional as F
@@ -33,6 +34,7 @@ from torch import Tensor
 
 from tactilegcn.config.views import INITS
 from tactilegcn.models.gcn import head_activation_fn, normalized_adjacency, widths_for_depth
+from tactilegcn.models.stacked_gcn import StackedDenseGCN
 
 
 def init_weight_(weight: Tensor, init: str, fan_in: int, fan_out: int) -> None:
@@ -149,11 +151,15 @@ class GCNLayer(torch.nn.Module):
 class DenseGCN(DenseGraphNet):
     """The paper's TactileGCN as a zoo member (``conf/model/gcn.yaml``).
 
-    The trainer never runs it member by member: for this ``_target_`` it trains
+    It declares its fast path: the trainer stacks its members as
     :class:`~tactilegcn.models.stacked_gcn.StackedDenseGCN` (same network, a hand-written
-    backward), the fast path every committed GCN result comes from. This class is the GCN under
-    the generic ``vmap`` path, for the throughput benchmark and as the families' reference.
+    backward), which every committed GCN result comes from. Runs of the paper's model carry no
+    family prefix in their names (``run_prefix``). The class itself is the GCN under the generic
+    ``vmap`` path, for the throughput benchmark and as the families' reference.
     """
+
+    stacked: ClassVar[type[StackedDenseGCN]] = StackedDenseGCN
+    run_prefix: ClassVar[str] = ""
 
     def make_layer(self, index: int, in_channels: int, out_channels: int) -> torch.nn.Module:
         return GCNLayer(in_channels, out_channels)

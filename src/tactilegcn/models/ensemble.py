@@ -83,6 +83,19 @@ class MemberEnsemble(torch.nn.Module):
         batched = vmap(one, in_dims=(0, 0, 0, op_dim), randomness="different")
         return batched(params, buffers, x, op)
 
+    @classmethod
+    def concat(cls, stacks: Sequence[MemberEnsemble]) -> MemberEnsemble:
+        """One ensemble holding the members of ``stacks`` in order, weights copied."""
+        return cls([e.member(i) for e in stacks for i in range(e.num_members)])
+
+    def block(self, first: int, count: int) -> MemberEnsemble:
+        """Members ``first .. first + count - 1`` as an ensemble of their own, weights copied."""
+        return type(self)([self.member(i) for i in range(first, first + count)])
+
+    def backprop(self) -> None:
+        """None: autograd through :meth:`forward` computes the gradient."""
+        return None
+
     def member(self, i: int) -> torch.nn.Module:
         """A standalone module holding a copy of member ``i``'s parameters and buffers."""
         if not -self.num_members <= i < self.num_members:

@@ -17,7 +17,14 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from tactilegcn.config.views import INITS
-from tactilegcn.models.gcn import TactileGCN, arch_config, check_widths, head_activation_fn
+from tactilegcn.models.backward import StackedBackprop
+from tactilegcn.models.gcn import (
+    TactileGCN,
+    arch_config,
+    check_widths,
+    head_activation_fn,
+    widths_for_depth,
+)
 
 
 class StackedDenseGCN(torch.nn.Module):
@@ -106,6 +113,58 @@ class StackedDenseGCN(torch.nn.Module):
             bound = 1.0 / math.sqrt(w.shape[1])
             w.uniform_(-bound, bound, generator=generator)
             b.uniform_(-bound, bound, generator=generator)
+
+    @classmethod
+    def build(
+        cls,
+        count: int,
+        *,
+        seed: int,
+        init: str,
+        in_channels: int,
+        num_nodes: int,
+        depth: int,
+        width_schedule: Sequence[int],
+        hidden_channels: int,
+        head_activation: str | None,
+    ) -> StackedDenseGCN:
+        """``count`` members from a model section's keys (those of
+        :class:`~tactilegcn.models.dense.DenseGCN`, the member class that declares this stack),
+        initialised by :meth:`reset_parameters` from ``seed``."""
+        model = cls(
+            count,
+            in_channels=in_channels,
+            widths=widths_for_depth(depth, width_schedule),
+            num_nodes=num_nodes,
+            hidden_channels=hidden_channels,
+            head_activation=head_activation,
+        )
+        model.reset_parameters(torch.Generator().manual_seed(seed), init=init)
+        return model
+
+    @classmethod
+    def concat(cls, stacks: Sequence[StackedDenseGCN]) -> StackedDenseGCN:
+        """One stack holding the members of ``stacks`` (one architecture) in order, weights
+        copied."""
+        out = cls(sum(m.num_members for m in stacks), **arch_config(stacks[0]))
+        with torch.no_grad():
+            for name, param in out.named_parameters():
+                param.copy_(torch.cat([dict(m.named_parameters())[name] for m in stacks]))
+        return out
+
+    def block(self, first: int, count: int) -> StackedDenseGCN:
+        """Members ``first .. first + count - 1`` as a stack of their own, weights copied."""
+        ref = self.lin1_weight
+        out = type(self)(count, **arch_config(self)).to(device=ref.device, dtype=ref.dtype)
+        part = slice(first, first + count)
+        with torch.no_grad():
+            for mine, stacked in zip(out.parameters(), self.parameters(), strict=True):
+                mine.copy_(stacked[part])
+        return out
+
+    def backprop(self) -> StackedBackprop:
+        """The fast path: the loss and its gradient written out by hand."""
+        return StackedBackprop(self)
 
     @classmethod
     def from_modules(cls, modules: Sequence[TactileGCN]) -> StackedDenseGCN:

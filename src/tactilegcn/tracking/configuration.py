@@ -35,7 +35,7 @@ from tactilegcn.tracking.runs import log_metric_series, reap_dead_runs
 from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import server_errors_named, setup_experiment, tracking_uri
 from tactilegcn.training.cv import CVResult, cross_validate
-from tactilegcn.training.members import check_model
+from tactilegcn.training.members import check_model, model_widths, run_prefix
 from tactilegcn.training.runtime import resolve_device, use_threads
 
 log = logging.getLogger(__name__)
@@ -57,7 +57,7 @@ def prepare(cfg: Any) -> RunConfig:
 def run_name(run: RunConfig) -> str:
     """``depth5-k0`` for the paper's GCN, ``gin-depth5-k0`` for another family."""
     name = f"depth{run.model.depth}-k{run.graph.k}"
-    return name if run.model.is_gcn else f"{run.model.family}-{name}"
+    return run_prefix(run.model) + name
 
 
 def train(cfg: Any) -> dict[str, float]:
@@ -77,7 +77,8 @@ def _train(run: RunConfig) -> dict[str, float]:
     experiment_id = setup_experiment(run.tracking)
     client = mlflow.MlflowClient()
     reap_dead_runs(client, experiment_id)
-    tags = run_tags(conf, mcfg.widths, graphs.meta["sources"], "configuration", "train.py")
+    widths = model_widths(mcfg)
+    tags = run_tags(conf, widths, graphs.meta["sources"], "configuration", "train.py")
     if conf["sweep"]["reuse"]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
@@ -94,7 +95,7 @@ def _train(run: RunConfig) -> dict[str, float]:
             tcfg.folds,
             tcfg.epochs,
             mcfg.family,
-            "-".join(map(str, mcfg.widths)),
+            "-".join(map(str, widths)),
             device,
         )
     with mlflow.start_run(experiment_id=experiment_id, run_name=name, tags=tags) as active:

@@ -149,7 +149,9 @@ def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
     """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack."""
     model = fitted.model
     shift, factor = fitted.scale  # [S, 1, 1, 3] each
-    if model_cfg.is_gcn:
+    from tactilegcn.models.stacked_gcn import StackedDenseGCN  # lazy: torch only when saving
+
+    if isinstance(model, StackedDenseGCN):  # the GCN's stack: its own architecture record
         arch = {
             "arch": {
                 "num_members": model.num_members,

@@ -37,6 +37,7 @@ from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import cross_validate_group
+from tactilegcn.training.members import run_prefix
 from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)
@@ -107,9 +108,7 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     members = sum(members_of(runs[i].conf) for i in chosen)
     group_id = hashlib.sha256(" ".join(keys[i] for i in chosen).encode()).hexdigest()
     checkpoint = run_checkpoint(run.train, f"stack-{group_id}")
-    name = f"depth{run.model.depth} k={ks}"
-    if not run.model.is_gcn:
-        name = f"{run.model.family}-{name}"
+    name = f"{run_prefix(run.model)}depth{run.model.depth} k={ks}"
     log.info("%s: %d configurations in one stack of %d fold-models", name, len(chosen), members)
     results = cross_validate_group(
         [graphs[i] for i in chosen],

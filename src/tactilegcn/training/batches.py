@@ -183,7 +183,7 @@ class EpochBatches:
 
     Attributes:
         x: [steps, S, L, nodes, C] inputs, or [steps, S, nodes, L, C] (``node_major``, the
-            layout of :class:`~tactilegcn.models.StackedBackprop`).
+            layout of :class:`~tactilegcn.models.backward.StackedBackprop`).
         y: [steps, S, L] long labels.
         weights: [steps, S, L] per-slot weights: 1 / batch size on valid slots, 0 on padding, so
             a weighted sum is each member's mean over its batch.

@@ -22,17 +22,16 @@ from tqdm import tqdm
 
 from tactilegcn.config.views import ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
-from tactilegcn.models.ensemble import MemberEnsemble
-from tactilegcn.models.gcn import normalized_adjacency
-from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.models.stack import MemberStack
 from tactilegcn.training.augment import NoiseAugment
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
-from tactilegcn.training.loop import StackedHistory, train_stacked
-from tactilegcn.training.members import build_members, graph_operator
+from tactilegcn.training.loop import train_stacked
+from tactilegcn.training.members import build_stack, graph_operator
 from tactilegcn.training.runtime import flush_denormals
 from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
+from tactilegcn.training.state import EpochCallback, StackedHistory, TrainState
 
 log = logging.getLogger(__name__)
 
@@ -123,7 +122,7 @@ class CVResult:
 class FittedMembers:
     """A trained stack of members with what is needed to apply it to new data."""
 
-    model: StackedDenseGCN | MemberEnsemble
+    model: MemberStack
     history: StackedHistory
     adj: torch.Tensor
     scale: tuple[torch.Tensor, torch.Tensor]
@@ -176,14 +175,80 @@ def fit_members(
     device: torch.device,
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
+    on_epoch: Sequence[EpochCallback] = (),
 ) -> FittedMembers:
     """Train one stacked member per (train_idx, val_idx) pair on ``graphs``, together.
 
     With ``checkpoint``, training saves its state every ``checkpoint.every`` epochs and resumes
     from the file if it exists; the returned ``seconds`` then include the restored epochs' time.
+    ``on_epoch``: callbacks after every epoch (:class:`~tactilegcn.training.state.TrainState`).
     """
     block = MemberBlock(graphs, train_idx, val_idx, train_cfg.seed)
-    return fit_blocks([block], model_cfg, train_cfg, device, progress, checkpoint)[0]
+    return fit_blocks(
+        [block], model_cfg, train_cfg, device, progress, checkpoint, on_epoch=on_epoch
+    )[0]
+
+
+@dataclass
+class _Stack:
+    """The blocks of :func:`fit_blocks` as one stack: members, operators, scalings, shuffles."""
+
+    model: MemberStack
+    adj: torch.Tensor
+    scale: tuple[torch.Tensor, torch.Tensor]
+    generators: list[torch.Generator]
+    sizes: list[int]
+    block_adjs: list[torch.Tensor]
+    block_scales: list[tuple[torch.Tensor, torch.Tensor]]
+
+
+def _stack_blocks(
+    blocks: list[MemberBlock],
+    features: torch.Tensor,
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
+) -> _Stack:
+    """Each block initialised, scaled (from its members' training parts only) and shuffled as
+    it would be alone, then concatenated into one stack."""
+    ref = blocks[0].graphs
+    channels, nodes = ref.readings.shape[-1], ref.readings.shape[1]
+    models, adjs, scales, generators = [], [], [], []
+    for block in blocks:
+        count = len(block.train_idx)
+        models.append(build_stack(model_cfg, count, block.seed, train_cfg.init, channels, nodes))
+        adjs.append(graph_operator(model_cfg, block.graphs.edge_index, nodes))
+        scales.append(fit_stacked_scalers(features, block.train_idx, train_cfg.scaling))
+        generators.append(torch.Generator().manual_seed(block.seed + 1))
+    sizes = [m.num_members for m in models]
+    if len(blocks) == 1:
+        return _Stack(models[0], adjs[0], scales[0], generators, sizes, adjs, scales)
+    stack = type(models[0]).concat(models)
+    adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
+    scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
+    return _Stack(stack, adj, scale, generators, sizes, adjs, scales)
+
+
+def _check_blocks(blocks: list[MemberBlock]) -> None:
+    ref = blocks[0].graphs
+    for j, block in enumerate(blocks[1:], 1):
+        if not (
+            torch.equal(block.graphs.readings, ref.readings)
+            and torch.equal(block.graphs.labels, ref.labels)
+            and list(block.graphs.sessions) == list(ref.sessions)
+        ):
+            raise ValueError(f"block {j} holds other grasps than block 0: cannot share one stack")
+
+
+def _progress_bar(epochs: int, desc: str, progress: bool) -> tuple[tqdm, EpochCallback]:
+    bar = tqdm(total=epochs, desc=desc, unit="ep", disable=not progress, leave=False)
+
+    def on_epoch(state: TrainState) -> None:
+        if progress:
+            loss, acc = state.train_loss[state.epoch - 1], state.val_acc[state.epoch - 1]
+            bar.set_postfix(loss=f"{float(loss.mean()):.4f}", val_acc=f"{float(acc.mean()):.4f}")
+        bar.update(1)
+
+    return bar, on_epoch
 
 
 def fit_blocks(
@@ -194,63 +259,28 @@ def fit_blocks(
     progress: bool = False,
     checkpoint: Checkpoint | None = None,
     desc: str = "epochs",
+    on_epoch: Sequence[EpochCallback] = (),
 ) -> list[FittedMembers]:
     """Train the members of several blocks (configurations) as one stack; one result per block.
 
     Each block is initialised, scaled and shuffled exactly as :func:`fit_members` would do for it
-    alone (its own seed, generators and normalised adjacency), so its members compute what they
+    alone (its own seed, generators and graph operator), so its members compute what they
     would in a run of their own, up to floating point rounding; only the time is shared (each
     block's ``seconds`` is its share of the stack's time, by members). The blocks must hold the
     same grasps (graphs of one split, differing in their edges) and equally many members with
     training sets of equal sizes.
     """
-    ref = blocks[0].graphs
-    for j, block in enumerate(blocks[1:], 1):
-        if not (
-            torch.equal(block.graphs.readings, ref.readings)
-            and torch.equal(block.graphs.labels, ref.labels)
-            and list(block.graphs.sessions) == list(ref.sessions)
-        ):
-            raise ValueError(f"block {j} holds other grasps than block 0: cannot share one stack")
-    nodes = ref.readings.shape[1]
-    scaling = train_cfg.scaling
+    _check_blocks(blocks)
+    ref, scaling = blocks[0].graphs, train_cfg.scaling
     features = grasp_features(ref.readings, scaling, ref.sessions)
-    models, adjs, scales, generators = [], [], [], []
-    for block in blocks:
-        model, op = _block_model(block, model_cfg, train_cfg, ref.readings.shape[-1], nodes)
-        models.append(model)
-        adjs.append(op)
-        # scaling statistics come from each member's training part only
-        scales.append(fit_stacked_scalers(features, block.train_idx, scaling))
-        generators.append(torch.Generator().manual_seed(block.seed + 1))
-    sizes = [m.num_members for m in models]
+    stack = _stack_blocks(blocks, features, model_cfg, train_cfg)
     augment = None
     if train_cfg.augment == "noise":  # the noise's own generators: the shuffles stay as they are
-        augment = NoiseAugment.build(
-            ref.readings,
-            scaling,
-            train_cfg.noise_counts,
-            ref.sessions,
-            seeds=[block.seed + 2 for block in blocks],
-            blocks=sizes,
-        )
-    elif train_cfg.augment != "none":
-        raise ValueError(f"train.augment: expected none or noise, got {train_cfg.augment!r}")
-    if len(blocks) == 1:
-        stack, adj, scale = models[0], adjs[0], scales[0]
-    else:
-        stack = concat_members(models) if model_cfg.is_gcn else _concat_ensembles(models)
-        adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
-        scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
-    stack.to(device)
-    epochs = train_cfg.epochs
-    bar = tqdm(total=epochs, desc=desc, unit="ep", disable=not progress, leave=False)
-
-    def on_epoch(epoch: int, loss: torch.Tensor, acc: torch.Tensor) -> None:
-        if progress:
-            bar.set_postfix(loss=f"{float(loss.mean()):.4f}", val_acc=f"{float(acc.mean()):.4f}")
-        bar.update(1)
-
+        seeds = [block.seed + 2 for block in blocks]
+        noise = train_cfg.noise_counts
+        augment = NoiseAugment.build(ref.readings, scaling, noise, ref.sessions, seeds, stack.sizes)
+    stack.model.to(device)
+    bar, show = _progress_bar(train_cfg.epochs, desc, progress)
     flush_denormals()
     start = time.perf_counter()
     # a family's random draws in forward (augmentation) come from torch's global generator:
@@ -259,88 +289,52 @@ def fit_blocks(
     with bar, torch.random.fork_rng(devices=cuda):
         torch.manual_seed(blocks[0].seed + 3)
         history = train_stacked(
-            stack,
+            stack.model,
             features,
             ref.labels,
             [t for block in blocks for t in block.train_idx],
             [t for block in blocks for t in block.val_idx],
-            adj,
-            epochs=epochs,
+            stack.adj,
+            epochs=train_cfg.epochs,
             batch_size=train_cfg.batch_size,
             lr=train_cfg.lr,
             weight_decay=train_cfg.weight_decay,
-            generator=generators[0] if len(blocks) == 1 else generators,
-            scale=scale,
-            on_epoch=on_epoch,
+            generator=stack.generators[0] if len(blocks) == 1 else stack.generators,
+            scale=stack.scale,
+            on_epoch=[show, *on_epoch],
             lr_schedule=train_cfg.lr_schedule,
             warmup_epochs=train_cfg.warmup_epochs,
             grad_clip=train_cfg.grad_clip,
             checkpoint=checkpoint,
-            blocks=None if len(blocks) == 1 else sizes,
+            blocks=None if len(blocks) == 1 else stack.sizes,
             augment=augment,
-            backward="manual" if model_cfg.is_gcn else "autograd",
         )
     seconds = time.perf_counter() - start + (checkpoint.prior_seconds if checkpoint else 0.0)
-    if len(blocks) == 1:
-        return [FittedMembers(stack, history, adj, scale, seconds, scaling)]
-    out, first = [], 0
-    for model, block_adj, block_scale, n in zip(models, adjs, scales, sizes, strict=True):
+    return _split(stack, history, seconds, scaling)
+
+
+def _split(
+    stack: _Stack, history: StackedHistory, seconds: float, scaling: str
+) -> list[FittedMembers]:
+    """Each block's trained members back in a model of their own, with its history and share
+    of the time (by members)."""
+    if len(stack.sizes) == 1:
+        return [FittedMembers(stack.model, history, stack.adj, stack.scale, seconds, scaling)]
+    out, first, total = [], 0, sum(stack.sizes)
+    for block_adj, block_scale, n in zip(
+        stack.block_adjs, stack.block_scales, stack.sizes, strict=True
+    ):
         part = slice(first, first + n)
-        if not model_cfg.is_gcn:  # the block's trained members, in an ensemble of their own
-            model = MemberEnsemble([stack.member(i) for i in range(first, first + n)])
-        with torch.no_grad():  # the block's trained weights, back in a model of its own
-            for mine, stacked in zip(model.parameters(), stack.parameters(), strict=True):
-                mine.copy_(stacked[part])
+        model = stack.model.block(first, n)
         block_history = StackedHistory(
             history.train_loss[:, part], history.val_acc[:, part], history.val_pos_rate[:, part]
         )
-        share = seconds * n / sum(sizes)
-        out.append(FittedMembers(model, block_history, block_adj, block_scale, share, scaling))
+        out.append(
+            FittedMembers(
+                model, block_history, block_adj, block_scale, seconds * n / total, scaling
+            )
+        )
         first += n
-    return out
-
-
-def _block_model(
-    block: MemberBlock, cfg: ModelConfig, train_cfg: TrainConfig, channels: int, nodes: int
-) -> tuple[StackedDenseGCN | MemberEnsemble, torch.Tensor]:
-    """A block's members, initialised from its seed, and its graph's operator: the GCN's stacked
-    twin and normalised adjacency, or a family's members (``_target_``) and operator."""
-    count = len(block.train_idx)
-    if not cfg.is_gcn:
-        members = build_members(cfg, count, block.seed, train_cfg.init, channels, nodes)
-        op = graph_operator(cfg, block.graphs.edge_index, nodes)
-        return MemberEnsemble(members), op
-    model = StackedDenseGCN(
-        count,
-        in_channels=channels,
-        widths=cfg.widths,
-        num_nodes=nodes,
-        hidden_channels=cfg.hidden_channels,
-        head_activation=cfg.head_activation,
-    )
-    model.reset_parameters(torch.Generator().manual_seed(block.seed), init=train_cfg.init)
-    return model, normalized_adjacency(block.graphs.edge_index, nodes)
-
-
-def _concat_ensembles(ensembles: list[MemberEnsemble]) -> MemberEnsemble:
-    return MemberEnsemble([e.member(i) for e in ensembles for i in range(e.num_members)])
-
-
-def concat_members(models: list[StackedDenseGCN]) -> StackedDenseGCN:
-    """One stack holding the members of ``models`` (one architecture) in order, weights copied."""
-    ref = models[0]
-    out = StackedDenseGCN(
-        sum(m.num_members for m in models),
-        in_channels=ref.in_channels,
-        widths=ref.widths,
-        num_nodes=ref.num_nodes,
-        hidden_channels=ref.hidden_channels,
-        num_classes=ref.num_classes,
-        head_activation=ref.head_activation,
-    )
-    with torch.no_grad():
-        for name, param in out.named_parameters():
-            param.copy_(torch.cat([dict(m.named_parameters())[name] for m in models]))
     return out
 
 

@@ -1,7 +1,9 @@
-"""Train many TactileGCN members (e.g. all folds of a cross-validation) in one loop.
+"""Train many members (e.g. all folds of a cross-validation) in one loop.
 
-All members of a :class:`~tactilegcn.models.stacked_gcn.StackedDenseGCN` take one optimiser step
-together on one mini-batch each. One ``torch.optim.Adam`` over all stacked parameters is exactly
+All members of a stack (:class:`~tactilegcn.models.stack.MemberStack`: the GCN's
+:class:`~tactilegcn.models.stacked_gcn.StackedDenseGCN` or a family's
+:class:`~tactilegcn.models.ensemble.MemberEnsemble`) take one optimiser step together on one
+mini-batch each. One ``torch.optim.Adam`` over all stacked parameters is exactly
 equivalent to one Adam per member: Adam is element-wise, and member ``i``'s parameters receive
 gradient only from member ``i``'s loss when the members' losses are summed. Weight decay (L2 added
 to the gradient) is element-wise as well.
@@ -9,6 +11,11 @@ to the gradient) is element-wise as well.
 The batching rule is shared with lone training through
 :func:`tactilegcn.training.batches.batch_schedule`, so a member can be retrained alone (e.g.
 through plain PyG) on exactly the same batches.
+
+The parts: :func:`train_steps` (one optimiser step per batch), :func:`run_epoch` (an epoch's
+batches, then validation), :class:`TrainState` (what a run carries from epoch to epoch, which
+saves and restores itself through a :class:`~tactilegcn.training.checkpoints.Checkpoint`), and
+:func:`train_stacked` (a run: set up, resume, epochs, callbacks).
 """
 
 from __future__ import annotations
@@ -23,8 +30,7 @@ import torch
 from torch import Tensor
 
 from tactilegcn.config.views import LR_SCHEDULES
-from tactilegcn.models.backward import StackedBackprop
-from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.models.stack import Backprop, MemberStack
 from tactilegcn.training.augment import NoiseAugment
 from tactilegcn.training.batches import (
     BatchSchedule,
@@ -39,25 +45,9 @@ from tactilegcn.training.batches import (
     steps_per_epoch,
 )
 from tactilegcn.training.checkpoints import Checkpoint
+from tactilegcn.training.state import EpochCallback, StackedHistory, TrainState
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class StackedHistory:
-    """Per-epoch metrics of :func:`train_stacked`, float tensors on the CPU.
-
-    Attributes:
-        train_loss: [epochs, S] mean training NLL of each member over the samples of the epoch
-            (each taken with the weights it had when its batch was used).
-        val_acc: [epochs, S] accuracy of each member on its validation indices after the epoch.
-        val_pos_rate: [epochs, S] share of each member's validation grasps it predicted as
-            class 1 (slip) after the epoch; 0 or 1 means it predicts one class for everything.
-    """
-
-    train_loss: Tensor
-    val_acc: Tensor
-    val_pos_rate: Tensor
 
 
 SCHEDULES = LR_SCHEDULES  # what lr_factor implements
@@ -118,7 +108,7 @@ def eval_batch_size_for(members: int, device: torch.device) -> int:
 
 @torch.no_grad()
 def member_accuracy(
-    model: StackedDenseGCN,
+    model: MemberStack,
     x: Tensor,
     y: Tensor,
     mask: Tensor,
@@ -148,7 +138,7 @@ def train_steps(
     loss_sum: Tensor,
     *,
     forward: Callable[[Tensor, Tensor], Tensor] | None = None,
-    backprop: Callable[[Tensor, Tensor, Tensor, Tensor], Tensor] | None = None,
+    backprop: Backprop | None = None,
     grad_clip: float | None = None,
     lr_at: Callable[[int], float] | None = None,
     first_step: int = 0,
@@ -157,9 +147,9 @@ def train_steps(
 
     Exactly one of ``forward`` and ``backprop`` computes the gradient: ``forward(x, adj)`` gives
     [S, L, classes] log-probabilities (e.g. the model itself), whose members' weighted NLLs are
-    summed and back-propagated by autograd; ``backprop(x, y, weights, adj)`` (a
-    :class:`~tactilegcn.models.StackedBackprop`, ``node_major`` batches) returns the [S] losses
-    with the gradients already in ``.grad``. Then, if ``grad_clip`` is set,
+    summed and back-propagated by autograd; ``backprop(x, y, weights, adj)`` (a stack's own
+    gradient, :meth:`~tactilegcn.models.stack.MemberStack.backprop`, on ``node_major`` batches)
+    returns the [S] losses with the gradients already in ``.grad``. Then, if ``grad_clip`` is set,
     :func:`clip_member_grad_norms_` over the optimiser's parameters; if ``lr_at`` is set, every
     parameter group's learning rate becomes ``lr_at(global_step)``; then ``optimizer.step()``.
 
@@ -196,8 +186,177 @@ def train_steps(
     return global_step
 
 
+@dataclass(frozen=True)
+class Problem:
+    """What stays fixed over a run's epochs, on the model's device: the scaled training source,
+    the labels, the operator, the validation slots, and how an epoch's batches are drawn."""
+
+    source: Tensor
+    offsets: Tensor | None
+    y: Tensor
+    adj: Tensor
+    x_val: Tensor
+    y_val: Tensor
+    val_mask: Tensor
+    eval_batch_size: int
+    draw: Callable[[], BatchSchedule]
+    scale: tuple[Tensor, Tensor] | None
+    steps: int  # optimiser steps per epoch
+
+
+def _generators(
+    generator: torch.Generator | Sequence[torch.Generator], blocks: Sequence[int] | None, s: int
+) -> tuple[list[torch.Generator], list[int]]:
+    if isinstance(generator, torch.Generator):
+        return [generator], [s]
+    generators = list(generator)
+    if blocks is None or len(blocks) != len(generators) or sum(blocks) != s:
+        raise ValueError(
+            f"{len(generators)} generators need blocks: one size per generator, "
+            f"summing to the {s} members, got {blocks}"
+        )
+    return generators, [int(b) for b in blocks]
+
+
+def adam(model: MemberStack, lr: float, weight_decay: float) -> torch.optim.Adam:
+    """One Adam over every member's parameters (exactly one Adam per member: it is
+    element-wise). The fused kernel updates each parameter in a single pass instead of ~10
+    element-wise ops; with tens of members the step otherwise dominates (about 2x on a CPU)."""
+    device = next(model.parameters()).device
+    fused = True if device.type in ("cpu", "cuda") else None
+    return torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
+
+
+def _resume(state: TrainState, checkpoint: Checkpoint) -> None:
+    saved = checkpoint.load(state.model.num_members, state.epochs)
+    if saved is None:
+        return
+    state.restore(saved)
+    checkpoint.resumed_epoch, checkpoint.prior_seconds = state.epoch, state.prior_seconds
+    log.info("resumed from %s after epoch %d of %d", checkpoint.path, state.epoch, state.epochs)
+
+
+def _check_run(
+    members: int,
+    train_idx: Sequence[Tensor],
+    val_idx: Sequence[Tensor],
+    backward: str,
+    augment: NoiseAugment | None,
+    blocks: list[int],
+) -> None:
+    if backward not in BACKWARDS:
+        raise ValueError(f"backward: expected one of {BACKWARDS}, got {backward!r}")
+    if len(train_idx) != members or len(val_idx) != members:
+        raise ValueError(
+            f"need one train and one val index tensor per member ({members}), "
+            f"got {len(train_idx)} and {len(val_idx)}"
+        )
+    if augment is not None and augment.blocks != blocks:
+        raise ValueError(f"augment blocks {augment.blocks} != member blocks {blocks}")
+
+
+def _problem(
+    model: MemberStack,
+    x: Tensor,
+    y: Tensor,
+    train_idx: Sequence[Tensor],
+    val_idx: Sequence[Tensor],
+    adj: Tensor,
+    scale: tuple[Tensor, Tensor] | None,
+    generators: list[torch.Generator],
+    blocks: list[int],
+    batch_size: int,
+    eval_batch_size: int | None,
+    noisy: bool,
+) -> Problem:
+    param = next(model.parameters())
+    device, dtype, s = param.device, param.dtype, model.num_members
+    x = x.to(device=device, dtype=dtype)
+    y = y.to(device=device, dtype=torch.long)
+    source, offsets = scaled_source(x, scale, s)
+    # Shuffling happens on the generator's device; move the ids there once, not every epoch.
+    train_idx = [t.to(device=generators[0].device, dtype=torch.long) for t in train_idx]
+
+    def draw() -> BatchSchedule:
+        if len(generators) == 1:
+            return batch_schedule(train_idx, batch_size, generators[0])
+        return block_schedule(train_idx, batch_size, generators, blocks)
+
+    val_index, val_mask = pad_indices(val_idx, device)
+    steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
+    return Problem(
+        source=source,
+        offsets=offsets,
+        y=y,
+        adj=adj.to(device=device, dtype=dtype),
+        x_val=source[member_rows(val_index, offsets)],
+        y_val=y[val_index],
+        val_mask=val_mask,
+        eval_batch_size=eval_batch_size_for(s, device)
+        if eval_batch_size is None
+        else eval_batch_size,
+        draw=draw,
+        scale=scale,
+        steps=steps * 2 if noisy else steps,  # each batch clean, then noisy
+    )
+
+
+def run_epoch(
+    state: TrainState,
+    problem: Problem,
+    backprop: Backprop | None,
+    grad_clip: float | None,
+    lr_at: Callable[[int], float] | None,
+) -> None:
+    """One epoch of :func:`train_stacked`: a fresh shuffle, its steps, then validation (eval
+    mode); the epoch's loss, accuracy and predicted-slip share go into ``state``'s history."""
+    model, epoch = state.model, state.epoch
+    model.train()
+    sched = problem.draw()
+    node_major = backprop is not None
+    batches = gather_batches(
+        sched, problem.source, problem.y, problem.offsets, node_major=node_major
+    )
+    if state.augment is not None:
+        noisy = state.augment.features(sched.index.to(problem.y.device), problem.scale)
+        batches = interleave_noisy(batches, noisy, node_major=node_major)
+    loss_sum = state.train_loss[epoch]
+    state.global_step = train_steps(
+        batches,
+        problem.adj,
+        state.optimizer,
+        loss_sum,
+        forward=model if backprop is None else None,
+        backprop=backprop,
+        grad_clip=grad_clip,
+        lr_at=lr_at,
+        first_step=state.global_step,
+    )
+    loss_sum.div_(batches.counts.sum(dim=0))  # samples seen by each member this epoch
+    model.eval()
+    state.val_acc[epoch], state.val_pos_rate[epoch] = member_accuracy(
+        model, problem.x_val, problem.y_val, problem.val_mask, problem.adj, problem.eval_batch_size
+    )
+    state.epoch = epoch + 1
+
+
+def lr_at_steps(
+    lr: float, schedule: str, warmup_epochs: float, epochs: int, steps: int
+) -> Callable[[int], float] | None:
+    """The learning rate of each global step (:func:`lr_factor`), or None when it is constant."""
+    total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
+    lr_factor(0, total_steps, schedule, warmup_steps)  # validates the schedule's name
+    if schedule == "constant" and warmup_steps == 0:
+        return None
+
+    def lr_at(step: int) -> float:
+        return lr * lr_factor(step, total_steps, schedule, warmup_steps)
+
+    return lr_at
+
+
 def train_stacked(
-    model: StackedDenseGCN,
+    model: MemberStack,
     x: Tensor,
     y: Tensor,
     train_idx: Sequence[Tensor],
@@ -210,7 +369,7 @@ def train_stacked(
     weight_decay: float,
     generator: torch.Generator | Sequence[torch.Generator],
     scale: tuple[Tensor, Tensor] | None = None,
-    on_epoch: Callable[[int, Tensor, Tensor], None] | None = None,
+    on_epoch: EpochCallback | Sequence[EpochCallback] = (),
     eval_batch_size: int | None = None,
     lr_schedule: str = "constant",
     warmup_epochs: float = 0.0,
@@ -220,200 +379,54 @@ def train_stacked(
     blocks: Sequence[int] | None = None,
     augment: NoiseAugment | None = None,
 ) -> StackedHistory:
-    """Train all members of ``model`` together with one Adam, each on its own folds.
+    """Train all members of ``model`` together with one Adam, each on its own folds; the
+    per-epoch history, on the CPU.
 
-    Every epoch draws a fresh :func:`batch_schedule` (the only use of ``generator``), then takes
-    one step per chunk: member ``i``'s loss is the mean NLL over its valid samples of the chunk
-    and the step minimises the sum of the members' losses. Afterwards each member's accuracy on
-    its own validation indices is measured in eval mode.
-
-    The hot loop never waits for the device: the epoch's inputs are gathered once up front and
-    losses are accumulated on the device. Everything runs on the device of ``model``'s
-    parameters (``x``, ``y``, ``adj`` and ``scale`` are moved there once).
+    Every epoch draws a fresh :func:`batch_schedule` (the only use of ``generator``; or one
+    generator per block of members, ``blocks``, each shuffling its block alone), takes one step
+    per chunk (:func:`run_epoch`: member ``i``'s loss is the mean NLL over its valid samples, the
+    step minimises their sum) and validates each member on its own ``val_idx`` in eval mode.
+    Everything runs on the device of ``model``'s parameters; the epoch's inputs are gathered
+    once up front and losses accumulate on the device, so the hot loop never waits for it.
 
     Args:
-        model: the stacked members (S of them), trained in place.
-        x: [N, num_nodes, C] raw node features of all samples.
-        y: [N] long labels.
-        train_idx: S 1-D tensors of training sample ids, one per member.
-        val_idx: S 1-D tensors of validation sample ids, one per member.
-        adj: [num_nodes, num_nodes] or [S, num_nodes, num_nodes] propagation matrices
-            (:func:`~tactilegcn.models.gcn.normalized_adjacency`).
-        epochs: number of epochs.
-        batch_size: nominal batch size (of the member with the most training samples).
-        lr: Adam learning rate.
-        weight_decay: Adam weight decay (L2).
-        generator: RNG for the per-epoch shuffles; or one per block of members (``blocks``),
-            each shuffling its block alone (:func:`block_schedule`).
-        scale: optional per-member feature scaling ``(shift, factor)``, both [S, 1, 1, C]; member
-            ``i`` sees ``(x - shift[i]) * factor[i]``. The scaled copies of ``x`` (S x N samples)
-            are materialised once.
-        on_epoch: called as ``on_epoch(epoch, train_loss, val_acc)`` after each epoch, with the
-            0-based epoch and [S] tensors on the model's device (reading them synchronises).
-        eval_batch_size: validation samples per member per forward pass; None:
-            :func:`eval_batch_size_for` the model's members and device.
-        lr_schedule: ``constant`` or ``cosine`` (see :func:`lr_factor`), stepped per batch.
-        warmup_epochs: length of the linear learning-rate warm-up, in epochs (may be fractional).
-        grad_clip: if set, each member's gradient is clipped to this L2 norm before each step
-            (:func:`clip_member_grad_norms_`).
-        checkpoint: if set, state is saved every ``checkpoint.every`` epochs and training
-            resumes from the file when it exists (:class:`Checkpoint`).
-        backward: ``manual`` (:class:`~tactilegcn.models.backward.StackedBackprop`: the gradient
-            written out by hand into preallocated buffers, the fast path) or ``autograd`` (the
-            model's forward and ``loss.backward()``, the reference); equal up to rounding.
-        blocks: sizes of consecutive member blocks, one per generator, when ``generator`` is a
-            sequence (e.g. several configurations trained in one stack).
-        augment: if set, every batch is trained twice, as it is and then as noisy copies built
-            from the raw readings (:class:`~tactilegcn.training.augment.NoiseAugment`; ``x``
-            then holds the clean features). An epoch takes twice the steps; the training loss
-            averages over both copies; validation stays clean.
-
-    Returns:
-        The per-epoch history, on the CPU.
+        x, y: [N, nodes, C] node features (raw, or clean ones under ``augment``), [N] labels.
+        train_idx, val_idx: S 1-D tensors of sample ids each, one per member.
+        adj: the graph operator, [nodes, nodes] or [S, nodes, nodes].
+        scale: per-member ``(shift, factor)``, [S, 1, 1, C] each: member ``i`` sees
+            ``(x - shift[i]) * factor[i]`` (the S scaled copies are materialised once).
+        on_epoch: callbacks, each called as ``callback(state)`` after every epoch
+            (:class:`TrainState`): progress bars, probes of the weights.
+        lr_schedule, warmup_epochs: :func:`lr_factor`, stepped per batch.
+        grad_clip: each member's gradient clipped to this L2 norm before each step.
+        checkpoint: state saved every ``checkpoint.every`` epochs, and resumed from.
+        backward: ``manual``, the stack's own gradient where it has one (the GCN's fast path,
+            :meth:`~tactilegcn.models.stack.MemberStack.backprop`), else autograd; or
+            ``autograd`` always (the reference; equal up to rounding).
+        augment: every batch trained twice, clean then as noisy copies of the raw readings
+            (:class:`~tactilegcn.training.augment.NoiseAugment`); validation stays clean.
     """
-    if backward not in BACKWARDS:
-        raise ValueError(f"backward: expected one of {BACKWARDS}, got {backward!r}")
-    s = model.num_members
-    if len(train_idx) != s or len(val_idx) != s:
-        raise ValueError(
-            f"need one train and one val index tensor per member ({s}), "
-            f"got {len(train_idx)} and {len(val_idx)}"
-        )
-    if isinstance(generator, torch.Generator):
-        generators, blocks = [generator], [s]
-    else:
-        generators = list(generator)
-        if blocks is None or len(blocks) != len(generators) or sum(blocks) != s:
-            raise ValueError(
-                f"{len(generators)} generators need blocks: one size per generator, "
-                f"summing to the {s} members, got {blocks}"
-            )
-        blocks = [int(b) for b in blocks]
-    param = next(model.parameters())
-    device, dtype = param.device, param.dtype
-    x = x.to(device=device, dtype=dtype)
-    y = y.to(device=device, dtype=torch.long)
-    adj = adj.to(device=device, dtype=dtype)
-    if eval_batch_size is None:
-        eval_batch_size = eval_batch_size_for(s, device)
+    s, param = model.num_members, next(model.parameters())
+    generators, block_sizes = _generators(generator, blocks, s)
+    _check_run(s, train_idx, val_idx, backward, augment, block_sizes)
     if augment is not None:
-        if augment.blocks != blocks:
-            raise ValueError(f"augment blocks {augment.blocks} != member blocks {blocks}")
-        augment = augment.to(device, dtype)
-
-    source, offsets = scaled_source(x, scale, s)
-
-    # Shuffling happens on the generator's device; move the ids there once, not every epoch.
-    train_idx = [t.to(device=generators[0].device, dtype=torch.long) for t in train_idx]
-
-    def draw() -> BatchSchedule:
-        if len(generators) == 1:
-            return batch_schedule(train_idx, batch_size, generators[0])
-        return block_schedule(train_idx, batch_size, generators, blocks)
-
-    val_index, val_mask = pad_indices(val_idx, device)
-    x_val, y_val = source[member_rows(val_index, offsets)], y[val_index]
-
-    # The fused kernel updates each parameter in a single pass instead of ~10 elementwise ops;
-    # with tens of members the optimiser step otherwise dominates (about 2x overall on CPU).
-    fused = True if device.type in ("cpu", "cuda") else None
-    optimizer = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=weight_decay, fused=fused)
-    backprop = StackedBackprop(model) if backward == "manual" else None
-    steps = steps_per_epoch([int(t.numel()) for t in train_idx], batch_size)
-    if augment is not None:
-        steps *= 2  # each batch clean, then noisy
-    total_steps, warmup_steps = epochs * steps, round(warmup_epochs * steps)
-    lr_factor(0, total_steps, lr_schedule, warmup_steps)  # validates the schedule's name
-    varying_lr = lr_schedule != "constant" or warmup_steps > 0
-
-    def lr_at(step: int) -> float:
-        return lr * lr_factor(step, total_steps, lr_schedule, warmup_steps)
-
-    global_step = 0
-    train_loss = torch.zeros(epochs, s, device=device, dtype=dtype)
-    val_acc = torch.zeros(epochs, s, device=device, dtype=dtype)
-    val_pos = torch.zeros(epochs, s, device=device, dtype=dtype)
-    was_training = model.training
-    first_epoch, prior_seconds = 0, 0.0
-    state = checkpoint.load(s, epochs) if checkpoint is not None else None
-    if state is not None:
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        gen_states = state["generator"]  # one state, or one per block
-        if len(generators) == 1:
-            gen_states = [gen_states]
-        for gen, gen_state in zip(generators, gen_states, strict=True):
-            gen.set_state(gen_state)
-        if augment is not None:
-            augment.set_generator_states(state["noise_generators"])
-        if "torch_rng" in state:  # a family's augmentation draws from the global generator
-            torch.set_rng_state(state["torch_rng"])
-        first_epoch, global_step = int(state["epoch"]), int(state["global_step"])
-        prior_seconds = float(state["seconds"])
-        for key, into in (
-            ("train_loss", train_loss),
-            ("val_acc", val_acc),
-            ("val_pos_rate", val_pos),
-        ):
-            into[:first_epoch] = state[key].to(device=device, dtype=dtype)
-        checkpoint.resumed_epoch, checkpoint.prior_seconds = first_epoch, prior_seconds
-        log.info("resumed from %s after epoch %d of %d", checkpoint.path, first_epoch, epochs)
-    start = time.perf_counter()
-
-    for epoch in range(first_epoch, epochs):
-        model.train()
-        sched = draw()
-        batches = gather_batches(sched, source, y, offsets, node_major=backprop is not None)
-        if augment is not None:
-            noisy = augment.features(sched.index.to(device), scale)
-            batches = interleave_noisy(batches, noisy, node_major=backprop is not None)
-        loss_sum = train_loss[epoch]
-        global_step = train_steps(
-            batches,
-            adj,
-            optimizer,
-            loss_sum,
-            forward=model if backprop is None else None,
-            backprop=backprop,
-            grad_clip=grad_clip,
-            lr_at=lr_at if varying_lr else None,
-            first_step=global_step,
-        )
-        loss_sum.div_(batches.counts.sum(dim=0))  # samples seen by each member this epoch
-
-        model.eval()
-        val_acc[epoch], val_pos[epoch] = member_accuracy(
-            model, x_val, y_val, val_mask, adj, eval_batch_size
-        )
-        if on_epoch is not None:
-            on_epoch(epoch, train_loss[epoch], val_acc[epoch])
-        done = epoch + 1
-        if checkpoint is not None and done % checkpoint.every == 0 and done < epochs:
-            checkpoint.save(
-                {
-                    "members": s,
-                    "epochs": epochs,
-                    "epoch": done,
-                    "global_step": global_step,
-                    "seconds": prior_seconds + time.perf_counter() - start,
-                    "model": model.state_dict(),
-                    "optimizer": optimizer.state_dict(),
-                    "generator": generators[0].get_state()
-                    if len(generators) == 1
-                    else [gen.get_state() for gen in generators],
-                    **(
-                        {"noise_generators": augment.generator_states()}
-                        if augment is not None
-                        else {}
-                    ),
-                    "torch_rng": torch.get_rng_state(),
-                    "train_loss": train_loss[:done].cpu(),
-                    "val_acc": val_acc[:done].cpu(),
-                    "val_pos_rate": val_pos[:done].cpu(),
-                }
-            )
-
+        augment = augment.to(param.device, param.dtype)
+    problem = _problem(
+        model, x, y, train_idx, val_idx, adj, scale, generators, block_sizes, batch_size,
+        eval_batch_size, noisy=augment is not None,
+    )  # fmt: skip
+    backprop = model.backprop() if backward == "manual" else None
+    lr_at = lr_at_steps(lr, lr_schedule, warmup_epochs, epochs, problem.steps)
+    callbacks = [on_epoch] if callable(on_epoch) else list(on_epoch)
+    state = TrainState.fresh(model, adam(model, lr, weight_decay), generators, augment, epochs)
+    if checkpoint is not None:
+        _resume(state, checkpoint)
+    was_training, start = model.training, time.perf_counter()
+    while state.epoch < epochs:
+        run_epoch(state, problem, backprop, grad_clip, lr_at)
+        for callback in callbacks:
+            callback(state)
+        if checkpoint is not None and state.epoch % checkpoint.every == 0 and state.epoch < epochs:
+            checkpoint.save(state.snapshot(state.prior_seconds + time.perf_counter() - start))
     model.train(was_training)
-    return StackedHistory(
-        train_loss=train_loss.cpu(), val_acc=val_acc.cpu(), val_pos_rate=val_pos.cpu()
-    )
+    return state.history()

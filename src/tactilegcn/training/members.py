@@ -1,9 +1,9 @@
 """The members of a model family, built from its config node (``_target_`` + arguments).
 
 ``conf/model/<name>.yaml`` names one member's class in ``_target_``, as Hydra's ``instantiate``
-reads it; :func:`build_members` instantiates ``count`` members under one seed (the trainer
-stacks them in a :class:`~tactilegcn.models.ensemble.MemberEnsemble`), and the family's
-``graph_operator`` turns a graph's edges into what its members read. :func:`check_model`
+reads it; :func:`build_stack` gives the trainer ``count`` members under one seed, stacked as the
+class declares (:mod:`tactilegcn.models.stack`), and the family's ``graph_operator`` turns a
+graph's edges into what its members read. :func:`check_model`
 builds one member before any run exists, so a misspelt option is one error naming the key.
 """
 
@@ -15,6 +15,9 @@ from typing import Any
 import torch
 
 from tactilegcn.config.views import ConfigError, ModelConfig
+from tactilegcn.models.ensemble import MemberEnsemble
+from tactilegcn.models.gcn import widths_for_depth
+from tactilegcn.models.stack import MemberStack
 
 
 def member_class(cfg: ModelConfig) -> type:
@@ -57,9 +60,34 @@ def _build(cls: type, cfg: ModelConfig, in_channels: int, num_nodes: int) -> tor
 
 
 def check_model(cfg: ModelConfig, in_channels: int = 3, num_nodes: int = 24) -> None:
-    """Build one member of a family (nothing for the GCN, whose keys the config view checks)."""
-    if not cfg.is_gcn:
+    """Build one member (torch's global generator forked: the caller's stays as it was)."""
+    with torch.random.fork_rng(devices=[]):
         _build(member_class(cfg), cfg, in_channels, num_nodes)
+
+
+def build_stack(
+    cfg: ModelConfig, count: int, seed: int, init: str, in_channels: int, num_nodes: int
+) -> MemberStack:
+    """``count`` members of ``model._target_``'s class, stacked, initialised from ``seed``: the
+    stack the class declares (``stacked``, its fast path: the GCN's), else a
+    :class:`~tactilegcn.models.ensemble.MemberEnsemble` of :func:`build_members`."""
+    stacked = getattr(member_class(cfg), "stacked", None)
+    if stacked is not None:
+        shape = {"in_channels": in_channels, "num_nodes": num_nodes}
+        return stacked.build(count, seed=seed, init=init, **shape, **cfg.kwargs())
+    return MemberEnsemble(build_members(cfg, count, seed, init, in_channels, num_nodes))
+
+
+def model_widths(cfg: ModelConfig) -> tuple[int, ...]:
+    """The layer widths of a model section: :func:`~tactilegcn.models.gcn.widths_for_depth`."""
+    return widths_for_depth(cfg.depth, cfg.width_schedule)
+
+
+def run_prefix(cfg: ModelConfig) -> str:
+    """What the names of a model's runs start with: the member class's ``run_prefix`` where it
+    declares one (the paper's GCN: none), else its family and a dash (``gin-``)."""
+    prefix = getattr(member_class(cfg), "run_prefix", None)
+    return f"{cfg.family}-" if prefix is None else prefix
 
 
 def build_members(
