@@ -9,6 +9,7 @@ files/errors/closure (0) < config (1) < data (2) < models (3) < training (4) < t
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -46,6 +47,7 @@ HEAVY = {
 MAX_LINES = 450
 # modules allowed past MAX_LINES, and why
 LONG = {}
+MAX_FUNCTION_LINES = 80  # from `def` to the last line, docstring included
 
 
 def modules() -> dict[str, Path]:
@@ -215,6 +217,48 @@ def test_modules_stay_readable(module):
     assert lines <= MAX_LINES or module in LONG, f"{module}: {lines} lines (> {MAX_LINES})"
 
 
+def long_functions(path: Path, limit: int) -> list[tuple[str, int]]:
+    """(qualified name, lines) of every function or method of ``path`` longer than ``limit``."""
+    found: list[tuple[str, int]] = []
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+                name = f"{prefix}{child.name}"
+                if not isinstance(child, ast.ClassDef):
+                    lines = child.end_lineno - child.lineno + 1
+                    if lines > limit:
+                        found.append((name, lines))
+                visit(child, f"{name}.")
+
+    visit(ast.parse(path.read_text()), "")
+    return found
+
+
+def test_no_function_is_longer_than_a_screenful():
+    too_long = [
+        f"{module}.{name}: {lines} lines (> {MAX_FUNCTION_LINES})"
+        for module, path in MODULES.items()
+        for name, lines in long_functions(path, MAX_FUNCTION_LINES)
+    ]
+    assert not too_long, "\n".join(too_long)
+
+
+def test_the_function_length_rule_sees_methods_and_nested_functions(tmp_path):
+    body = "".join(f"    x{i} = {i}\n" for i in range(5))
+    source = tmp_path / "toy.py"
+    source.write_text(
+        f"def short():\n{body}\n"
+        f"class C:\n    def method(self):\n{body.replace('    ', '        ')}"
+        f"\ndef outer():\n    def inner():\n{body.replace('    ', '        ')}    return inner\n"
+    )
+    # counted by hand: each body is 5 lines, a def line on top; outer holds inner and a return
+    every = [("short", 6), ("C.method", 6), ("outer", 8), ("outer.inner", 6)]
+    assert long_functions(source, 5) == every
+    assert long_functions(source, 6) == [("outer", 8)]
+    assert long_functions(source, 8) == []
+
+
 def test_the_console_script_and_train_py_parse_their_arguments_without_torch_or_mlflow():
     """What the lazy imports are for: `tactilegcn --help`, a bad `train.py` override and
     `tactilegcn download` never pay for the heavy packages."""
@@ -229,3 +273,40 @@ def test_the_console_script_and_train_py_parse_their_arguments_without_torch_or_
         [sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=REPO
     )
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def layout_paragraphs(readme: str) -> dict[str, str]:
+    """README's "Layout" block, cut into the paragraph of each wing of src/tactilegcn/
+    (``  wing/ ...`` and its continuation lines) plus ``""``: the whole block."""
+    block = readme.split("## Layout", 1)[1].split("```")[1]
+    paragraphs: dict[str, str] = {"": block}
+    wing = None
+    for line in block.splitlines():
+        head = re.match(r"^  ([a-z_]+)/\s", line)
+        if head:
+            wing = head.group(1)
+        elif not line.startswith("   "):
+            wing = None
+        if wing is not None:
+            paragraphs[wing] = paragraphs.get(wing, "") + line + "\n"
+    return paragraphs
+
+
+def test_readme_layout_names_every_module_in_its_wing():
+    paragraphs = layout_paragraphs((REPO / "README.md").read_text())
+    missing = []
+    for module in MODULES:
+        parts = module.split(".")[1:]  # tactilegcn.<wing>.<module>
+        if not parts:
+            continue
+        wing = parts[0] if len(parts) > 1 else ""
+        if not re.search(rf"\b{re.escape(parts[-1])}\b", paragraphs.get(wing, "")):
+            missing.append(module)
+    assert not missing, f"README's Layout does not name: {missing}"
+
+
+def test_layout_paragraphs_are_cut_at_each_wing():
+    readme = "## Layout\n\n```\nsrc/\n  files.py  a\n  data/  x, y\n         z\n  models/  w\ntests/\n```\n"
+    got = layout_paragraphs(readme)
+    assert got["data"] == "  data/  x, y\n         z\n" and got["models"] == "  models/  w\n"
+    assert "files.py" in got[""] and "files" not in got["data"]

@@ -195,6 +195,51 @@ def _run_metrics(r: Mapping[str, Any]) -> dict[str, float]:
     return out
 
 
+def _log_result(method: str, r: Mapping[str, Any]) -> None:
+    log.info(
+        "baselines: %s (%s %s): cv random %.3f, grouped %.3f, session %.3f; test all %.3f (%.0f s)",
+        method,
+        r["scaling"],
+        r["params"],
+        r["cv_random"],
+        r["cv_grouped"],
+        r["cv_session"],
+        r["test"]["all"]["acc"],
+        r["seconds"],
+    )
+
+
+def _log_method_run(
+    client: Any,
+    experiment_id: str,
+    method: str,
+    r: Mapping[str, Any],
+    cfg: Mapping[str, Any],
+    tags: Mapping[str, str],
+    datasets: Any,
+) -> str:
+    """One method's MLflow run: its datasets, choices, metrics and result file; its id."""
+    b = cfg["pipeline"]["baselines"]
+    run = client.create_run(experiment_id, run_name=method, tags=dict(tags))
+    log_datasets(client, run.info.run_id, datasets)
+    for key, value in {
+        "method": method,
+        "scaling": r["scaling"],
+        "selection_seed": b["selection_seed"],
+        "rounds": b["rounds"],
+        "folds": cfg["train"]["folds"],
+        "seed": cfg["train"]["seed"],
+        **{f"param.{k}": v for k, v in r["params"].items()},
+    }.items():
+        client.log_param(run.info.run_id, key, str(value))
+    log_metric_series(client, run.info.run_id, ((k, v, 0) for k, v in _run_metrics(r).items()))
+    with tempfile.TemporaryDirectory() as tmp:
+        write_json(Path(tmp) / "baseline.json", r)
+        client.log_artifacts(run.info.run_id, tmp)
+    client.set_terminated(run.info.run_id)
+    return run.info.run_id
+
+
 def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
     import mlflow  # lazy: mlflow only when the stage runs
@@ -233,42 +278,9 @@ def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
                 r = run_network(method, data, fb, setup.train, model, 0, setup.graph.root, device)
                 r["model"] = {"target": model.target, **model.kwargs()}
             results[method] = r
-            log.info(
-                "baselines: %s (%s %s): cv random %.3f, grouped %.3f, session %.3f; "
-                "test all %.3f (%.0f s)",
-                method,
-                r["scaling"],
-                r["params"],
-                r["cv_random"],
-                r["cv_grouped"],
-                r["cv_session"],
-                r["test"]["all"]["acc"],
-                r["seconds"],
-            )
-            run = client.create_run(
-                experiment_id,
-                run_name=method,
-                tags={"tactilegcn.kind": "baseline", PARENT_TAG: pid, **common_tags},
-            )
-            run_ids[method] = run.info.run_id
-            log_datasets(client, run.info.run_id, datasets)
-            for key, value in {
-                "method": method,
-                "scaling": r["scaling"],
-                "selection_seed": b["selection_seed"],
-                "rounds": b["rounds"],
-                "folds": cfg["train"]["folds"],
-                "seed": cfg["train"]["seed"],
-                **{f"param.{k}": v for k, v in r["params"].items()},
-            }.items():
-                client.log_param(run.info.run_id, key, str(value))
-            log_metric_series(
-                client, run.info.run_id, ((k, v, 0) for k, v in _run_metrics(r).items())
-            )
-            with tempfile.TemporaryDirectory() as tmp:
-                write_json(Path(tmp) / "baseline.json", r)
-                client.log_artifacts(run.info.run_id, tmp)
-            client.set_terminated(run.info.run_id)
+            _log_result(method, r)
+            tags = {"tactilegcn.kind": "baseline", PARENT_TAG: pid, **common_tags}
+            run_ids[method] = _log_method_run(client, experiment_id, method, r, cfg, tags, datasets)
         details = {
             "parent_run_id": pid,
             "profile": str(cfg["train"]["profile"]),

@@ -136,16 +136,43 @@ def run_classical(
     chosen scaling (best ``cv_session``) is also scored on random and grouped folds and across
     orientations, and its test predictions are kept (``test_pred``, ``test_p``).
     """
-    seed, n_folds = tcfg.seed, tcfg.folds
-    labels = data.train_labels
     start = time.perf_counter()
     feats = {s: split_features(data, s) for s in b["scalings"]}
-    selection = folds_of(data, 1, n_folds, int(b["selection_seed"]), "grouped")
-    sessions = folds_of(data, 1, n_folds, seed, "session")
+    scores, best_params = _grid_search(method, data, b, tcfg, feats, jobs)
+    by_scaling, test_preds = _session_scores(method, data, b, tcfg, feats, best_params, jobs)
+    scaling = max(b["scalings"], key=lambda s: by_scaling[s]["cv_session"])
+    params = best_params[scaling]
+    out: dict[str, Any] = {"scaling": scaling, "params": params, "selection": scores}
+    reported, cross = _reported(method, data, b, tcfg, feats[scaling], scaling, params, jobs)
+    out.update(reported)
+    out["cv_session"] = by_scaling[scaling]["cv_session"]
+    out["cv_session_folds"] = by_scaling[scaling]["cv_session_folds"]
+    out["test"] = by_scaling[scaling]["test"]
+    out["by_scaling"] = by_scaling
+    out["cross_orientation"] = cross
+    pred, proba = test_preds[scaling]
+    out["test_pred"] = pred.tolist()
+    out["test_p"] = None if proba is None else [float(v) for v in proba]
+    out["seconds"] = time.perf_counter() - start
+    return out
+
+
+def _grid_search(
+    method: str,
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+    feats: Mapping[str, tuple[torch.Tensor, torch.Tensor]],
+    jobs: int,
+) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+    """Every scaling's grid points scored on object-grouped selection folds; each scaling's
+    best point (ties: the first listed)."""
+    labels = data.train_labels
+    selection = folds_of(data, 1, tcfg.folds, int(b["selection_seed"]), "grouped")
     grid = [(s, p) for s in b["scalings"] for p in GRIDS[method]]
     tasks = [
         delayed(fit_predict)(
-            method, p, s, seed, feats[s][0][f.train_idx], labels[f.train_idx],
+            method, p, s, tcfg.seed, feats[s][0][f.train_idx], labels[f.train_idx],
             feats[s][0][f.val_idx],
         )
         for s, p in grid
@@ -166,7 +193,21 @@ def run_classical(
             key=lambda i: (scores[i]["selection_acc"], -i),
         )
         best_params[s] = dict(grid[best][1])
-    # every scaling with its grid point: session CV and the test fit
+    return scores, best_params
+
+
+def _session_scores(
+    method: str,
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+    feats: Mapping[str, tuple[torch.Tensor, torch.Tensor]],
+    best_params: Mapping[str, dict[str, Any]],
+    jobs: int,
+) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, Any]]]:
+    """Every scaling with its grid point: leave-one-session-out CV and the test fit."""
+    seed, labels = tcfg.seed, data.train_labels
+    sessions = folds_of(data, 1, tcfg.folds, seed, "session")
     tasks = []
     for s in b["scalings"]:
         x = feats[s][0]
@@ -194,14 +235,25 @@ def run_classical(
                 n_boot, seed,
             ),
         }  # fmt: skip
-    scaling = max(b["scalings"], key=lambda s: by_scaling[s]["cv_session"])
-    params = best_params[scaling]
-    x, x_test = feats[scaling]
-    # the reported random/grouped folds and the cross-orientation fits, with the choice fixed
-    rounds = int(b["rounds"])
+    return by_scaling, test_preds
+
+
+def _reported(
+    method: str,
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+    feats: tuple[torch.Tensor, torch.Tensor],
+    scaling: str,
+    params: Mapping[str, Any],
+    jobs: int,
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """The reported random/grouped folds and the cross-orientation fits, the choice fixed."""
+    seed, labels, rounds = tcfg.seed, data.train_labels, int(b["rounds"])
+    x, x_test = feats
     reported = {
-        "cv_random": folds_of(data, rounds, n_folds, seed, "random"),
-        "cv_grouped": folds_of(data, rounds, n_folds, seed, "grouped"),
+        "cv_random": folds_of(data, rounds, tcfg.folds, seed, "random"),
+        "cv_grouped": folds_of(data, rounds, tcfg.folds, seed, "grouped"),
     }
     cross = cross_splits(data) if method in b["cross_orientation"] else []
     tasks = [
@@ -216,7 +268,7 @@ def run_classical(
         for _, tr, te in cross
     ]
     preds = Parallel(n_jobs=jobs)(tasks)
-    out: dict[str, Any] = {"scaling": scaling, "params": params, "selection": scores}
+    out: dict[str, Any] = {}
     i = 0
     for name, folds in reported.items():
         accs = [_accuracy(preds[i + j], labels[f.val_idx]) for j, f in enumerate(folds)]
@@ -227,15 +279,7 @@ def run_classical(
                 folds, [preds[i + j][0] for j in range(len(folds))], len(labels)
             )
         i += len(folds)
-    out["cv_session"] = by_scaling[scaling]["cv_session"]
-    out["cv_session_folds"] = by_scaling[scaling]["cv_session_folds"]
-    out["test"] = by_scaling[scaling]["test"]
-    out["by_scaling"] = by_scaling
-    out["cross_orientation"] = {
+    across = {
         o: _accuracy(preds[i + j], data.test_labels[te]) for j, (o, _, te) in enumerate(cross)
     }
-    pred, proba = test_preds[scaling]
-    out["test_pred"] = pred.tolist()
-    out["test_p"] = None if proba is None else [float(v) for v in proba]
-    out["seconds"] = time.perf_counter() - start
-    return out
+    return out, across

@@ -13,8 +13,9 @@ the scaling with the best session CV is chosen. Members are scored at their fina
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +28,8 @@ from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
 from tactilegcn.evaluation.classical import out_of_fold
 from tactilegcn.evaluation.scoring import group_mask, test_scores
 from tactilegcn.training.collapse import collapsed, majority_rate
-from tactilegcn.training.cv import Arrays, fit_members
+from tactilegcn.training.cv import Arrays, FittedMembers, fit_members
+from tactilegcn.training.folds import Fold
 
 GCN_GRAPHS: Mapping[str, int | None] = {"gcn_no_edges": None, "gcn_complete": 23, "gcn": 0}
 
@@ -74,7 +76,6 @@ def run_network(
     ``baselines.seeds`` test models (their ensemble scored, each seed too). The chosen scaling
     (best ``cv_session``) is also scored on random and grouped folds and across orientations.
     """
-    seed, n_folds, rounds = tcfg.seed, tcfg.folds, int(b["rounds"])
     graph = Arrays(
         data.train_readings,
         torch.from_numpy(data.train_labels),
@@ -82,44 +83,81 @@ def run_network(
         data.train_sessions,
     )
     start = time.perf_counter()
-    labels = data.train_labels
-    n_boot, n_seeds = int(b["bootstrap"]), int(b["seeds"])
-    everything = np.arange(len(labels))
-    sessions = folds_of(data, 1, n_folds, seed, "session")
-    by_scaling, members = {}, {}
+    fit = partial(fit_members, graph, model_cfg=model_cfg, device=device)
+    sessions = folds_of(data, 1, tcfg.folds, tcfg.seed, "session")
+    by_scaling, ensembles = {}, {}
     for scaling in b["scalings"]:
-        fitted = fit_members(
-            graph,
-            [_idx(f.train_idx) for f in sessions] + [_idx(everything)] * n_seeds,
-            [_idx(f.val_idx) for f in sessions] + [_idx(everything)] * n_seeds,
-            model_cfg,
-            replace(tcfg, scaling=scaling),
-            device,
+        by_scaling[scaling], ensembles[scaling] = _session_scores(
+            fit, data, b, replace(tcfg, scaling=scaling), sessions
         )
-        final = fitted.history.val_acc[-1].double().numpy()[: len(sessions)]
-        proba = fitted.log_proba(data.test_readings, data.test_sessions).exp().numpy()
-        test_members = proba[len(sessions) :]
-        ensemble = test_members.mean(0)
-        members[scaling] = (test_members, ensemble)
-        by_scaling[scaling] = {
-            "params": {},
-            "cv_session": float(final.mean()),
-            "cv_session_folds": [float(a) for a in final],
-            "test": test_scores(
-                data.test_labels,
-                ensemble.argmax(-1),
-                data.test_orientations,
-                data.test_objects,
-                n_boot,
-                seed,
-            ),
-            "test_per_model": _per_model(test_members.argmax(-1), data),
-        }
     scaling = max(b["scalings"], key=lambda s: by_scaling[s]["cv_session"])
-    # one stack with the chosen scaling: the reported folds and the cross-orientation models
+    out, cross, reported_members = _reported(fit, method, data, b, replace(tcfg, scaling=scaling))
+    for key in ("cv_session", "cv_session_folds", "test", "test_per_model"):
+        out[key] = by_scaling[scaling][key]
+    out["by_scaling"] = by_scaling
+    out["cross_orientation"] = cross
+    ensemble, n_seeds = ensembles[scaling], int(b["seeds"])
+    out["test_pred"] = [int(v) for v in ensemble.argmax(-1)]
+    out["test_p"] = [float(v) for v in ensemble[:, 1]]
+    out["seeds"] = n_seeds
+    out["members"] = reported_members + len(b["scalings"]) * (len(sessions) + n_seeds)
+    out["epochs"] = tcfg.epochs
+    out["k"] = "none" if k is None else k
+    out["seconds"] = time.perf_counter() - start
+    return out
+
+
+def _session_scores(
+    fit: Callable[..., FittedMembers],
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+    sessions: list[Fold],
+) -> tuple[dict[str, Any], np.ndarray]:
+    """One scaling's stack: the leave-one-session-out fold-models and the seeds' test models;
+    its scores and the seeds' ensemble test probabilities [N, 2]."""
+    n_seeds, everything = int(b["seeds"]), np.arange(len(data.train_labels))
+    fitted = fit(
+        [_idx(f.train_idx) for f in sessions] + [_idx(everything)] * n_seeds,
+        [_idx(f.val_idx) for f in sessions] + [_idx(everything)] * n_seeds,
+        train_cfg=tcfg,
+    )
+    final = fitted.history.val_acc[-1].double().numpy()[: len(sessions)]
+    proba = fitted.log_proba(data.test_readings, data.test_sessions).exp().numpy()
+    test_members = proba[len(sessions) :]
+    ensemble = test_members.mean(0)
+    test = test_scores(
+        data.test_labels,
+        ensemble.argmax(-1),
+        data.test_orientations,
+        data.test_objects,
+        int(b["bootstrap"]),
+        tcfg.seed,
+    )
+    scores = {
+        "params": {},
+        "cv_session": float(final.mean()),
+        "cv_session_folds": [float(a) for a in final],
+        "test": test,
+        "test_per_model": _per_model(test_members.argmax(-1), data),
+    }
+    return scores, ensemble
+
+
+def _reported(
+    fit: Callable[..., FittedMembers],
+    method: str,
+    data: Data,
+    b: Mapping[str, Any],
+    tcfg: TrainConfig,
+) -> tuple[dict[str, Any], dict[str, float], int]:
+    """One stack with the chosen scaling: the reported random and grouped folds (their
+    accuracies, collapses, the grouped folds' out-of-fold predictions), the cross-orientation
+    models' accuracies, and the stack's member count."""
+    labels, rounds = data.train_labels, int(b["rounds"])
     reported = {
-        "cv_random": folds_of(data, rounds, n_folds, seed, "random"),
-        "cv_grouped": folds_of(data, rounds, n_folds, seed, "grouped"),
+        "cv_random": folds_of(data, rounds, tcfg.folds, tcfg.seed, "random"),
+        "cv_grouped": folds_of(data, rounds, tcfg.folds, tcfg.seed, "grouped"),
     }
     n_cross = int(b["cross_seeds"])
     cross = cross_splits(data) if method in b["cross_orientation"] else []
@@ -127,17 +165,10 @@ def run_network(
     val_idx = [f.val_idx for folds in reported.values() for f in folds]
     train_idx += [tr for _, tr, _ in cross for _ in range(n_cross)]
     val_idx += [tr for _, tr, _ in cross for _ in range(n_cross)]
-    fitted = fit_members(
-        graph,
-        [_idx(a) for a in train_idx],
-        [_idx(a) for a in val_idx],
-        model_cfg,
-        replace(tcfg, scaling=scaling),
-        device,
-    )
+    fitted = fit([_idx(a) for a in train_idx], [_idx(a) for a in val_idx], train_cfg=tcfg)
     final_acc = fitted.history.val_acc[-1].double().numpy()
     pos_rate = fitted.history.val_pos_rate[-1].numpy()
-    out: dict[str, Any] = {"scaling": scaling, "params": {}, "selection": []}
+    out: dict[str, Any] = {"scaling": tcfg.scaling, "params": {}, "selection": []}
     m = 0
     for name, folds in reported.items():
         n = len(folds)
@@ -157,26 +188,13 @@ def run_network(
         [train_proba[start_grouped + j, f.val_idx].argmax(-1) for j, f in enumerate(grouped)],
         len(labels),
     )
-    for key in ("cv_session", "cv_session_folds", "test", "test_per_model"):
-        out[key] = by_scaling[scaling][key]
-    out["by_scaling"] = by_scaling
-    out["cross_orientation"] = {}
+    across = {}
     if cross:
         proba = fitted.log_proba(data.test_readings, data.test_sessions).exp().numpy()
         for j, (o, _, te) in enumerate(cross):
             part = proba[m + n_cross * j : m + n_cross * (j + 1), te]
-            out["cross_orientation"][o] = float(
-                (part.mean(0).argmax(-1) == data.test_labels[te]).mean()
-            )
-    ensemble = members[scaling][1]
-    out["test_pred"] = [int(v) for v in ensemble.argmax(-1)]
-    out["test_p"] = [float(v) for v in ensemble[:, 1]]
-    out["seeds"] = n_seeds
-    out["members"] = len(train_idx) + len(b["scalings"]) * (len(sessions) + n_seeds)
-    out["epochs"] = tcfg.epochs
-    out["k"] = "none" if k is None else k
-    out["seconds"] = time.perf_counter() - start
-    return out
+            across[o] = float((part.mean(0).argmax(-1) == data.test_labels[te]).mean())
+    return out, across, len(train_idx)
 
 
 def _per_model(seed_preds: np.ndarray, data: Data) -> dict[str, list[float]]:

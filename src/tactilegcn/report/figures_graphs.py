@@ -15,6 +15,9 @@ import numpy as np
 from tactilegcn.report.figures_common import FONT, pyplot, save_png
 
 FINGER_NAMES = ("index (ff)", "middle (mf)", "thumb (th)")  # reading columns 0, 1, 2
+_PLANE = (  # the sample graphs' subtitle
+    "taxels in the X–Z plane of the sensor frame; k = 0 lines, k > 0 arrows to the k nearest"
+)
 
 
 def _undirected_pairs(edge_index: Any, num_nodes: int) -> list[tuple[int, int]]:
@@ -138,6 +141,79 @@ def plot_tactile_graph_3d(
     return labels
 
 
+def _check_readings(readings: np.ndarray, coords: np.ndarray, edge_indices: Mapping) -> np.ndarray:
+    """``readings`` as floats [24, 3], after checking them and every ``edge_index``."""
+    values = np.asarray(readings, dtype=np.float64)
+    if values.shape != (len(coords), len(FINGER_NAMES)):
+        raise ValueError(
+            f"readings must have shape [{len(coords)}, {len(FINGER_NAMES)}], "
+            f"got {list(values.shape)}"
+        )
+    if not np.isfinite(values).all():
+        raise ValueError("readings contain NaN or infinite values")
+    if not edge_indices:
+        raise ValueError("edge_indices is empty: give at least one k -> edge_index")
+    for e in edge_indices.values():
+        _undirected_pairs(e, len(coords))  # checks shape and node range
+    return values
+
+
+def _contour_levels(
+    values: np.ndarray, value_range: tuple[float, float] | None
+) -> tuple[np.ndarray, str]:
+    """The contour levels of the colour scale and the contours' ``extend``."""
+    from matplotlib.ticker import MaxNLocator  # lazy: matplotlib only when drawing
+
+    vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
+    if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
+        vmin, vmax = vmin - 1.0, vmax + 1.0
+    # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
+    levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
+    if value_range is not None:  # round boundaries inside the range, its ends exact
+        inner = levels[(levels > vmin) & (levels < vmax)]
+        levels = np.concatenate([[vmin], inner, [vmax]])
+    extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
+    return levels, extend
+
+
+def _circle_sizes(values: np.ndarray) -> np.ndarray:
+    """Marker areas growing with ``|reading - median|`` per finger, one scale for all panels."""
+    deviation = np.abs(values - np.median(values, axis=0))
+    scale = deviation.max()
+    return 20.0 + 300.0 * (deviation / scale if scale > 0 else deviation)
+
+
+def _draw_sample_panel(
+    ax,
+    tri: Any,
+    coords: np.ndarray,
+    reading: np.ndarray,
+    sizes: np.ndarray,
+    edge_index: Any,
+    levels: np.ndarray,
+    extend: str,
+    pad: float,
+) -> Any:
+    """One panel: a finger's readings as contours, the graph's edges, the taxels; its mappable."""
+    x, z = coords[:, 0], coords[:, 2]
+    mappable = ax.tricontourf(tri, reading, levels=levels, cmap="YlOrRd", extend=extend)
+    _draw_edges(ax, coords[:, [0, 2]], edge_index)
+    ax.scatter(
+        x,
+        z,
+        s=sizes,
+        color="#1f4fff",
+        alpha=0.5,
+        edgecolor="navy",
+        linewidth=0.6,
+        zorder=3,
+    )
+    ax.set_aspect("equal")
+    ax.set_xlim(x.min() - pad, x.max() + pad)
+    ax.set_ylim(z.min() - pad, z.max() + pad)
+    return mappable
+
+
 def plot_sample_graphs(
     readings: np.ndarray,
     coords_in: np.ndarray,
@@ -175,41 +251,16 @@ def plot_sample_graphs(
         The panel titles, row by row (``len(edge_indices) * 3`` of them), e.g. "k = 2 · index (ff)".
     """
     plt = pyplot()
-    from matplotlib.ticker import MaxNLocator  # lazy: matplotlib only when drawing
     from matplotlib.tri import Triangulation  # lazy: matplotlib only when drawing
 
     coords = _check_coords(coords_in)
-    values = np.asarray(readings, dtype=np.float64)
-    if values.shape != (len(coords), len(FINGER_NAMES)):
-        raise ValueError(
-            f"readings must have shape [{len(coords)}, {len(FINGER_NAMES)}], "
-            f"got {list(values.shape)}"
-        )
-    if not np.isfinite(values).all():
-        raise ValueError("readings contain NaN or infinite values")
-    if not edge_indices:
-        raise ValueError("edge_indices is empty: give at least one k -> edge_index")
-    for e in edge_indices.values():
-        _undirected_pairs(e, len(coords))  # checks shape and node range
-
-    vmin, vmax = value_range if value_range is not None else (values.min(), values.max())
-    if vmax <= vmin:  # constant readings: widen the scale so contour levels stay increasing
-        vmin, vmax = vmin - 1.0, vmax + 1.0
-    # Round level boundaries, so the colour bar reads 1000, 1200, ... rather than 947, 1349, ...
-    levels = MaxNLocator(nbins=15).tick_values(vmin, vmax)
-    if value_range is not None:  # round boundaries inside the range, its ends exact
-        inner = levels[(levels > vmin) & (levels < vmax)]
-        levels = np.concatenate([[vmin], inner, [vmax]])
-    extend = "neither" if values.min() >= levels[0] and values.max() <= levels[-1] else "both"
-
-    deviation = np.abs(values - np.median(values, axis=0))
-    scale = deviation.max()
-    sizes = 20.0 + 300.0 * (deviation / scale if scale > 0 else deviation)
+    values = _check_readings(readings, coords, edge_indices)
+    levels, extend = _contour_levels(values, value_range)
+    sizes = _circle_sizes(values)
     # Pad the panels so the circles of the outermost taxels are not cut off.
     pad = 0.08 * np.ptp(coords[:, [0, 2]], axis=0).max()
 
-    x, z = coords[:, 0], coords[:, 2]
-    tri = Triangulation(x, z)
+    tri = Triangulation(coords[:, 0], coords[:, 2])
     n_rows = len(edge_indices)
     titles: list[str] = []
     with plt.rc_context(FONT):
@@ -226,36 +277,18 @@ def plot_sample_graphs(
         for row, (k, edge_index) in enumerate(edge_indices.items()):
             for col, finger in enumerate(FINGER_NAMES):
                 ax = axes[row, col]
-                mappable = ax.tricontourf(
-                    tri, values[:, col], levels=levels, cmap="YlOrRd", extend=extend
-                )
-                _draw_edges(ax, coords[:, [0, 2]], edge_index)
-                ax.scatter(
-                    x,
-                    z,
-                    s=sizes[:, col],
-                    color="#1f4fff",
-                    alpha=0.5,
-                    edgecolor="navy",
-                    linewidth=0.6,
-                    zorder=3,
+                mappable = _draw_sample_panel(
+                    ax, tri, coords, values[:, col], sizes[:, col], edge_index, levels, extend, pad
                 )
                 panel = f"k = {k} · {finger}"
                 titles.append(panel)
                 ax.set_title(panel)
-                ax.set_aspect("equal")
-                ax.set_xlim(x.min() - pad, x.max() + pad)
-                ax.set_ylim(z.min() - pad, z.max() + pad)
                 if row == n_rows - 1:
                     ax.set_xlabel("sensor X (in)")
                 if col == 0:
                     ax.set_ylabel("sensor Z (in)")
         fig.colorbar(mappable, ax=axes, label="raw electrode reading", shrink=0.9, aspect=30)
-        plane = (
-            "taxels in the X–Z plane of the sensor frame; "
-            "k = 0 lines, k > 0 arrows to the k nearest"
-        )
-        fig.suptitle(f"{title}\n{plane}" if title else plane)
+        fig.suptitle(f"{title}\n{_PLANE}" if title else _PLANE)
         save_png(fig, path)
     return titles
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.evaluation.comparison import from_bootstrap, holm
+from tactilegcn.evaluation.comparison import Comparison, from_bootstrap, holm
 from tactilegcn.evaluation.stats import format_p, mcnemar_exact, paired_object_bootstrap
 from tactilegcn.report import paper
 from tactilegcn.report.figures_test import (
@@ -115,54 +115,29 @@ def calibration_lines(inp: ReportInputs) -> list[str]:
     ]
 
 
-def render(inp: ReportInputs) -> Section:
-    lines = heading(TITLE)
-    gen, pred = inp.gen_metrics, inp.gen_predictions
-    if pred is None or "champion" not in gen:
-        return Section(
-            TITLE,
-            lines
-            + pending("the generalization stage has no champion", "`dvc repro generalization`"),
-        )
-    champion, rep = gen["champion"], gen["reproduction"]
-    selection = champion["selection"]
+def _against_reproduction(f: pd.DataFrame, inp: ReportInputs, label: str) -> Comparison:
+    """The champion against the reproduction GCN on the grasps of ``f`` (paired object
+    bootstrap)."""
     s = inp.settings
-    comps = holm(
-        [
-            from_bootstrap(
-                paired_object_bootstrap(
-                    f["slipped"].to_numpy(),
-                    f["pred"].to_numpy(),
-                    f["pred:reproduction"].to_numpy(),
-                    f["object"].to_numpy(),
-                    s.n_boot,
-                    s.seed,
-                ),
-                f"the champion on {g}",
-                "the reproduction GCN",
-            )
-            for g in ORIENTATIONS
-            for f in [pred[pred["orientation"] == g]]
-        ],
-        family="the three test files",
-    )
-    allc = from_bootstrap(
+    return from_bootstrap(
         paired_object_bootstrap(
-            pred["slipped"].to_numpy(),
-            pred["pred"].to_numpy(),
-            pred["pred:reproduction"].to_numpy(),
-            pred["object"].to_numpy(),
+            f["slipped"].to_numpy(),
+            f["pred"].to_numpy(),
+            f["pred:reproduction"].to_numpy(),
+            f["object"].to_numpy(),
             s.n_boot,
             s.seed,
         ),
-        "the champion on all files",
+        label,
         "the reproduction GCN",
     )
-    mc = mcnemar_exact(
-        pred["slipped"].to_numpy(), pred["pred"].to_numpy(), pred["pred:reproduction"].to_numpy()
-    )
+
+
+def _choice_lines(inp: ReportInputs, champion: Mapping[str, Any]) -> list[str]:
+    """How the champion was chosen among the candidates, and what was chosen."""
+    selection = champion["selection"]
     space = inp.params["pipeline"]["generalization"]["candidates"]
-    lines += [
+    return [
         f"The model users get, `models:/tactilegcn-stability@champion` (run "
         f"{inp.link(champion['run_id'])}): the candidate with the best leave-one-session-out "
         f"accuracy among {len(selection['candidates'])} fixed in `conf/pipeline/paper.yaml` "
@@ -185,6 +160,34 @@ def render(inp: ReportInputs) -> Section:
         "seeds trained on all training grasps, registered as their ensemble. Beside it the "
         "reproduction GCN:",
         "",
+    ]
+
+
+def render(inp: ReportInputs) -> Section:
+    lines = heading(TITLE)
+    gen, pred = inp.gen_metrics, inp.gen_predictions
+    if pred is None or "champion" not in gen:
+        return Section(
+            TITLE,
+            lines
+            + pending("the generalization stage has no champion", "`dvc repro generalization`"),
+        )
+    champion, rep = gen["champion"], gen["reproduction"]
+    selection = champion["selection"]
+    comps = holm(
+        [
+            _against_reproduction(f, inp, f"the champion on {g}")
+            for g in ORIENTATIONS
+            for f in [pred[pred["orientation"] == g]]
+        ],
+        family="the three test files",
+    )
+    allc = _against_reproduction(pred, inp, "the champion on all files")
+    mc = mcnemar_exact(
+        pred["slipped"].to_numpy(), pred["pred"].to_numpy(), pred["pred:reproduction"].to_numpy()
+    )
+    lines += [
+        *_choice_lines(inp, champion),
         to_markdown(test_frame(champion, rep)),
         *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in comps],
         f"- All files: {allc.sentence()}; exact McNemar on the grasps {mc['a_only']} : "

@@ -75,6 +75,37 @@ def _sweep_lines(name: str, sweep: Sweep, a: SweepAnalysis, fall: dict | None, t
     return text
 
 
+def _claims(primary: SweepAnalysis, which: Sweep, fall: dict | None) -> list[Claim]:
+    """The paper's two connectivity claims, judged on the primary sweep ``which``."""
+    knn = [x for x in primary.xs if x >= 1]
+    means = dict(zip(primary.xs, primary.means, strict=True))
+    k1 = next(c for c in primary.against if c.a == "k = 1")
+    return [
+        Claim(
+            claim="accuracy falls as the k-NN graph gets denser",
+            paper=f"{paper.CONNECTIVITY[1]:.3f} at k = 1 to {paper.CONNECTIVITY[23]:.3f} at 23",
+            ours=f"{means[knn[0]]:.3f} to {means[knn[-1]]:.3f} (final epoch)",
+            protocol=which.label,
+            verdict="reproduced" if fall is not None and fall["p"] < 0.05 else "not reproduced",
+            test="Page's trend test over k = 1–23" + (f", {format_p(fall['p'])}" if fall else ""),
+            section=TITLE,
+        ),
+        Claim(
+            claim="no k-NN graph beats the hand-made one (k = 0)",
+            paper=f"{paper.CONNECTIVITY[0]:.3f} at k = 0, {paper.CONNECTIVITY[1]:.3f} at k = 1",
+            ours=f"k = 1 minus k = 0: {k1.diff:+.3f} [{k1.ci95[0]:+.3f}, {k1.ci95[1]:+.3f}]",
+            protocol=which.label,
+            verdict="reproduced: none higher (not significantly different: k = "
+            + ", ".join(map(str, primary.not_different()))
+            + ")"
+            if not primary.higher()
+            else f"not reproduced: k = {', '.join(map(str, primary.higher()))} higher",
+            test=f"each k vs 0: corrected resampled t, Holm (k = 1: Holm p = {k1.p_holm:.2g})",
+            section=TITLE,
+        ),
+    ]
+
+
 def render(inp: ReportInputs) -> Section:
     laptop = laptop_sweep(inp.points("sweep_connectivity"), "k", inp.train)
     budget = budget_sweep(inp.budget, "k")
@@ -119,38 +150,7 @@ def render(inp: ReportInputs) -> Section:
     primary, which, fall = (
         (full, budget, full_fall) if full is not None else (lap, laptop, lap_fall)
     )
-    claims = []
-    if primary is not None:
-        knn = [x for x in primary.xs if x >= 1]
-        means = dict(zip(primary.xs, primary.means, strict=True))
-        claims.append(
-            Claim(
-                claim="accuracy falls as the k-NN graph gets denser",
-                paper=f"{paper.CONNECTIVITY[1]:.3f} at k = 1 to {paper.CONNECTIVITY[23]:.3f} at 23",
-                ours=f"{means[knn[0]]:.3f} to {means[knn[-1]]:.3f} (final epoch)",
-                protocol=which.label,
-                verdict="reproduced" if fall is not None and fall["p"] < 0.05 else "not reproduced",
-                test="Page's trend test over k = 1–23"
-                + (f", {format_p(fall['p'])}" if fall else ""),
-                section=TITLE,
-            )
-        )
-        k1 = next(c for c in primary.against if c.a == "k = 1")
-        claims.append(
-            Claim(
-                claim="no k-NN graph beats the hand-made one (k = 0)",
-                paper=f"{paper.CONNECTIVITY[0]:.3f} at k = 0, {paper.CONNECTIVITY[1]:.3f} at k = 1",
-                ours=f"k = 1 minus k = 0: {k1.diff:+.3f} [{k1.ci95[0]:+.3f}, {k1.ci95[1]:+.3f}]",
-                protocol=which.label,
-                verdict="reproduced: none higher (not significantly different: k = "
-                + ", ".join(map(str, primary.not_different()))
-                + ")"
-                if not primary.higher()
-                else f"not reproduced: k = {', '.join(map(str, primary.higher()))} higher",
-                test=f"each k vs 0: corrected resampled t, Holm (k = 1: Holm p = {k1.p_holm:.2g})",
-                section=TITLE,
-            )
-        )
+    claims = _claims(primary, which, fall) if primary is not None else []
     appendix = ["### Connectivity sweep, every point", "", to_markdown(table)]
     metrics = {}
     if lap is not None:

@@ -193,13 +193,8 @@ def plot_gin_vs_gcn(
     save_png(fig, path)
 
 
-def render(inp: ReportInputs) -> Section:
-    lines = heading(TITLE)
-    b, pred = inp.baselines, inp.base_predictions
-    if b is None or pred is None:
-        return Section(
-            TITLE, lines + pending("the baselines stage has not run", "`dvc repro baselines`")
-        )
+def _write_baselines(inp: ReportInputs, b: Any) -> pd.DataFrame:
+    """Write the baselines tables and figure; the baselines frame (the paper's row last)."""
     frame = baselines_frame(b)
     write_table(frame, inp.tables / "baselines")
     write_table(baselines_test_frame(b), inp.tables / "baselines_test")
@@ -210,7 +205,80 @@ def render(inp: ReportInputs) -> Section:
         paper_cv=paper.BEST_VALIDATION_ACC,
         paper_test=float(paper_row["test_all"]),
     )
+    return frame
+
+
+def _intro(inp: ReportInputs, b: Any) -> list[str]:
+    """What every method sees and how it is chosen, and the baselines figure."""
     cfg = b.details["config"]
+    return [
+        f"Every method sees the 72 readings of a grasp, the same folds and test grasps "
+        f"(the `baselines` stage, parent run {inp.link(b.parent_run_id)}). Classical models "
+        f"choose their hyper-parameters by object-grouped CV on the training objects (seed "
+        f"{cfg['selection_seed']}, folds no reported number uses); every method its scaling by "
+        "session CV (never the test). The networks train with the profile's recipe and "
+        f"epochs, their test model the ensemble of {cfg['seeds']} seeds. The families "
+        "(`conf/model/<name>.yaml`) keep the GCN's depth, widths and head; the tactile-image "
+        "CNN reads each finger as a 12 × 11 image. All per-session scalings are transductive "
+        "(*The session shift*). Table: [tables/baselines.md](tables/baselines.md) and the "
+        "appendix.",
+        "",
+        "![baselines](figures/baselines.png)",
+        "",
+    ]
+
+
+def _champion_finding(
+    champ: Sequence[Comparison],
+    against_best: Comparison,
+    best: str,
+    best_acc: float,
+    margin: float,
+) -> Finding:
+    """Whether any method beats the champion on the test, and which are equivalent to it."""
+    beats = [c.b for c in champ if c.verdict == "lower"]
+    same = [c.b for c in champ if c.verdict == "equivalent"]
+    head = (
+        f"{', '.join(beats)} beat the champion significantly on the test"
+        if beats
+        else "No method is significantly better than the champion on the test"
+    )
+    return Finding(
+        f"{head} ({len(champ)} methods, paired object bootstrap, Holm): `{best}` "
+        f"({best_acc:.3f}) is numerically best, "
+        f"{-against_best.diff:+.3f} over the champion; "
+        + (
+            f"equivalent within ±{margin:g}: {', '.join(same)}."
+            if same
+            else f"none is shown equivalent within ±{margin:g}."
+        ),
+        TITLE,
+    )
+
+
+def _appendix(frame: pd.DataFrame) -> list[str]:
+    """The appendix: every method's test accuracy, a link to the per-file table."""
+    return [
+        "### Every method of the baselines stage",
+        "",
+        "Test accuracy with its 95 % interval (bootstrap over the 10 physical objects); the "
+        "paper's row: its test table weighted by file size.",
+        "",
+        to_markdown(frame),
+        "Per test file, with precision, recall and F1: [tables/baselines_test.md]"
+        "(tables/baselines_test.md).",
+        "",
+    ]
+
+
+def render(inp: ReportInputs) -> Section:
+    lines = heading(TITLE)
+    b, pred = inp.baselines, inp.base_predictions
+    if b is None or pred is None:
+        return Section(
+            TITLE, lines + pending("the baselines stage has not run", "`dvc repro baselines`")
+        )
+    frame = _write_baselines(inp, b)
     methods = list(b.run_ids)
     families = [m for m in methods if m in inp.params.get("models", {})]
     graph = holm(
@@ -228,20 +296,8 @@ def render(inp: ReportInputs) -> Section:
     ours = frame[~frame["method"].str.startswith("paper")].set_index("method")
     best = ours["test_all"].idxmax()
     champ = champion_against(pred, inp, methods)
+    lines += _intro(inp, b)
     lines += [
-        f"Every method sees the 72 readings of a grasp, the same folds and test grasps "
-        f"(the `baselines` stage, parent run {inp.link(b.parent_run_id)}). Classical models "
-        f"choose their hyper-parameters by object-grouped CV on the training objects (seed "
-        f"{cfg['selection_seed']}, folds no reported number uses); every method its scaling by "
-        "session CV (never the test). The networks train with the profile's recipe and "
-        f"epochs, their test model the ensemble of {cfg['seeds']} seeds. The families "
-        "(`conf/model/<name>.yaml`) keep the GCN's depth, widths and head; the tactile-image "
-        "CNN reads each finger as a 12 × 11 image. All per-session scalings are transductive "
-        "(*The session shift*). Table: [tables/baselines.md](tables/baselines.md) and the "
-        "appendix.",
-        "",
-        "![baselines](figures/baselines.png)",
-        "",
         f"- **Numerically best on the test:** `{best}` ({ours.loc[best, 'test_all']:.3f}); "
         f"the GCN {ours.loc[REFERENCE, 'test_all']:.3f}.",
         "- **Does the graph help?** " + "; ".join(c.sentence() for c in graph) + ".",
@@ -257,39 +313,9 @@ def render(inp: ReportInputs) -> Section:
         )
     lines.append("")
     lines += gin_over_k(inp)
-    findings: list[Finding] = []
+    findings = [Finding(family_finding(fam, inp.settings.margin), TITLE)]
     if against_best is not None:
-        beats = [c.b for c in champ if c.verdict == "lower"]
-        same = [c.b for c in champ if c.verdict == "equivalent"]
-        head = (
-            f"{', '.join(beats)} beat the champion significantly on the test"
-            if beats
-            else "No method is significantly better than the champion on the test"
-        )
-        findings.insert(
-            0,
-            Finding(
-                f"{head} ({len(champ)} methods, paired object bootstrap, Holm): `{best}` "
-                f"({ours.loc[best, 'test_all']:.3f}) is numerically best, "
-                f"{-against_best.diff:+.3f} over the champion; "
-                + (
-                    f"equivalent within ±{inp.settings.margin:g}: {', '.join(same)}."
-                    if same
-                    else f"none is shown equivalent within ±{inp.settings.margin:g}."
-                ),
-                TITLE,
-            ),
-        )
-    findings.insert(0, Finding(family_finding(fam, inp.settings.margin), TITLE))
-    appendix = [
-        "### Every method of the baselines stage",
-        "",
-        "Test accuracy with its 95 % interval (bootstrap over the 10 physical objects); the "
-        "paper's row: its test table weighted by file size.",
-        "",
-        to_markdown(frame),
-        "Per test file, with precision, recall and F1: [tables/baselines_test.md]"
-        "(tables/baselines_test.md).",
-        "",
-    ]
-    return Section(TITLE, lines, findings=findings, appendix=appendix)
+        best_acc = ours.loc[best, "test_all"]
+        margin = inp.settings.margin
+        findings.append(_champion_finding(champ, against_best, best, best_acc, margin))
+    return Section(TITLE, lines, findings=findings, appendix=_appendix(frame))

@@ -89,6 +89,66 @@ def headline_verdict(ci: list[float] | None, value: float, target: float, tol: f
     return f"not reproduced: {gap:+.3f}"
 
 
+def _budget_lines(
+    ours: Mapping[str, Any],
+    machine: Mapping[str, Any],
+    table: pd.DataFrame,
+    ci: list[float] | None,
+    fci: list[float] | None,
+    target: float,
+) -> list[str]:
+    """Our recipe at the paper's budget: what was run, the runs table, its numbers."""
+    return [
+        f"The headline point with the paper's whole budget, {ours['rounds']} rounds of "
+        f"{ours['folds']}-fold random CV and {ours['epochs']} epochs ({ours['members']} "
+        "fold-models), measured once on a {machine['cpus']}-core CPU (torch "
+        f"{machine['torch']}; the frozen `paper_protocol` stage, which `dvc repro` never "
+        "reruns). The paper's statistic is the best epoch: per fold-model the maximum of its "
+        "validation accuracy over the 512 epochs, averaged, which selects on the validation "
+        "folds; the final epoch selects nothing.",
+        "",
+        to_markdown(table),
+        f"- **Our recipe, the paper's budget:** best epoch {ours['acc_best_epoch']:.3f}"
+        f"{interval(*(ci or (None, None)))} (95 % interval over its {ours['rounds']} rounds), "
+        f"final epoch {ours['acc_final']:.3f}{interval(*(fci or (None, None)))}; the paper's "
+        f"{target:.3f} is {position(target, ci)} that interval. "
+        f"Choosing the best epoch adds {ours['gap']:+.3f}; the best epochs average "
+        f"{ours['best_epoch_mean']:.0f} of 512; {ours['collapsed']} of {ours['members']} "
+        f"fold-models collapsed; {ours['wall_s'] / 60:.0f} min.",
+    ]
+
+
+def _authors_line(r: Mapping[str, Any]) -> str:
+    """One bullet for a run of the authors' protocol."""
+    scaling = {
+        "none": "raw readings",
+        "minmax": "min-max scaled readings (the authors' flag, as the paper's lr 0.01 implies)",
+    }.get(r["scaling"], r["scaling"])
+    return (
+        f"- **The authors' protocol, lr {float(r['lr']):g}** ({r['rounds']} x {r['folds']} "
+        f"folds, batch 1, {scaling}): best epoch {r['acc_best_epoch']:.3f}, final "
+        f"{r['acc_final']:.3f}, {r['collapsed']} of {r['members']} fold-models collapsed "
+        f"({r['wall_s'] / 60:.0f} min)."
+    )
+
+
+def _headline_claim(
+    ours: Mapping[str, Any], ci: list[float] | None, target: float, tolerance: float
+) -> Claim:
+    """The paper's headline claim (0.927 at depth 5, k = 0) against our best epoch."""
+    return Claim(
+        claim="92.7 % validation accuracy at depth 5, k = 0",
+        paper=f"{target:.3f} (best epoch)",
+        ours=f"{ours['acc_best_epoch']:.3f}{interval(*(ci or (None, None)))} best epoch; "
+        f"{ours['acc_final']:.3f} final",
+        protocol=f"paper's budget ({ours['rounds']} x {ours['folds']} folds, {ours['epochs']} "
+        "epochs), our recipe",
+        verdict=headline_verdict(ci, ours["acc_best_epoch"], target, tolerance),
+        test=f"95 % t-interval over the {ours['rounds']} rounds' means",
+        section=TITLE,
+    )
+
+
 def render(inp: ReportInputs) -> Section:
     lines = heading(TITLE)
     prot = inp.protocol
@@ -114,37 +174,10 @@ def render(inp: ReportInputs) -> Section:
     final = rounds_of(prot.curves, "ours", "final")
     ci, fci = best["ci95"], final["ci95"]
     target = paper.BEST_VALIDATION_ACC
-    machine = prot.meta["machine"]
     authors = [r for r in runs if r["run"].startswith("authors")]
-    lines += [
-        f"The headline point with the paper's whole budget, {ours['rounds']} rounds of "
-        f"{ours['folds']}-fold random CV and {ours['epochs']} epochs ({ours['members']} "
-        "fold-models), measured once on a {machine['cpus']}-core CPU (torch "
-        f"{machine['torch']}; the frozen `paper_protocol` stage, which `dvc repro` never "
-        "reruns). The paper's statistic is the best epoch: per fold-model the maximum of its "
-        "validation accuracy over the 512 epochs, averaged, which selects on the validation "
-        "folds; the final epoch selects nothing.",
-        "",
-        to_markdown(table),
-        f"- **Our recipe, the paper's budget:** best epoch {ours['acc_best_epoch']:.3f}"
-        f"{interval(*(ci or (None, None)))} (95 % interval over its {ours['rounds']} rounds), "
-        f"final epoch {ours['acc_final']:.3f}{interval(*(fci or (None, None)))}; the paper's "
-        f"{target:.3f} is {position(target, ci)} that interval. "
-        f"Choosing the best epoch adds {ours['gap']:+.3f}; the best epochs average "
-        f"{ours['best_epoch_mean']:.0f} of 512; {ours['collapsed']} of {ours['members']} "
-        f"fold-models collapsed; {ours['wall_s'] / 60:.0f} min.",
-    ]
+    lines += _budget_lines(ours, prot.meta["machine"], table, ci, fci, target)
     for r in sorted(authors, key=lambda r: float(r["lr"])):
-        scaling = {
-            "none": "raw readings",
-            "minmax": "min-max scaled readings (the authors' flag, as the paper's lr 0.01 implies)",
-        }.get(r["scaling"], r["scaling"])
-        lines.append(
-            f"- **The authors' protocol, lr {float(r['lr']):g}** ({r['rounds']} x {r['folds']} "
-            f"folds, batch 1, {scaling}): best epoch {r['acc_best_epoch']:.3f}, final "
-            f"{r['acc_final']:.3f}, {r['collapsed']} of {r['members']} fold-models collapsed "
-            f"({r['wall_s'] / 60:.0f} min)."
-        )
+        lines.append(_authors_line(r))
     lines += [
         "",
         f"Validation accuracy (left; dashed: the paper's {target:.3f}) and training loss "
@@ -153,17 +186,7 @@ def render(inp: ReportInputs) -> Section:
         f"![paper protocol curves](figures/{FIGURE})",
         "",
     ]
-    claim = Claim(
-        claim="92.7 % validation accuracy at depth 5, k = 0",
-        paper=f"{target:.3f} (best epoch)",
-        ours=f"{ours['acc_best_epoch']:.3f}{interval(*(ci or (None, None)))} best epoch; "
-        f"{ours['acc_final']:.3f} final",
-        protocol=f"paper's budget ({ours['rounds']} x {ours['folds']} folds, {ours['epochs']} "
-        "epochs), our recipe",
-        verdict=headline_verdict(ci, ours["acc_best_epoch"], target, inp.settings.tolerance),
-        test=f"95 % t-interval over the {ours['rounds']} rounds' means",
-        section=TITLE,
-    )
+    claim = _headline_claim(ours, ci, target, inp.settings.tolerance)
     appendix = [
         "### The authors' protocol stopped at 128 epochs (superseded)",
         "",

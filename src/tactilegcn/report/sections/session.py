@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from tactilegcn.evaluation.comparison import from_bootstrap, holm
+from tactilegcn.evaluation.comparison import Comparison, from_bootstrap, holm
 from tactilegcn.evaluation.stats import paired_object_bootstrap
 from tactilegcn.report.inputs import ReportInputs
 from tactilegcn.report.section import Finding, Section, heading, pending
@@ -20,6 +20,53 @@ from tactilegcn.report.tables import to_markdown
 
 TITLE = "The session shift"
 SCALINGS = ("zscore", "per_grasp", "per_session", "per_session_grasp")
+
+
+def _calibration_steps(
+    inp: ReportInputs, gen: pd.DataFrame, base: pd.DataFrame
+) -> list[Comparison]:
+    """The per-session GCN against the reproduction GCN, the champion against the per-session
+    GCN (paired object bootstrap, Holm over the two); the two predictions' grasps must match."""
+    if not (gen["slipped"].to_numpy() == base["slipped"].to_numpy()).all():
+        raise ValueError("generalization and baselines predictions are not of the same grasps")
+    y, objects = gen["slipped"].to_numpy(), gen["object"].to_numpy()
+    s = inp.settings
+    pairs = [
+        (
+            "the GCN with per-session scaling",
+            "the reproduction GCN (z-score)",
+            base["pred:gcn"],
+            gen["pred:reproduction"],
+        ),
+        ("the champion", "the GCN with per-session scaling", gen["pred"], base["pred:gcn"]),
+    ]
+    return holm(
+        [
+            from_bootstrap(
+                paired_object_bootstrap(
+                    y, a.to_numpy(), c.to_numpy(), objects, s.n_boot, s.seed, margin=s.margin
+                ),
+                na,
+                nc,
+            )
+            for na, nc, a, c in pairs
+        ],
+        family="the calibration steps",
+    )
+
+
+def _share_finding(gen: pd.DataFrame, by: dict[str, float], comps: list[Comparison]) -> Finding:
+    """How much of the z-score GCN's gap to the champion per-session calibration closes."""
+    champ = float((gen["pred"] == gen["slipped"]).mean())
+    z, ps = by["zscore"], by["per_session"]
+    share = (ps - z) / (champ - z) if champ != z else float("nan")
+    return Finding(
+        f"Calibrating each session on its own unlabeled readings (transductive) carries "
+        f"{share:.0%} of the test gain from the z-score GCN ({z:.3f}) to the champion "
+        f"({champ:.3f}): the per-session GCN reaches {ps:.3f}; champion vs per-session GCN: "
+        f"{comps[1].numbers()}.",
+        TITLE,
+    )
 
 
 def render(inp: ReportInputs) -> Section:
@@ -37,32 +84,7 @@ def render(inp: ReportInputs) -> Section:
         s: gcn[f"scaling/{s}/test/all/acc"] for s in SCALINGS if f"scaling/{s}/test/all/acc" in gcn
     }
     cv = {s: gcn[f"scaling/{s}/cv_session"] for s in SCALINGS if f"scaling/{s}/cv_session" in gcn}
-    if not (gen["slipped"].to_numpy() == base["slipped"].to_numpy()).all():
-        raise ValueError("generalization and baselines predictions are not of the same grasps")
-    y, objects = gen["slipped"].to_numpy(), gen["object"].to_numpy()
-    s = inp.settings
-    pairs = [
-        (
-            "the GCN with per-session scaling",
-            "the reproduction GCN (z-score)",
-            base["pred:gcn"],
-            gen["pred:reproduction"],
-        ),
-        ("the champion", "the GCN with per-session scaling", gen["pred"], base["pred:gcn"]),
-    ]
-    comps = holm(
-        [
-            from_bootstrap(
-                paired_object_bootstrap(
-                    y, a.to_numpy(), c.to_numpy(), objects, s.n_boot, s.seed, margin=s.margin
-                ),
-                na,
-                nc,
-            )
-            for na, nc, a, c in pairs
-        ],
-        family="the calibration steps",
-    )
+    comps = _calibration_steps(inp, gen, base)
     table = {
         "GCN scaling": list(by),
         "cv_session": [cv.get(k) for k in by],
@@ -88,16 +110,7 @@ def render(inp: ReportInputs) -> Section:
         *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in comps],
         "",
     ]
-    champ = float((gen["pred"] == gen["slipped"]).mean())
-    z, ps = by["zscore"], by["per_session"]
-    share = (ps - z) / (champ - z) if champ != z else float("nan")
-    finding = Finding(
-        f"Calibrating each session on its own unlabeled readings (transductive) carries "
-        f"{share:.0%} of the test gain from the z-score GCN ({z:.3f}) to the champion "
-        f"({champ:.3f}): the per-session GCN reaches {ps:.3f}; champion vs per-session GCN: "
-        f"{comps[1].numbers()}.",
-        TITLE,
-    )
+    finding = _share_finding(gen, by, comps)
     lines += [
         "*Pending:* established domain-adaptation methods (DANN, AdaBN or TENT, Deep CORAL) "
         "chosen by leave-one-session-out validation, beside these calibrations.",
