@@ -71,6 +71,13 @@ def test_the_report_opens_with_the_claims_and_keeps_its_body_short(report):
     assert not re.search(r"target \(?>=|\*\*target\*\*|Target \(", readme, re.IGNORECASE)
 
 
+def test_no_placeholder_is_left_unformatted(report):
+    """A string that forgot its ``f`` prints ``{name}`` or ``{name['key']}`` literally."""
+    readme, _ = report
+    left = re.findall(r"\{[a-z_]+(?:\[[^\]]*\])?(?::[^}]*)?\}", readme)
+    assert not left, left
+
+
 def test_the_claims_carry_the_numbers_of_results(report, repo_root):
     _, metrics = report
     claims = {c["claim"]: c for c in metrics["claims"]}

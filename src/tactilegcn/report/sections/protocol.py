@@ -101,7 +101,7 @@ def _budget_lines(
     return [
         f"The headline point with the paper's whole budget, {ours['rounds']} rounds of "
         f"{ours['folds']}-fold random CV and {ours['epochs']} epochs ({ours['members']} "
-        "fold-models), measured once on a {machine['cpus']}-core CPU (torch "
+        f"fold-models), measured once on a {machine['cpus']}-core CPU (torch "
         f"{machine['torch']}; the frozen `paper_protocol` stage, which `dvc repro` never "
         "reruns). The paper's statistic is the best epoch: per fold-model the maximum of its "
         "validation accuracy over the 512 epochs, averaged, which selects on the validation "
