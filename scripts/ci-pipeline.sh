@@ -11,6 +11,9 @@ step() { printf 'ci-pipeline: [%5d s] %s\n' "$SECONDS" "$*"; }  # where CI's tim
 step "a fresh clone's main command (committed params) restores every cited run"
 dvc repro graphs  # the data and graph caches, which a clone lacks; nothing else may be stale
 dvc status --quiet || { dvc status >&2; echo "ci-pipeline: dvc.lock is stale" >&2; exit 1; }
+n_csv=$(ls data/raw/*.csv | wc -l) n_pt=$(ls data/graphs/k*/{train,test}.pt | wc -l)
+[[ $n_csv == 6 && $n_pt == 48 ]] || {
+  echo "ci-pipeline: $n_csv CSVs and $n_pt graph caches, expected 6 and 48 (k = 0..23)" >&2; exit 1; }
 start=$SECONDS
 bash scripts/repro.sh
 step "scripts/repro.sh on a fresh clone took $((SECONDS - start)) s"

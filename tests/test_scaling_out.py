@@ -1,13 +1,11 @@
-"""Beyond one process: the submitit launcher (locally) and a real `mlflow server`."""
+"""Beyond one process: the submitit launcher (locally) and the SLURM launcher's config (a real
+`mlflow server` shared by parallel sweeps: tests/test_tracking_server.py)."""
 
 from __future__ import annotations
 
-import json
 import os
-import socket
 import subprocess
 import sys
-import urllib.request
 from pathlib import Path
 
 import pytest
@@ -66,68 +64,3 @@ def test_slurm_launcher_config_composes(repo_root):
     launcher = cfg.hydra.launcher
     assert launcher._target_.endswith("SlurmLauncher")
     assert launcher.gpus_per_node == 1 and launcher.timeout_min == 60
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def rest(base: str, path: str, body: dict | None = None) -> dict:
-    req = urllib.request.Request(
-        base + path,
-        data=None if body is None else json.dumps(body).encode(),
-        headers={"Content-Type": "application/json"},
-        method="GET" if body is None else "POST",
-    )
-    with urllib.request.urlopen(req, timeout=30) as resp:
-        return json.loads(resp.read())
-
-
-@pytest.fixture
-def mlflow_server(tmp_path):
-    """A real `mlflow server` on 127.0.0.1 with a SQLite backend, stopped after the test."""
-    from test_tracking_server import start_server, stop_server
-
-    proc, uri = start_server(tmp_path, env=base_env())
-    yield uri
-    stop_server(proc)
-
-
-@pytest.mark.slow
-def test_parallel_sweep_against_mlflow_server(repo_root, graph_root, tmp_path, mlflow_server):
-    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
-    env = base_env() | {"MLFLOW_TRACKING_URI": mlflow_server}
-    sweep(
-        repo_root,
-        tmp_path,
-        graph_root,
-        env,
-        "hydra/launcher=joblib",
-        "hydra.launcher.n_jobs=2",
-        "train.threads=1",
-        "model.depth=1,2",
-    )
-    exp = rest(mlflow_server, "/api/2.0/mlflow/experiments/get-by-name?experiment_name=tactilegcn")
-    found = rest(
-        mlflow_server,
-        "/api/2.0/mlflow/runs/search",
-        {"experiment_ids": [exp["experiment"]["experiment_id"]], "max_results": 100},
-    )
-    runs = found["runs"]
-
-    def tags(run):
-        return {t["key"]: t["value"] for t in run["data"].get("tags", [])}
-
-    parents = [r for r in runs if tags(r).get("tactilegcn.kind") == "sweep"]
-    children = [r for r in runs if tags(r).get("tactilegcn.kind") == "configuration"]
-    assert len(parents) == 1 and len(children) == 2
-    parent_id = parents[0]["info"]["run_id"]
-    assert {tags(r)["mlflow.parentRunId"] for r in children} == {parent_id}
-    depths = sorted(
-        int(m["value"]) for r in children for m in r["data"]["metrics"] if m["key"] == "model.depth"
-    )
-    assert depths == [1, 2]
-    # the local SQLite store stayed untouched: the server got everything
-    assert not (tmp_path / "mlflow.db").exists()
