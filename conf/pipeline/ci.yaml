@@ -1,12 +1,21 @@
 # The CI pipeline's comparison stages, smaller (scripts/ci-pipeline.sh composes
 #   tactilegcn export-params train=ci pipeline=ci):
-# every stage, method and family still runs end to end, on fewer scalings, candidates, seeds,
-# calibration draws and bootstrap resamples, so CI checks the mechanics in minutes (the
-# classical models' grid searches cost the same in every training profile). Nothing it
-# produces is a result; the committed results come from the default (`pipeline=paper`).
+# every stage, method and family still runs end to end, on fewer sweep points, scalings,
+# candidates, seeds, calibration draws and bootstrap resamples, so CI checks the mechanics in
+# minutes (the classical models' grid searches cost the same in every training profile). Nothing
+# it produces is a result; the committed results come from the default (`pipeline=paper`).
 defaults:
   - paper
   - _self_
+
+# the sweeps' points: depth 5 and k = 0 in each (scripts/ci-pipeline.sh reruns depth 5, k = 0 by
+# hand and changes the k list to 0,1,3), the GIN sweep's ks among the GCN's
+depth_sweep:
+  depths: "1..5"
+connectivity_sweep:
+  ks: "0,1,3,5"
+gin_connectivity_sweep:
+  ks: "0,1,5"
 
 generalization:
   seeds: 2
@@ -14,7 +23,7 @@ generalization:
   candidates:
     scaling: [zscore, per_session_grasp]
     augment: [none, noise]
-    k: [0, 1]
+    k: [1]
     epochs_share: [1.0]
   calibration_sizes: [10, all]
   calibration_draws: 2
@@ -24,3 +33,4 @@ baselines:
   seeds: 2
   cross_seeds: 1
   bootstrap: 200
+  cross_orientation: [logreg, gcn]   # one classical model and the network
