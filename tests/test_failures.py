@@ -107,6 +107,15 @@ def _foreground_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def created_store(tmp_path) -> str:
+    """The SQLite store train.py will use, created (its tables migrated) before train.py starts:
+    a reader that opens a store while another process migrates it races MLflow's migrations
+    (seen: train.py failing with "AttributeError: dimension_attributes")."""
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    mlflow.MlflowClient(uri).search_experiments()
+    return uri
+
+
 def wait_for_training(client_uri, proc, timeout=120):
     """The first configuration run, once it has logged its params (training under way)."""
     deadline = time.time() + timeout
@@ -116,7 +125,7 @@ def wait_for_training(client_uri, proc, timeout=120):
             runs = mlflow.MlflowClient(client_uri).search_runs(
                 ["1"], filter_string="tags.`tactilegcn.kind` = 'configuration'"
             )
-        except Exception:  # store not created yet
+        except Exception:  # the sweep's parent or runs not there yet
             runs = []
         if runs and runs[0].data.params:
             time.sleep(2)
@@ -128,8 +137,8 @@ def wait_for_training(client_uri, proc, timeout=120):
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signum):
+    uri = created_store(tmp_path)
     proc = start_train(repo_root, graph_root, tmp_path, "-m", "model.depth=1,2", "graph.k=0")
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
     run = wait_for_training(uri, proc)
     sent = time.time()
     proc.send_signal(signum)
@@ -150,8 +159,8 @@ def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signu
 
 @pytest.mark.slow
 def test_a_sigkilled_sweep_is_marked_failed_by_the_next(repo_root, graph_root, tmp_path):
+    uri = created_store(tmp_path)
     proc = start_train(repo_root, graph_root, tmp_path, "-m", "model.depth=1,2", "graph.k=0")
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
     run = wait_for_training(uri, proc)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
@@ -192,7 +201,7 @@ def test_a_sigkilled_sweep_resumes_without_retraining(repo_root, graph_root, tmp
             f"sweep.reuse={str(reuse).lower()}",
         )
 
-    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    uri = created_store(tmp_path)
     proc = sweep(tmp_path, reuse=True)
     deadline = time.time() + 300
     client = mlflow.MlflowClient(uri)
