@@ -4,8 +4,8 @@ The steps are :func:`tactilegcn.training.loop.train_steps`, the function train_s
 epoch's steps with, over batches drawn by :func:`~tactilegcn.training.loop.batch_schedule` and
 gathered by :func:`~tactilegcn.training.loop.gather_batches` up front (the steps are timed, not
 the gathers). The variants only change what train_steps is handed: the model or a compiled /
-bf16-autocast forward, :class:`~tactilegcn.models.backward.StackedBackprop`, and an optimiser that stamps
-the time around its calls (:class:`TimedOptimizer`, for the phase split).
+bf16-autocast forward, :class:`~tactilegcn.models.backward.StackedBackprop`, and an optimiser that
+stamps the time around its calls (:class:`TimedOptimizer`, for the phase split).
 """
 
 from __future__ import annotations

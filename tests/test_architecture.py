@@ -306,7 +306,8 @@ def test_readme_layout_names_every_module_in_its_wing():
 
 
 def test_layout_paragraphs_are_cut_at_each_wing():
-    readme = "## Layout\n\n```\nsrc/\n  files.py  a\n  data/  x, y\n         z\n  models/  w\ntests/\n```\n"
+    block = "src/\n  files.py  a\n  data/  x, y\n         z\n  models/  w\ntests/\n"
+    readme = f"## Layout\n\n```\n{block}```\n"
     got = layout_paragraphs(readme)
     assert got["data"] == "  data/  x, y\n         z\n" and got["models"] == "  models/  w\n"
     assert "files.py" in got[""] and "files" not in got["data"]

@@ -87,7 +87,8 @@ def test_composed_config_is_checked_with_its_caches(graph_root, tmp_path):
         check_config(composed(graph_root, epochs=0))
     conf = composed(graph_root)
     conf["model"]["depth"] = 6
-    with pytest.raises(ConfigError, match=r"model.depth=6: expected an integer in 1..5 \(len\(model.width"):
+    bound = r"model.depth=6: expected an integer in 1..5 \(len\(model.width"
+    with pytest.raises(ConfigError, match=bound):
         check_config(conf)
     ten = composed(graph_root)  # the paper's schedule, 10 widths: depth 11 is one too many
     ten["model"]["width_schedule"] = [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]
