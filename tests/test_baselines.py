@@ -75,11 +75,15 @@ def test_logreg_is_reproduced_by_plain_scikit_learn_on_the_csvs(raw_dir, graph_r
     pred, proba = classical.fit_predict(
         "logreg", {"C": 1.0}, "per_grasp", 0, train_f, data.train_labels, test_f
     )
-    np.testing.assert_allclose(proba, hand.predict_proba(x_te)[:, 1], atol=0.05)
+    hand_proba = hand.predict_proba(x_te)[:, 1]
+    # lbfgs stops at its tolerance (1e-4), so features equal to ~1e-6 (float32 graphs against
+    # float64 CSVs) give probabilities equal to ~0.01 (0.009 seen); labels may differ only where
+    # the probability is that close to the threshold (7 of 1149 grasps on one CPU, <= 3 on another)
+    np.testing.assert_allclose(proba, hand_proba, atol=0.02)
     np.testing.assert_array_equal(data.test_labels, test["slipped"].to_numpy())
-    # float32 features against float64 ones: at most a few borderline grasps of 1149 may flip
-    flipped = int((pred != hand_pred).sum())
-    assert flipped <= 3, flipped
+    flipped = pred != hand_pred
+    assert (np.abs(hand_proba[flipped] - 0.5) < 0.02).all(), hand_proba[flipped]
+    assert flipped.sum() <= 0.01 * len(pred), int(flipped.sum())
     assert 0.6 < (pred == data.test_labels).mean() < 0.95
 
 
