@@ -3,6 +3,8 @@
 #   bash scripts/test.sh           the fast tier: every test not marked `slow` (a few minutes)
 #   bash scripts/test.sh --all     everything: end-to-end, subprocess, server, browser and
 #                                  fault-injection tests too (what .ci/run runs)
+# Tests run in parallel, one pytest-xdist worker per core (TACTILEGCN_TEST_WORKERS overrides:
+# a number, or 0 for one process), each with one torch thread (tests/conftest.py).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-env.sh
@@ -12,4 +14,5 @@ args=()
 for arg in "$@"; do
   if [[ "$arg" == "--all" ]]; then tier=(); else args+=("$arg"); fi
 done
-python -m pytest -q "${tier[@]}" "${args[@]}"
+workers=(-n "${TACTILEGCN_TEST_WORKERS:-auto}" --dist worksteal)
+python -m pytest -q "${workers[@]}" "${tier[@]}" "${args[@]}"

@@ -15,6 +15,14 @@ from tactilegcn.data.download import fetch_dataset
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (``-n N``), one torch thread per worker and per process it starts
+    (torch reads OMP_NUM_THREADS when it loads): N workers with torch's default of one thread per
+    core would oversubscribe the cores, and the suite ran slower with two workers than with one."""
+    if getattr(config.option, "numprocesses", None):
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
 @pytest.fixture(autouse=True)
 def _mlflow_uri_per_test():
     """Undo MLFLOW_TRACKING_URI changes: mlflow.set_tracking_uri exports it, and a store of one
