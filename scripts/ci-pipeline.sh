@@ -43,7 +43,10 @@ PY
 }
 check_restored
 
-tactilegcn export-params train=ci pipeline=ci
+# the ci profiles at 6 epochs, half train=ci's 12: this run checks that every stage runs and
+# hangs together (its numbers are no result); that train=ci learns is the tests' to check
+profile=(train=ci pipeline=ci train.epochs=6)
+tactilegcn export-params "${profile[@]}"
 step "dvc repro (ci profile)"
 dvc repro
 
@@ -211,7 +214,7 @@ ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
 expected="Running stage 'report' Running stage 'sweep_connectivity' "
 [[ "$ran" == "$expected" ]] || { echo "ci-pipeline: ran [$ran], expected [$expected]" >&2; exit 1; }
 git checkout -- params.yaml
-tactilegcn export-params train=ci pipeline=ci
+tactilegcn export-params "${profile[@]}"
 
 step "a DVC experiment with another train.epochs (one stage), listed by dvc exp show"
 export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
