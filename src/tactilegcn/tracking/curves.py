@@ -59,8 +59,8 @@ def learning_curve_figure(acc: np.ndarray, loss: np.ndarray, path: Path) -> None
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
     ax.set_title("Learning curve")
-    # fixed margins, not tight_layout: it draws the figure once more to measure it, a third of
-    # the time of `restore-runs`, which draws every restored configuration's figure
+    # fixed margins, not tight_layout: it draws the figure once more to measure it (a third of
+    # the figure's time, a fifth of `restore-runs`, which draws every restored configuration's)
     fig.subplots_adjust(left=0.11, right=0.88, bottom=0.14, top=0.91)
     fig.savefig(path, dpi=110)
     plt.close(fig)
