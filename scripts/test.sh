@@ -15,4 +15,11 @@ for arg in "$@"; do
   if [[ "$arg" == "--all" ]]; then tier=(); else args+=("$arg"); fi
 done
 workers=(-n "${TACTILEGCN_TEST_WORKERS:-auto}" --dist worksteal)
+# Temporary files (pytest's tmp_path, so the tests' MLflow SQLite stores) on a RAM disk where
+# there is one (scripts/ramdisk.sh: SQLite syncs the disk at every commit)
+tmp=$(bash scripts/ramdisk.sh tests)
+if [[ -n "$tmp" ]]; then
+  export TMPDIR="$tmp"
+  args=(-o tmp_path_retention_policy=failed "${args[@]}")  # in RAM: keep failed tests' only
+fi
 python -m pytest -q "${workers[@]}" "${tier[@]}" "${args[@]}"

@@ -18,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,7 +200,10 @@ def slurm_cluster(tmp_path):
     logs = root / "log"
     for sub in ("munge", "state", "spool", "log"):
         (root / sub).mkdir(parents=True, mode=0o700)
-    munge_socket = root / "munge" / "munge.socket"
+    # the socket in a folder of its own right under the temp root: tmp_path's nesting can pass
+    # AF_UNIX's limit of 108 bytes (seen: 112 under scripts/test.sh's RAM-disk TMPDIR)
+    socket_dir = Path(tempfile.mkdtemp(prefix="munge-"))
+    munge_socket = socket_dir / "munge.socket"
     assert len(str(munge_socket)) < 100, f"socket path too long for AF_UNIX: {munge_socket}"
     key = root / "munge" / "munge.key"
     subprocess.run([FOUND["mungekey"], "--create", f"--keyfile={key}"], check=True)
@@ -255,6 +259,7 @@ def slurm_cluster(tmp_path):
         yield cluster
     finally:
         tear_down(cluster, procs)
+        shutil.rmtree(socket_dir, ignore_errors=True)
 
 
 @pytest.fixture
