@@ -6,6 +6,15 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup-env.sh
 export PATH="$PWD/.venv/bin:$PATH"
+# The MLflow store and temporary files on a RAM disk where there is one, unless a store is named
+# (scripts/ramdisk.sh: SQLite syncs the disk at every commit); a new store each run, as a
+# fresh clone's. Every check below reads the store MLFLOW_TRACKING_URI names, else ./mlflow.db.
+ram=$(bash scripts/ramdisk.sh ci-pipeline)
+if [[ -n "$ram" && -z "${MLFLOW_TRACKING_URI:-}" ]]; then
+  ram=$(mktemp -d -p "$ram" run.XXXXXX)
+  trap 'rm -rf "$ram"' EXIT
+  export TMPDIR="$ram" MLFLOW_TRACKING_URI="sqlite:///$ram/mlflow.db"
+fi
 step() { printf 'ci-pipeline: [%5d s] %s\n' "$SECONDS" "$*"; }  # where CI's time goes
 
 step "a fresh clone's main command (committed params) restores every cited run"
@@ -138,7 +147,8 @@ step "the ci profile's runs restored into an empty store equal the originals"
 # a copy of the clone's results/ and params in a folder with no store (the data linked)
 fresh=$(mktemp -d)
 cp -r params.yaml results "$fresh/" && ln -s "$PWD/data" "$fresh/data"
-(cd "$fresh" && tactilegcn restore-runs && check_restored)
+(cd "$fresh" && export MLFLOW_TRACKING_URI="sqlite:///$fresh/mlflow.db" &&
+  tactilegcn restore-runs && check_restored)
 FRESH_STORE="sqlite:///$fresh/mlflow.db" python - <<'PY'
 import os
 from pathlib import Path
@@ -151,7 +161,7 @@ def files(run):
     root = Path(urlparse(run.info.artifact_uri).path)
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 
-old = mlflow.MlflowClient("sqlite:///mlflow.db")
+old = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
 new = mlflow.MlflowClient(os.environ["FRESH_STORE"])
 n = 0
 for path in find_archives("results"):
@@ -219,8 +229,9 @@ tactilegcn export-params "${profile[@]}"
 step "a DVC experiment with another train.epochs (one stage), listed by dvc exp show"
 export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
 export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_COMMITTER_EMAIL:-ci@localhost}
-# one stage is enough to show the mechanism (the whole pipeline again would double CI's time)
-dvc exp run sweep_depth -S train.epochs=2 -n ci-epochs2
+# one stage, one configuration, is enough to show the mechanism (the whole pipeline again would
+# double CI's time)
+dvc exp run sweep_depth -S train.epochs=2 -S pipeline.depth_sweep.depths=5 -n ci-epochs2
 shown=$(dvc exp show --no-pager --csv)
 grep -q "ci-epochs2" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
   || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
