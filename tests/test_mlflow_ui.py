@@ -21,6 +21,7 @@ import mlflow
 import pytest
 from test_multirun import run_train
 from test_serving import free_port
+from test_tracking_server import SERVER_ENV
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -39,7 +40,7 @@ def ui(repo_root, graph_root, tmp_path):
     )
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | SERVER_ENV
     log = open(tmp_path / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
     server = subprocess.Popen(
         [

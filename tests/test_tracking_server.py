@@ -23,6 +23,12 @@ from test_serving import free_port
 from tactilegcn.tracking.runs import PARENT_TAG
 from tactilegcn.tracking.store import TrackingUnavailable, server_answers, server_errors_named
 
+#: Environment of the servers the tests start: without MLflow's job execution (on by default
+#: since MLflow 3), which starts a job runner and eight Huey consumers beside every server,
+#: each importing mlflow: about ten extra processes and their CPU time per server, for
+#: features (GenAI jobs) no test uses.
+SERVER_ENV = {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
+
 
 def start_server(
     folder: Path, port: int | None = None, env: dict | None = None
@@ -50,7 +56,7 @@ def start_server(
                 "2",
             ],
             cwd=folder,
-            env=env,
+            env=(os.environ if env is None else env) | SERVER_ENV,
             stdout=log,
             stderr=subprocess.STDOUT,
             start_new_session=True,  # its workers go with it when the test kills the group
