@@ -135,6 +135,7 @@ pipeline:
     cross_seeds: 2
     bootstrap: 2000
     cross_orientation: [logreg, random_forest, gcn]
+    trees: 200
   paper_budget:
     points:
       depth1-k0:

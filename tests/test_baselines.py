@@ -73,7 +73,7 @@ def test_logreg_is_reproduced_by_plain_scikit_learn_on_the_csvs(raw_dir, graph_r
     data = baseline_data.load_data(graph_root)
     train_f, test_f = classical.split_features(data, "per_grasp")
     pred, proba = classical.fit_predict(
-        "logreg", {"C": 1.0}, "per_grasp", 0, train_f, data.train_labels, test_f
+        "logreg", {"C": 1.0}, "per_grasp", 0, train_f, data.train_labels, test_f, trees=200
     )
     hand_proba = hand.predict_proba(x_te)[:, 1]
     # lbfgs stops at its tolerance (1e-4), so features equal to ~1e-6 (float32 graphs against
@@ -132,6 +132,9 @@ def test_bad_config_names_the_field(project_params):
         baselines.check_config({**b, "family_scalings": ["robust"]}, families)
     with pytest.raises(ConfigError, match="cross_orientation"):
         baselines.check_config({**b, "methods": ["logreg"], "cross_orientation": ["gcn"]})
+    for trees in (0, 2.5, "200", True):
+        with pytest.raises(ConfigError, match=r"pipeline.baselines.trees: .* got "):
+            baselines.check_config({**b, "trees": trees}, families)
     params = copy.deepcopy(project_params)
     params["models"]["gin"]["epsilon"] = 0.1  # a misspelt option of a family: named
     with pytest.raises(ConfigError, match=r"takes no argument\(s\) \['epsilon'\]"):

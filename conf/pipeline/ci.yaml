@@ -2,8 +2,9 @@
 #   tactilegcn export-params train=ci pipeline=ci):
 # every stage, method and family still runs end to end, on fewer sweep points, scalings,
 # candidates, seeds, calibration draws and bootstrap resamples, so CI checks the mechanics in
-# minutes (the classical models' grid searches cost the same in every training profile). Nothing
-# it produces is a result; the committed results come from the default (`pipeline=paper`).
+# minutes (the classical models' grids are those of every profile, their tree ensembles smaller
+# here). Nothing it produces is a result; the committed results come from the default
+# (`pipeline=paper`).
 defaults:
   - paper
   - _self_
@@ -34,3 +35,4 @@ baselines:
   cross_seeds: 1
   bootstrap: 200
   cross_orientation: [logreg, gcn]   # one classical model and the network
+  trees: 50    # a quarter of the ensembles' trees: random_forest took 95 of the check's ~640 s

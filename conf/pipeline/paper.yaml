@@ -56,6 +56,7 @@ baselines:
   cross_seeds: 2                  # GCN models per held-out orientation (cross_orientation)
   bootstrap: 2000                 # resamples of the 10 physical test objects for 95 % intervals
   cross_orientation: [logreg, random_forest, gcn]   # train on two orientations, test the third
+  trees: 200                      # random_forest's trees, hist_gb's boosting iterations
 # The paper's two figures at the paper's budget (conf/experiment/paper_budget.yaml): the frozen
 # DVC stage paper_budget trains each published point not yet in results/paper_budget/, in the
 # order they are listed (the depth figure first: it answers the peak question). depth5-k0 is not

@@ -169,6 +169,9 @@ def check_config(b: Mapping[str, Any], families: Mapping[str, ModelConfig] | Non
         raise ConfigError(
             f"pipeline.baselines.cross_orientation: {unknown} are not in pipeline.baselines.methods"
         )
+    trees = b["trees"]
+    if isinstance(trees, bool) or not isinstance(trees, int) or trees < 1:
+        raise ConfigError(f"pipeline.baselines.trees: a whole number >= 1, got {trees!r}")
 
 
 def _run_metrics(r: Mapping[str, Any]) -> dict[str, float]:

@@ -38,22 +38,24 @@ GRIDS: Mapping[str, tuple[dict[str, Any], ...]] = {
 }
 
 
-def make_estimator(method: str, params: Mapping[str, Any], seed: int) -> Any:
-    """A fresh scikit-learn estimator of ``method`` with the grid point ``params``."""
+def make_estimator(method: str, params: Mapping[str, Any], seed: int, *, trees: int) -> Any:
+    """A fresh scikit-learn estimator of ``method`` with the grid point ``params``; ``trees``
+    (``pipeline.baselines.trees``) is the tree ensembles' size: random_forest's trees and
+    hist_gb's boosting iterations."""
     if method == "logreg":
         return LogisticRegression(C=float(params["C"]), max_iter=5000)
     if method == "svm_rbf":
         return SVC(C=float(params["C"]), kernel="rbf", gamma="scale")
     if method == "random_forest":
         return RandomForestClassifier(
-            n_estimators=200,
+            n_estimators=trees,
             min_samples_leaf=int(params["min_samples_leaf"]),
             n_jobs=1,
             random_state=seed,
         )
     if method == "hist_gb":
         return HistGradientBoostingClassifier(
-            max_leaf_nodes=int(params["max_leaf_nodes"]), max_iter=200, random_state=seed
+            max_leaf_nodes=int(params["max_leaf_nodes"]), max_iter=trees, random_state=seed
         )
     if method == "mlp":
         return MLPClassifier(
@@ -100,11 +102,13 @@ def fit_predict(
     train_features: torch.Tensor,
     train_labels: np.ndarray,
     eval_features: torch.Tensor,
+    *,
+    trees: int,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Train a classical model on the training part; its predictions on the evaluation part and
     their slip probabilities (None for a model without ``predict_proba``)."""
     x_train, x_eval = flat_features(train_features, eval_features, scaling)
-    model = make_estimator(method, params, seed)
+    model = make_estimator(method, params, seed, trees=trees)
     model.fit(x_train, train_labels)
     pred = np.asarray(model.predict(x_eval), dtype=np.int64)
     proba = model.predict_proba(x_eval)[:, 1] if hasattr(model, "predict_proba") else None
@@ -173,7 +177,7 @@ def _grid_search(
     tasks = [
         delayed(fit_predict)(
             method, p, s, tcfg.seed, feats[s][0][f.train_idx], labels[f.train_idx],
-            feats[s][0][f.val_idx],
+            feats[s][0][f.val_idx], trees=int(b["trees"]),
         )
         for s, p in grid
         for f in selection
@@ -214,11 +218,15 @@ def _session_scores(
         tasks += [
             delayed(fit_predict)(
                 method, best_params[s], s, seed, x[f.train_idx], labels[f.train_idx],
-                x[f.val_idx],
+                x[f.val_idx], trees=int(b["trees"]),
             )
             for f in sessions
         ]  # fmt: skip
-        tasks.append(delayed(fit_predict)(method, best_params[s], s, seed, x, labels, feats[s][1]))
+        tasks.append(
+            delayed(fit_predict)(
+                method, best_params[s], s, seed, x, labels, feats[s][1], trees=int(b["trees"])
+            )
+        )
     preds = Parallel(n_jobs=jobs)(tasks)
     n_boot = int(b["bootstrap"])
     by_scaling, test_preds = {}, {}
@@ -258,13 +266,22 @@ def _reported(
     cross = cross_splits(data) if method in b["cross_orientation"] else []
     tasks = [
         delayed(fit_predict)(
-            method, params, scaling, seed, x[f.train_idx], labels[f.train_idx], x[f.val_idx]
+            method,
+            params,
+            scaling,
+            seed,
+            x[f.train_idx],
+            labels[f.train_idx],
+            x[f.val_idx],
+            trees=int(b["trees"]),
         )
         for folds in reported.values()
         for f in folds
     ]
     tasks += [
-        delayed(fit_predict)(method, params, scaling, seed, x[tr], labels[tr], x_test[te])
+        delayed(fit_predict)(
+            method, params, scaling, seed, x[tr], labels[tr], x_test[te], trees=int(b["trees"])
+        )
         for _, tr, te in cross
     ]
     preds = Parallel(n_jobs=jobs)(tasks)
