@@ -272,6 +272,16 @@ def server_uri(tmp_path):
     stop_server(proc)
 
 
+def _text(output: bytes | str | None) -> str:
+    return output.decode(errors="replace") if isinstance(output, bytes) else output or ""
+
+
+def _job_logs(sweep_dir: Path) -> str:
+    """The tails of submitit's logs of each job (multirun/.submitit/<job>/<job>_0_log.*)."""
+    logs = sorted((sweep_dir / ".submitit").glob("*/*_log.*"))
+    return "\n".join(f"--- {p.name} ---\n{p.read_text(errors='replace')[-1500:]}" for p in logs)
+
+
 def test_sweep_through_slurm(repo_root, graph_root, tmp_path, slurm_cluster, server_uri):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     from mlflow import MlflowClient
@@ -294,9 +304,17 @@ def test_sweep_through_slurm(repo_root, graph_root, tmp_path, slurm_cluster, ser
         "tracking=server",
         f"tracking.uri={server_uri}",
     ]  # hydra.sweep.dir stays the project's (multirun, relative to the submitting folder)
-    proc = subprocess.run(
-        cmd, cwd=tmp_path, env=slurm_cluster.env, capture_output=True, text=True, timeout=600
-    )
+    try:
+        proc = subprocess.run(
+            cmd, cwd=tmp_path, env=slurm_cluster.env, capture_output=True, text=True, timeout=600
+        )
+    except subprocess.TimeoutExpired as exc:  # once seen in CI: what each side was doing
+        raise AssertionError(
+            f"train.py through SLURM did not end in 600 s; squeue: "
+            f"{slurm_cluster.queued(timeout_s=0) or 'empty'}\n{_text(exc.stdout)[-3000:]}\n"
+            f"{_text(exc.stderr)[-5000:]}\n{_job_logs(tmp_path / 'multirun')}\n"
+            f"{slurm_cluster.tails()}"
+        ) from None
     assert proc.returncode == 0, (
         f"train.py failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}\n{slurm_cluster.tails()}"
     )
