@@ -19,6 +19,7 @@ stages:
       - src/tactilegcn/errors.py
       - src/tactilegcn/files.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/runtime.py
     params:
@@ -42,6 +43,7 @@ stages:
       - src/tactilegcn/errors.py
       - src/tactilegcn/files.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/data/resources
@@ -318,6 +320,7 @@ stages:
       - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/configuration.py
@@ -401,6 +404,7 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/models/tactile_cnn.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
@@ -500,6 +504,7 @@ stages:
       - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/configuration.py
@@ -638,6 +643,7 @@ stages:
       - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/configuration.py
@@ -711,6 +717,7 @@ stages:
       - src/tactilegcn/models/stack.py
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/configuration.py
@@ -801,6 +808,7 @@ stages:
       - src/tactilegcn/report/tables.py
       - src/tactilegcn/report/test_history.py
       - src/tactilegcn/runner.py
+      - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/store.py

@@ -6,7 +6,6 @@ Runs ``tactilegcn baselines``; ``python -m pipeline.baselines [--params FILE] [-
 import sys
 
 from pipeline import run
-from tactilegcn.evaluation.baselines import run_baselines
 
 if __name__ == "__main__":
-    sys.exit(run("baselines", run_baselines))
+    sys.exit(run("baselines"))

@@ -6,7 +6,6 @@ Runs ``tactilegcn download``; ``python -m pipeline.download [--params FILE] [-v]
 import sys
 
 from pipeline import run
-from tactilegcn.data.download import download_stage
 
 if __name__ == "__main__":
-    sys.exit(run("download", download_stage))
+    sys.exit(run("download"))

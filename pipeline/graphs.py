@@ -6,7 +6,6 @@ Runs ``tactilegcn graphs``; ``python -m pipeline.graphs [--params FILE] [-v]``.
 import sys
 
 from pipeline import run
-from tactilegcn.data.graphs import graphs_stage
 
 if __name__ == "__main__":
-    sys.exit(run("graphs", graphs_stage))
+    sys.exit(run("graphs"))

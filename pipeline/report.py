@@ -6,7 +6,6 @@ Runs ``tactilegcn report``; ``python -m pipeline.report [--params FILE] [-v]``.
 import sys
 
 from pipeline import run
-from tactilegcn.report.build import build_report
 
 if __name__ == "__main__":
-    sys.exit(run("report", build_report))
+    sys.exit(run("report"))

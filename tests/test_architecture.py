@@ -20,6 +20,7 @@ FLOORS = {
     "files": 0,
     "errors": 0,
     "closure": 0,
+    "stages": 0,  # the list of stages: names and module paths, nothing imported
     "config": 1,
     "data": 2,
     "models": 3,

@@ -160,7 +160,7 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
         cross_orientation=["logreg", "gcn"],
         bootstrap=100,
     )
-    details = baselines.run_baselines(params)
+    details = baselines.baselines_stage(params)
 
     metrics = json.loads((tmp_path / "results" / "baselines" / "metrics.json").read_text())
     assert list(metrics) == ["logreg", "gcn_no_edges", "gcn", "sage"]

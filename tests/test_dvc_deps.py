@@ -51,14 +51,23 @@ def test_entries_come_from_the_command():
     sweep = stage_entries(STAGES["sweep_depth"]["cmd"], PARAMS)
     # train.py, and the sweep callback Hydra instantiates from params.yaml
     assert sweep == ["train.py", "tactilegcn.tracking.sweep"]
-    assert stage_entries("python -m pipeline.report", PARAMS) == ["pipeline/report.py"]
+    # a pipeline/ entry runs its stage's function (tactilegcn.stages), whose module no import shows
+    assert stage_entries("python -m pipeline.report", PARAMS) == [
+        "pipeline/report.py",
+        "tactilegcn.report.build",
+    ]
     recipe = stage_entries(STAGES["recipe_search"]["cmd"], PARAMS)
     assert "tactilegcn.cli" in recipe  # `$(tactilegcn recipe-winner ...)`
     stacked = stage_entries("python train.py -m hydra/launcher=stacked", PARAMS)
     assert "hydra_plugins.tactilegcn_launcher.stacked_launcher" in stacked
     # a stage module that runs train.py as a subprocess declares it (SUBPROCESSES)
     budget = stage_entries(STAGES["paper_budget"]["cmd"], PARAMS, REPO)
-    assert budget == ["pipeline/paper_budget.py", "train.py", "tactilegcn.tracking.sweep"]
+    assert budget == [
+        "pipeline/paper_budget.py",
+        "tactilegcn.evaluation.paper_budget",
+        "train.py",
+        "tactilegcn.tracking.sweep",
+    ]
 
 
 def test_closure_follows_function_level_and_from_package_imports(tmp_path):

@@ -12,7 +12,7 @@ import torch
 
 import tactilegcn.evaluation.generalization as generalization
 from tactilegcn.config.compose import compose_config
-from tactilegcn.evaluation.generalization import generalize
+from tactilegcn.evaluation.generalization import generalization_stage
 from tactilegcn.evaluation.scoring import score
 
 
@@ -56,7 +56,7 @@ def loss_curve(run_id: str) -> list[float]:
 def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    payload = generalize(gen_config)
+    payload = generalization_stage(gen_config)
     out = tmp_path / "results" / "generalization"
     written = json.loads((out / "metrics.json").read_text())
     assert written["seeds"] == 2 and written["selection"]["protocol"] == "session"
@@ -129,7 +129,7 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
 def test_test_data_does_not_influence_training(gen_config, monkeypatch):
     monkeypatch.setenv("CI", "true")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    first = generalize(gen_config)
+    first = generalization_stage(gen_config)
     real_load = generalization.load_graphs
 
     def scrambled(k, split, root):
@@ -140,7 +140,7 @@ def test_test_data_does_not_influence_training(gen_config, monkeypatch):
         return ds
 
     monkeypatch.setattr(generalization, "load_graphs", scrambled)
-    second = generalize(gen_config)
+    second = generalization_stage(gen_config)
     assert first["selection"] == second["selection"]  # the choice never sees the test sets
     for role in ("reproduction", "champion"):
         assert loss_curve(first[role]["run_id"]) == loss_curve(second[role]["run_id"])

@@ -321,7 +321,7 @@ def test_probe_keeps_copies_of_every_epoch_but_the_last():
 
 @pytest.mark.slow
 def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_path, monkeypatch):
-    from tactilegcn.evaluation.generalization import generalize
+    from tactilegcn.evaluation.generalization import generalization_stage
     from tactilegcn.evaluation.paper_protocol import test_selection
 
     monkeypatch.setenv("CI", "true")
@@ -343,7 +343,7 @@ def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_p
             f"pipeline.results_dir={tmp_path}/results",
         ],
     )
-    generalize(conf)
+    generalization_stage(conf)
     summary, rows = test_selection(conf)
     gen = json.loads((tmp_path / "results" / "generalization" / "metrics.json").read_text())
     for role, entry in summary["models"].items():

@@ -11,7 +11,7 @@ import pytest
 from test_paper_protocol import write_protocol_results
 
 from tactilegcn.report import inputs as report_inputs
-from tactilegcn.report.build import BODY_END, build_report
+from tactilegcn.report.build import BODY_END, report_stage
 from tactilegcn.report.provenance import Provenance
 from tactilegcn.report.sections import BEYOND, REPRODUCTION
 from tactilegcn.tracking.summaries import MissingRunError, write_json, write_sweep_summary
@@ -222,7 +222,7 @@ def built(tmp_path_factory, raw_dir, project_params):
         mp.delenv("MLFLOW_TRACKING_URI", raising=False)
         mp.setattr(report_inputs, "provenance", lambda: CLEAN)
         params, _, _, out = make_store(tmp_path_factory.mktemp("built"), raw_dir, project_params)
-        metrics = build_report(params)
+        metrics = report_stage(params)
     return params, out, metrics, (out / "README.md").read_text()
 
 
@@ -330,7 +330,7 @@ def test_report_fails_clearly_when_a_run_is_missing(store):
     params, client, ids, out = store
     client.delete_run(ids["connectivity"][1])
     with pytest.raises(MissingRunError, match=r"sweep_connectivity: MLflow holds 1 run"):
-        build_report(params)
+        report_stage(params)
     assert not out.exists()  # nothing half-written
 
 
@@ -342,8 +342,8 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     payload["reproduction"]["run_id"] = "0" * 32
     gen_file.write_text(json.dumps(payload))
     with pytest.raises(MissingRunError, match=r"no generalization run 0{32}"):
-        build_report(params)
+        report_stage(params)
     gen_file.unlink()
     with pytest.raises(MissingRunError, match=r"run `dvc repro generalization`"):
-        build_report(params)
+        report_stage(params)
     assert not out.exists()

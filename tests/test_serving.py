@@ -131,7 +131,7 @@ def predict(repo_root, store, *args):
 def test_registered_champion_predicts_what_its_run_logged(
     repo_root, graph_root, raw_dir, tmp_path, monkeypatch
 ):
-    from tactilegcn.evaluation.generalization import generalize
+    from tactilegcn.evaluation.generalization import generalization_stage
 
     store = f"sqlite:///{tmp_path}/mlflow.db"
     monkeypatch.setenv("CI", "true")
@@ -152,7 +152,7 @@ def test_registered_champion_predicts_what_its_run_logged(
             f"pipeline.results_dir={tmp_path}/results",
         ],
     )
-    payload = generalize(cfg)["champion"]
+    payload = generalization_stage(cfg)["champion"]
     assert payload["scaling"] == "per_session"
     client = mlflow.MlflowClient(store)
     version = client.get_model_version_by_alias("tactilegcn-stability", "champion")
@@ -271,7 +271,7 @@ def test_mlflow_models_serve_answers_like_predict(
     import time
     import urllib.request
 
-    from tactilegcn.evaluation.generalization import generalize
+    from tactilegcn.evaluation.generalization import generalization_stage
 
     store = f"sqlite:///{tmp_path}/mlflow.db"
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
@@ -293,7 +293,7 @@ def test_mlflow_models_serve_answers_like_predict(
     )
     monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
     monkeypatch.setenv("CI", "true")
-    generalize(cfg)
+    generalization_stage(cfg)
     session = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
     rows = session.head(20)
     # the session's calibration as the model's MLflow params (from all its grasps)

@@ -10,7 +10,6 @@ torch or mlflow. A failure prints one clear message and exits non-zero
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import sys
 from collections.abc import Callable, Sequence
@@ -18,48 +17,19 @@ from collections.abc import Callable, Sequence
 from tactilegcn.config.compose import write_params
 from tactilegcn.config.views import ConfigError, load_params, tracking_config
 from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
+from tactilegcn.stages import STAGES, Stage
 from tactilegcn.tracking.archive import restore_results
 from tactilegcn.tracking.serving import predict_csv
 from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
 
 log = logging.getLogger("tactilegcn")
 
-#: Stage subcommands: name -> (``module:function`` taking the params, help).
-STAGES: dict[str, tuple[str, str]] = {
-    "download": (
-        "tactilegcn.data.download:download_stage",
-        "fetch and verify the dataset CSVs into data.raw_dir",
-    ),
-    "graphs": (
-        "tactilegcn.data.graphs:graphs_stage",
-        "build the graph caches for every k in graph.cache_ks",
-    ),
-    "generalize": (
-        "tactilegcn.evaluation.generalization:generalize",
-        "train on all training grasps, score the three test sets",
-    ),
-    "baselines": (
-        "tactilegcn.evaluation.baselines:run_baselines",
-        "scikit-learn baselines, GCN graph ablations and the GCN: grouped/random CV and test",
-    ),
-    "paper-protocol": (
-        "tactilegcn.evaluation.paper_protocol:paper_protocol_stage",
-        "summarise the paper_protocol sweeps; test-epoch diagnostic of the generalization models",
-    ),
-    "paper-budget": (
-        "tactilegcn.evaluation.paper_budget:paper_budget_stage",
-        "train the paper_budget points not yet done (train=paper), then summarise them all",
-    ),
-    "report": ("tactilegcn.report.build:build_report", "render reports/ from the runs in MLflow"),
-}
 
-
-def _stage(target: str) -> Callable[[argparse.Namespace], None]:
+def _stage(stage: Stage) -> Callable[[argparse.Namespace], None]:
     def run(args: argparse.Namespace) -> None:
-        module, function = target.split(":")
-        stage = getattr(importlib.import_module(module), function)
+        function = stage.load()
         flush_denormals_if_torch()  # the stage's module may have loaded torch just now
-        stage(load_params(args.params))
+        function(load_params(args.params))
 
     return run
 
@@ -92,20 +62,28 @@ def _export_params(args: argparse.Namespace) -> None:
     log.info("wrote %s from %s %s", args.params, args.config_dir, " ".join(args.overrides))
 
 
-COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str]] = {
-    **{name: (_stage(target), help_text) for name, (target, help_text) in STAGES.items()},
+#: Subcommands: name -> (function, help, aliases); the stages' from :data:`STAGES`, by stage name.
+COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str, tuple[str, ...]]] = {
+    **{s.name: (_stage(s), s.help, s.aliases) for s in STAGES},
     "restore-runs": (
         _restore_runs,
         "recreate the runs that results/ cites (from results/**/runs.json.gz) in the MLflow store",
+        (),
     ),
     "predict": (
         _predict,
         "score a CSV of readings with an MLflow model (p_slip, label per row)",
+        (),
     ),
-    "export-params": (_export_params, "compose conf/ (with overrides) and write params.yaml"),
+    "export-params": (
+        _export_params,
+        "compose conf/ (with overrides) and write params.yaml",
+        (),
+    ),
     "recipe-winner": (
         _recipe_winner,
         "print the best recipe of recipe-search summaries as Hydra overrides (train.lr=...)",
+        (),
     ),
 }
 
@@ -114,8 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tactilegcn", description=__doc__.splitlines()[0])
     add_global_options(parser)
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, (func, help_text) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text)
+    for name, (func, help_text, aliases) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, aliases=list(aliases))
         p.set_defaults(func=func)
         if name == "export-params":
             p.add_argument("--config-dir", default="conf", help="Hydra config folder")

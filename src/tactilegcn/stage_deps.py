@@ -17,8 +17,8 @@ from typing import Any
 
 import yaml
 
-from tactilegcn.cli import STAGES
 from tactilegcn.closure import import_closure, imported_modules
+from tactilegcn.stages import find_stage
 
 CODE_ROOTS = ("src/", "pipeline/", "train.py")  # what counts as code among a stage's deps
 _PYTHON_M = re.compile(r"\bpython\s+-m\s+([\w.]+)")
@@ -44,9 +44,10 @@ def launched_scripts(path: Path) -> list[str]:
 def stage_entries(
     cmd: str | Sequence[str], params: Mapping[str, Any], root: str | Path = "."
 ) -> list[str]:
-    """What a stage's command runs: scripts, ``-m`` modules (and the scripts a stage module
-    declares it launches, :func:`launched_scripts`), ``tactilegcn`` subcommands (the cli
-    and, for a stage subcommand, its module), and for ``train.py`` the Hydra callbacks
+    """What a stage's command runs: scripts, ``-m`` modules (and for a ``pipeline/`` entry the
+    scripts it declares it launches, :func:`launched_scripts`, and its stage's module of
+    :data:`tactilegcn.stages.STAGES`), ``tactilegcn`` subcommands (the cli and, for a stage
+    subcommand, its module), and for ``train.py`` the Hydra callbacks
     (``hydra.callbacks.*._target_`` in ``params``) and, with ``hydra/launcher=stacked``, the
     project's launcher plugin."""
     text = " ".join([cmd] if isinstance(cmd, str) else cmd)
@@ -57,11 +58,15 @@ def stage_entries(
     scripts = _PYTHON_SCRIPT.findall(text)
     for entry in [e for e in entries if e.startswith("pipeline/")]:
         scripts += launched_scripts(Path(root) / entry)
+        stage = find_stage(Path(entry).stem)  # the entry runs its stage's function
+        if stage is not None:
+            entries.append(stage.module)
     entries += scripts
     for command in _CONSOLE.findall(text):
         entries.append("tactilegcn.cli")
-        if command in STAGES:
-            entries.append(STAGES[command][0].split(":")[0])
+        stage = find_stage(command)
+        if stage is not None:
+            entries.append(stage.module)
     if "train.py" in scripts:
         for callback in ((params.get("hydra") or {}).get("callbacks") or {}).values():
             entries.append(str(callback["_target_"]).rpartition(".")[0])

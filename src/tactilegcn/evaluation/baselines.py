@@ -243,7 +243,7 @@ def _log_method_run(
     return run.info.run_id
 
 
-def run_baselines(params: Mapping[str, Any]) -> dict[str, Any]:
+def baselines_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
     import mlflow  # lazy: mlflow only when the stage runs
 

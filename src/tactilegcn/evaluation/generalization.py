@@ -165,7 +165,7 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
     return entry
 
 
-def generalize(cfg: Any) -> dict[str, Any]:
+def generalization_stage(cfg: Any) -> dict[str, Any]:
     """Select the champion, train it and the reproduction GCN, score them, log two MLflow runs.
 
     Writes ``{results_dir}/generalization/``: ``metrics.json`` (both models; the champion's

@@ -1,6 +1,6 @@
 """The report stage: read this pipeline run's results, render every section, write ``reports/``.
 
-:func:`build_report` reads all inputs first (:func:`tactilegcn.report.inputs.load_inputs`: a
+:func:`report_stage` reads all inputs first (:func:`tactilegcn.report.inputs.load_inputs`: a
 run missing from MLflow stops it before anything is written), renders the sections in order
 (:mod:`tactilegcn.report.sections`), then writes the README (summary, reproduction, beyond the
 paper, appendix), ``metrics.json`` (every section's numbers, the commits) and ``headline.json``
@@ -79,7 +79,7 @@ def headline_numbers(metrics: Mapping[str, Any]) -> dict[str, Any]:
     return {k: metrics[k] for k in HEADLINE_KEYS if k in metrics}
 
 
-def build_report(params: Mapping[str, Any]) -> dict[str, Any]:
+def report_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table, figure and the README into ``pipeline.report_dir``."""
     inp = load_inputs(params)
     for folder in (inp.tables, inp.figures):  # only what this build writes (as dvc repro does)
