@@ -2,8 +2,9 @@
 single-node cluster started here, logging to a real ``mlflow server``.
 
 The cluster is Debian's ``slurmctld``, ``slurmd`` and ``munged`` run in the foreground as this
-test's children, with every config file, key, socket, state and spool folder and log in its
-tmp_path (no systemd, no cgroups, no accounting). Skipped where those binaries are missing or
+test's children, with every config file, key, socket, state and spool folder and log in a
+temporary folder of its own, short enough for AF_UNIX socket paths (no systemd, no cgroups, no
+accounting). Skipped where those binaries are missing or
 the test is not root (slurmd starts jobs as their user), unless ``TACTILEGCN_REQUIRE_SLURM`` is
 set (``.ci/run`` sets it, after installing ``slurmctld slurmd slurm-client munge``).
 """
@@ -184,7 +185,7 @@ def tear_down(cluster: Cluster | None, procs: list[subprocess.Popen]) -> None:
 
 
 @pytest.fixture
-def slurm_cluster(tmp_path):
+def slurm_cluster():
     """munged, slurmctld and slurmd on this host, one idle node in partition PARTITION."""
     if MISSING or NOT_ROOT:
         pytest.fail(
@@ -196,15 +197,17 @@ def slurm_cluster(tmp_path):
                 else "the test is not root (slurmd must start jobs as their user)"
             )
         )
-    root = tmp_path / "slurm"
+    # the cluster in a folder of its own right under the temp root: munged's socket and
+    # slurmstepd's (spool/<node>_<job>.<step>) must fit AF_UNIX's 108 bytes, which tmp_path's
+    # nesting passes under xdist (seen: 116 bytes, the jobs requeued and held, the sweep hung)
+    root = Path(tempfile.mkdtemp(prefix="slurm-"))
     logs = root / "log"
     for sub in ("munge", "state", "spool", "log"):
         (root / sub).mkdir(parents=True, mode=0o700)
-    # the socket in a folder of its own right under the temp root: tmp_path's nesting can pass
-    # AF_UNIX's limit of 108 bytes (seen: 112 under scripts/test.sh's RAM-disk TMPDIR)
-    socket_dir = Path(tempfile.mkdtemp(prefix="munge-"))
-    munge_socket = socket_dir / "munge.socket"
-    assert len(str(munge_socket)) < 100, f"socket path too long for AF_UNIX: {munge_socket}"
+    munge_socket = root / "munge" / "munge.socket"
+    step_socket = root / "spool" / f"{socket.gethostname().split('.')[0]}_4294967295.4294967291"
+    for path in (munge_socket, step_socket):
+        assert len(str(path)) < 100, f"socket path too long for AF_UNIX: {path}"
     key = root / "munge" / "munge.key"
     subprocess.run([FOUND["mungekey"], "--create", f"--keyfile={key}"], check=True)
     node = socket.gethostname().split(".")[0]
@@ -259,7 +262,7 @@ def slurm_cluster(tmp_path):
         yield cluster
     finally:
         tear_down(cluster, procs)
-        shutil.rmtree(socket_dir, ignore_errors=True)
+        shutil.rmtree(root, ignore_errors=True)
 
 
 @pytest.fixture
