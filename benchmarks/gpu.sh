@@ -45,7 +45,9 @@ if [ ! -f "$graph_root/k0/train.pt" ]; then
   exit 2
 fi
 if [ "$quick" = 1 ]; then
-  bench=(--members 5 --epochs 1 --rounds 2 --pyg-b32-steps 20 --pyg-b1-steps 20
+  # one round, no autograd contender: tests/test_benchmarks.py's throughput test covers the
+  # rounds and the autograd rows; here the script's wiring and the stacked batch-1 epoch
+  bench=(--members 5 --epochs 1 --rounds 1 --skip-autograd --pyg-b32-steps 20 --pyg-b1-steps 20
          --matmul-size 256 --stacked-b1-epochs 1)
   epochs="${EPOCHS:-1}"
   stack_ks="${STACK_KS:-0,3}"

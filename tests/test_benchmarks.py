@@ -74,7 +74,8 @@ def test_gpu_script_runs_on_the_cpu(repo_root, graph_root):
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["device"] == "cpu" and out["throughput"]["device"] == "cpu"
-    assert out["throughput"]["rounds"] == 2
+    assert out["throughput"]["rounds"] == 1  # --quick: one round, no autograd contender
+    assert out["throughput"]["stacked_autograd_sample_steps_per_s"] is None
     assert out["throughput"]["stacked_b1_sample_steps_per_s"] > 0
     paper = out["paper_configuration"]
     assert paper["status"] == "FINISHED"
