@@ -159,13 +159,15 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
         methods=["logreg", "gcn_no_edges", "gcn", "sage"],
         cross_orientation=["logreg", "gcn"],
         bootstrap=100,
+        scalings=["zscore", "per_session"],  # two of the four: a choice still to make, in half
+        seeds=2,  # the time (the committed config's 5 seeds are counted the same way)
     )
     details = baselines.baselines_stage(params)
 
     metrics = json.loads((tmp_path / "results" / "baselines" / "metrics.json").read_text())
     assert list(metrics) == ["logreg", "gcn_no_edges", "gcn", "sage"]
     for method, entry in metrics.items():
-        scalings = ["zscore", "per_grasp", "per_session", "per_session_grasp"]
+        scalings = ["zscore", "per_session"]
         if method == "sage":  # a model family: its own scaling list
             scalings = params["pipeline"]["baselines"]["family_scalings"]
         assert set(entry) == {*baselines.METRIC_KEYS, "scaling", "by_scaling"}
@@ -178,12 +180,12 @@ def test_stage_logs_one_run_per_method_and_writes_six_keys(
         assert entry["test_all"] == entry["by_scaling"][best]["test_all"]
     gcn = details["methods"]["gcn"]
     # baselines.rounds (1) x 5 folds, random and grouped, and cross_seeds (2) models for each
-    # of the three cross-orientation splits; per scaling 3 session folds and 5 test seeds
-    assert gcn["members"] == 5 + 5 + 3 * 2 + 4 * (3 + 5)
+    # of the three cross-orientation splits; per scaling 3 session folds and 2 test seeds
+    assert gcn["members"] == 5 + 5 + 3 * 2 + 2 * (3 + 2)
     sage = details["methods"]["sage"]  # the family: no cross-orientation models, 2 scalings
-    assert sage["members"] == 5 + 5 + 2 * (3 + 5) and sage["k"] == 0
+    assert sage["members"] == 5 + 5 + 2 * (3 + 2) and sage["k"] == 0
     assert sage["model"]["target"] == "tactilegcn.models.sage.GraphSAGE"
-    assert len(gcn["test_per_model"]["all"]) == 5
+    assert len(gcn["test_per_model"]["all"]) == 2  # one per seed
     assert len(gcn["cv_session_folds"]) == 3
     # the per-grasp predictions: each method's test accuracy per orientation
     frame = pd.read_csv(tmp_path / "results" / "baselines" / "test_predictions.csv")

@@ -27,8 +27,7 @@ def test_score_against_hand_counts():
     assert s["f1"] == pytest.approx(3 / 4)
 
 
-@pytest.fixture
-def gen_config(repo_root, graph_root, tmp_path):
+def gen_config(repo_root, graph_root, root):
     return compose_config(
         repo_root / "conf",
         [
@@ -41,23 +40,41 @@ def gen_config(repo_root, graph_root, tmp_path):
             "pipeline.generalization.calibration_draws=2",
             "pipeline.generalization.bootstrap=200",
             f"graph.root={graph_root}",
-            f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
-            f"tracking.artifact_root={tmp_path}/mlruns",
-            f"pipeline.results_dir={tmp_path}/results",
+            f"tracking.uri={store(root)}",
+            f"tracking.artifact_root={root}/mlruns",
+            f"pipeline.results_dir={root}/results",
         ],
     )
 
 
-def loss_curve(run_id: str) -> list[float]:
-    return [m.value for m in mlflow.MlflowClient().get_metric_history(run_id, "train/loss")]
+def store(root) -> str:
+    return f"sqlite:///{root}/mlflow.db"
 
 
-@pytest.mark.slow
-def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
-    monkeypatch.setenv("CI", "true")
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    payload = generalization_stage(gen_config)
-    out = tmp_path / "results" / "generalization"
+def run_stage(cfg, root):
+    """The stage on ``cfg`` with CI set, its store as the tracking URI only while it runs."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CI", "true")
+        mp.setenv("MLFLOW_TRACKING_URI", store(root))
+        return generalization_stage(cfg)
+
+
+@pytest.fixture(scope="module")
+def first_run(repo_root, graph_root, tmp_path_factory):
+    """One run of the stage, shared by the module's tests (~40 s each on this CPU): the root of
+    its store and results, and its payload."""
+    root = tmp_path_factory.mktemp("generalization")
+    return root, run_stage(gen_config(repo_root, graph_root, root), root)
+
+
+def loss_curve(root, run_id: str) -> list[float]:
+    client = mlflow.MlflowClient(store(root))
+    return [m.value for m in client.get_metric_history(run_id, "train/loss")]
+
+
+def test_generalize_scores_each_test_set(first_run):
+    root, payload = first_run
+    out = root / "results" / "generalization"
     written = json.loads((out / "metrics.json").read_text())
     assert written["seeds"] == 2 and written["selection"]["protocol"] == "session"
     for role in ("reproduction", "champion"):
@@ -79,12 +96,12 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
             assert scores["acc_per_seed"] == pytest.approx(accs)
             lo, hi = scores["ensemble"]["ci95"]["acc"]
             assert lo <= scores["ensemble"]["acc"] <= hi
-        run = mlflow.MlflowClient().get_run(entry["run_id"])
+        run = mlflow.MlflowClient(store(root)).get_run(entry["run_id"])
         assert run.data.tags["tactilegcn.kind"] == {"reproduction": "generalization"}.get(
             role, "champion"
         )
         assert run.data.metrics["test/palm_45/f1"] == pytest.approx(entry["test"]["palm_45"]["f1"])
-        assert len(loss_curve(entry["run_id"])) == entry["epochs"]
+        assert len(loss_curve(root, entry["run_id"])) == entry["epochs"]
     # the reproduction GCN: the profile's scaling on the hand-made graph, not registered
     assert (written["reproduction"]["scaling"], written["reproduction"]["k"]) == ("zscore", 0)
     assert written["reproduction"]["model"] is None
@@ -104,7 +121,7 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
     chosen = written["champion"]
     assert [chosen[k] for k in recipe] == [best[k] for k in recipe]
     assert written["reproduction"]["augment"] == "none"  # the profile's train.augment
-    assert len(loss_curve(chosen["run_id"])) == chosen["epochs"]
+    assert len(loss_curve(root, chosen["run_id"])) == chosen["epochs"]
     assert written["champion"]["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
     # per-grasp predictions: the ensemble's accuracy per orientation, as in metrics.json
     frame = pd.read_csv(out / "test_predictions.csv")
@@ -126,10 +143,10 @@ def test_generalize_scores_each_test_set(gen_config, tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_test_data_does_not_influence_training(gen_config, monkeypatch):
-    monkeypatch.setenv("CI", "true")
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    first = generalization_stage(gen_config)
+def test_test_data_does_not_influence_training(
+    first_run, repo_root, graph_root, tmp_path, monkeypatch
+):
+    root, first = first_run  # the same config again, into a store and results of its own
     real_load = generalization.load_graphs
 
     def scrambled(k, split, root):
@@ -140,10 +157,11 @@ def test_test_data_does_not_influence_training(gen_config, monkeypatch):
         return ds
 
     monkeypatch.setattr(generalization, "load_graphs", scrambled)
-    second = generalization_stage(gen_config)
+    second = run_stage(gen_config(repo_root, graph_root, tmp_path), tmp_path)
     assert first["selection"] == second["selection"]  # the choice never sees the test sets
     for role in ("reproduction", "champion"):
-        assert loss_curve(first[role]["run_id"]) == loss_curve(second[role]["run_id"])
+        again = loss_curve(tmp_path, second[role]["run_id"])
+        assert loss_curve(root, first[role]["run_id"]) == again
         assert (
             first[role]["test"]["all"]["confusion_per_model"]
             != second[role]["test"]["all"]["confusion_per_model"]

@@ -127,15 +127,14 @@ def predict(repo_root, store, *args):
     )
 
 
-@pytest.mark.slow
-def test_registered_champion_predicts_what_its_run_logged(
-    repo_root, graph_root, raw_dir, tmp_path, monkeypatch
-):
+@pytest.fixture(scope="module")
+def champion(repo_root, graph_root, tmp_path_factory):
+    """One generalization stage with a registered champion, shared by the module's slow tests
+    (~40 s on this CPU): the folder of its results, its store and the champion's payload."""
     from tactilegcn.evaluation.generalization import generalization_stage
 
-    store = f"sqlite:///{tmp_path}/mlflow.db"
-    monkeypatch.setenv("CI", "true")
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    root = tmp_path_factory.mktemp("champion")
+    store = f"sqlite:///{root}/mlflow.db"
     cfg = compose_config(
         repo_root / "conf",
         [
@@ -148,11 +147,25 @@ def test_registered_champion_predicts_what_its_run_logged(
             "pipeline.generalization.calibration_draws=1",
             f"graph.root={graph_root}",
             f"tracking.uri={store}",
-            f"tracking.artifact_root={tmp_path}/mlruns",
-            f"pipeline.results_dir={tmp_path}/results",
+            f"tracking.artifact_root={root}/mlruns",
+            f"pipeline.results_dir={root}/results",
         ],
     )
-    payload = generalization_stage(cfg)["champion"]
+    with pytest.MonkeyPatch.context() as mp:  # only while the stage runs
+        mp.setenv("CI", "true")
+        mp.setenv("MLFLOW_TRACKING_URI", store)
+        payload = generalization_stage(cfg)["champion"]
+    return root, store, payload
+
+
+@pytest.mark.slow
+def test_registered_champion_predicts_what_its_run_logged(
+    champion, repo_root, raw_dir, tmp_path, monkeypatch
+):
+    root, store, payload = champion
+    monkeypatch.setenv("CI", "true")
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    mlflow.set_tracking_uri(store)  # models:/ URIs below: the champion's registry
     assert payload["scaling"] == "per_session"
     client = mlflow.MlflowClient(store)
     version = client.get_model_version_by_alias("tactilegcn-stability", "champion")
@@ -241,7 +254,7 @@ def test_registered_champion_predicts_what_its_run_logged(
     fresh = sqlite_tracking(tmp_path, "fresh").uri
     monkeypatch.delenv("MLFLOW_TRACKING_URI")
     counts = restore_archives(
-        [tmp_path / "results" / "generalization" / FILENAME],
+        [root / "results" / "generalization" / FILENAME],
         sqlite_tracking(tmp_path, "fresh"),
     )
     assert counts == {"restored": 2, "present": 0, "models": 1}  # reproduction and champion
@@ -263,37 +276,15 @@ def free_port() -> int:
 
 
 @pytest.mark.slow
-def test_mlflow_models_serve_answers_like_predict(
-    repo_root, graph_root, raw_dir, tmp_path, monkeypatch
-):
+def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, tmp_path):
     """`mlflow models serve -m models:/tactilegcn-stability@champion --env-manager local`."""
     import json
     import time
     import urllib.request
 
-    from tactilegcn.evaluation.generalization import generalization_stage
-
-    store = f"sqlite:///{tmp_path}/mlflow.db"
+    _, store, _ = champion
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
     env |= {"MLFLOW_TRACKING_URI": store, "CI": "true"}
-    cfg = compose_config(
-        repo_root / "conf",
-        [
-            "train=ci",
-            "train.epochs=2",
-            "pipeline.generalization.seeds=2",
-            "pipeline.generalization.candidates.k=[0,3]",
-            "pipeline.generalization.candidates.scaling=[per_session_grasp]",
-            "pipeline.generalization.calibration_draws=1",
-            f"graph.root={graph_root}",
-            f"tracking.uri={store}",
-            f"tracking.artifact_root={tmp_path}/mlruns",
-            f"pipeline.results_dir={tmp_path}/results",
-        ],
-    )
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
-    monkeypatch.setenv("CI", "true")
-    generalization_stage(cfg)
     session = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
     rows = session.head(20)
     # the session's calibration as the model's MLflow params (from all its grasps)
