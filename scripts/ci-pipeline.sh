@@ -144,12 +144,20 @@ assert abs(acc - logged) <= 0.005, (acc, logged)
 print("ci-pipeline: predict", acc, "vs logged", logged)
 PY
 step "the ci profile's runs restored into an empty store equal the originals"
-# a copy of the clone's results/ and params in a folder with no store (the data linked)
+# a copy of the clone's params and of the results the ci profile wrote (the unfrozen stages':
+# the frozen stages' committed runs were restored and checked above, by scripts/repro.sh) in a
+# folder with no store (the data linked)
 fresh=$(mktemp -d)
-cp -r params.yaml results "$fresh/" && ln -s "$PWD/data" "$fresh/data"
+mkdir "$fresh/results" && cp params.yaml "$fresh/" && ln -s "$PWD/data" "$fresh/data"
+python - <<'PY' | xargs -I{} cp -r {} "$fresh/results/"
+import os, yaml
+for name, stage in yaml.safe_load(open("dvc.yaml"))["stages"].items():
+    if not stage.get("frozen") and os.path.isdir(f"results/{name}"):
+        print(f"results/{name}")
+PY
 (cd "$fresh" && export MLFLOW_TRACKING_URI="sqlite:///$fresh/mlflow.db" &&
   tactilegcn restore-runs && check_restored)
-FRESH_STORE="sqlite:///$fresh/mlflow.db" python - <<'PY'
+FRESH_STORE="sqlite:///$fresh/mlflow.db" FRESH_RESULTS="$fresh/results" python - <<'PY'
 import os
 from pathlib import Path
 from urllib.parse import urlparse
@@ -164,7 +172,7 @@ def files(run):
 old = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
 new = mlflow.MlflowClient(os.environ["FRESH_STORE"])
 n = 0
-for path in find_archives("results"):
+for path in find_archives(os.environ["FRESH_RESULTS"]):  # the archives the fresh store restored
     for record in read_archive(path)["runs"]:
         rid = record["run_id"]
         a, b = old.get_run(rid), new.get_run(rid)
@@ -216,7 +224,7 @@ again=$(dvc repro 2>&1)
 if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
-step "changing only the k list reruns only sweep_connectivity and report"
+step "changing only the k list reruns only sweep_connectivity (k = 1 trained, 0 and 3 reused) and report"
 # only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own)
 sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
 changed=$(dvc repro 2>&1)

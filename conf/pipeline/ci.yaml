@@ -10,13 +10,14 @@ defaults:
   - _self_
 
 # the sweeps' points: depth 5 and k = 0 in each (scripts/ci-pipeline.sh reruns depth 5, k = 0 by
-# hand and changes the k list to 0,1,3), the GIN sweep's ks among the GCN's
+# hand and changes the k list to 0,1,3: one new configuration, two reused), the GIN sweep's ks
+# among the GCN's; three depths, the fewest a repeated-measures verdict takes
 depth_sweep:
-  depths: "1..5"
+  depths: "3..5"
 connectivity_sweep:
-  ks: "0,1,3,5"
+  ks: "0,3,5"
 gin_connectivity_sweep:
-  ks: "0,1,5"
+  ks: "0,5"
 
 generalization:
   seeds: 2
