@@ -44,6 +44,7 @@ HEAVY = {
     "hydra",
     "omegaconf",
     "joblib",
+    "sqlalchemy",  # MLflow's SQL stores' engine: about 1 s to import here
 }
 MAX_LINES = 450
 # modules allowed past MAX_LINES, and why

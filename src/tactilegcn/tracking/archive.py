@@ -10,7 +10,11 @@ run ids**, re-renders their learning-curve figures, and re-registers their model
 name and aliases, so the report's links and ``models:/tactilegcn-stability@champion`` work.
 
 Run ids can only be chosen in a SQL store (``sqlite:///…`` or another database URI): the run's
-row is inserted with MLflow's own ORM model; everything else goes through the public client.
+row is inserted with MLflow's own ORM model, a half-restored run is deleted for good, and the
+artifacts go to the run's own artifact URI. Those three steps reach past the public client, all
+through :mod:`tactilegcn.tracking.mlflow_internals` (which says why each is needed); everything
+else goes through the public ``MlflowClient``. A run counts as present only if the store finds
+it; any other store error stops the restore.
 """
 
 from __future__ import annotations
@@ -32,8 +36,15 @@ from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.curves import learning_curve_figure
+from tactilegcn.tracking.mlflow_internals import (
+    hard_delete_run,
+    insert_run,
+    is_sql_store,
+    log_artifacts_at,
+    sql_store,
+)
 from tactilegcn.tracking.provenance import datasets_of, log_datasets
-from tactilegcn.tracking.runs import PARENT_TAG
+from tactilegcn.tracking.runs import PARENT_TAG, find_run
 from tactilegcn.tracking.serving import BUNDLE, log_bundle
 from tactilegcn.tracking.store import setup_experiment, tracking_uri
 from tactilegcn.tracking.summaries import MissingRunError
@@ -216,45 +227,11 @@ def cited_run_ids(results_dir: str | Path) -> dict[str, list[str]]:
 
 def _require_sql_store(uri: str) -> None:
     """Run ids can be chosen only in a SQL store; anything else is refused before any write."""
-    if uri.startswith(("http:", "https:", "databricks", "file:")) or "://" not in uri:
+    if not is_sql_store(uri):
         raise ArchiveError(
             f"restoring runs by id needs a SQL tracking store (sqlite:///… or a database URI); "
             f"{uri!r} is not one. Restore into the local store, or rerun the stages "
             "(`dvc repro -f`) against this one"
-        )
-
-
-def _sql_store(uri: str, artifact_root: str) -> Any:
-    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore  # lazy: as above
-
-    _require_sql_store(uri)
-    return SqlAlchemyStore(uri, artifact_root)
-
-
-def _insert_run(store: Any, experiment_id: str, artifact_location: str, run: Mapping) -> None:
-    """The run's row with its archived id, status and times (MLflow's ORM, one transaction)."""
-    from mlflow.entities import LifecycleStage, SourceType  # lazy: mlflow only when a store is used
-    from mlflow.store.tracking.dbmodels.models import SqlRun
-    from mlflow.utils.uri import append_to_uri_path
-
-    with store.ManagedSessionMaker(read_only=False) as session:
-        session.add(
-            SqlRun(
-                name=run.get("run_name") or run["run_id"],
-                artifact_uri=append_to_uri_path(artifact_location, run["run_id"], "artifacts"),
-                run_uuid=run["run_id"],
-                experiment_id=int(experiment_id),
-                source_type=SourceType.to_string(SourceType.UNKNOWN),
-                source_name="",
-                entry_point_name="",
-                user_id=run.get("user_id") or "",
-                status="RUNNING",  # until everything is logged; then the archived status
-                start_time=run.get("start_time"),
-                end_time=None,
-                deleted_time=None,
-                source_version="",
-                lifecycle_stage=LifecycleStage.ACTIVE,
-            )
         )
 
 
@@ -302,9 +279,6 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
 
 
 def _log_artifacts(client: Any, run: Mapping) -> None:
-    # lazy: mlflow only when a store is used
-    from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
-
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
     curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
     if not files and curves is None:
@@ -317,10 +291,8 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
             target.write_bytes(data)
         if curves is not None:
             learning_curve_figure(*curves, root / RENDERED)
-        # the repository of this store's run: the client caches repositories by run id, which
-        # would send the files to another store's run of the same id in this process
-        artifact_uri = client.get_run(run["run_id"]).info.artifact_uri
-        get_artifact_repository(artifact_uri).log_artifacts(str(root))
+        # to this store's run, whatever another store's run of the same id did in this process
+        log_artifacts_at(client.get_run(run["run_id"]).info.artifact_uri, str(root))
 
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
@@ -341,7 +313,6 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
 def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
     """Recreate every archived run the store lacks, with its id; counts restored and present."""
     import mlflow  # lazy: as in _models
-    from mlflow.exceptions import MlflowException
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     uri = tracking_uri(tracking)
@@ -349,7 +320,7 @@ def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> d
     experiment_id = setup_experiment(tracking)
     client = mlflow.MlflowClient(uri)
     artifact_location = client.get_experiment(experiment_id).artifact_location
-    store = _sql_store(uri, artifact_location)
+    store = sql_store(uri, artifact_location)
     counts = {"restored": 0, "present": 0, "models": 0}
     for path, payload in archives:
         if payload.get("experiment") and payload["experiment"] != tracking.experiment:
@@ -361,13 +332,10 @@ def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> d
             )
         restored = 0
         for run in payload["runs"]:
-            try:
-                client.get_run(run["run_id"])
+            if find_run(client, run["run_id"]) is not None:
                 counts["present"] += 1
                 continue
-            except MlflowException:
-                pass
-            _insert_run(store, experiment_id, artifact_location, run)
+            insert_run(store, experiment_id, artifact_location, run)
             try:
                 _log_data(client, run)
                 _log_artifacts(client, run)
@@ -378,7 +346,7 @@ def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> d
                     client.set_terminated(run["run_id"], run["status"], run.get("end_time"))
             except BaseException:
                 # never leave a half-restored run that a later restore would take as present
-                store._hard_delete_run(run["run_id"])
+                hard_delete_run(store, run["run_id"])
                 raise
             restored += 1
         counts["restored"] += restored
@@ -412,8 +380,6 @@ def copy_run(client: Any, source: Any, experiment_id: str, tags: Mapping[str, st
 def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[str, int]:
     """Restore every archive under ``results_dir``, then check that the store holds every run
     that the results files cite (:class:`MissingRunError` listing those it lacks)."""
-    from mlflow.exceptions import MlflowException  # lazy: as in _models
-
     archives = find_archives(results_dir)
     counts = restore_archives(archives, tracking)
     uri = tracking_uri(tracking)
@@ -431,9 +397,7 @@ def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[s
     missing = []
     for path, run_ids in cited_run_ids(results_dir).items():
         for run_id in run_ids:
-            try:
-                client.get_run(run_id)
-            except MlflowException:
+            if find_run(client, run_id) is None:
                 missing.append(f"{run_id} ({os.path.relpath(path)})")
     if missing:
         raise MissingRunError(

@@ -1,4 +1,5 @@
-"""Run bookkeeping: nesting under a parent, who runs it, dead runs, the commit, batched metrics."""
+"""Run bookkeeping: finding a run, nesting under a parent, who runs it, dead runs, the commit,
+batched metrics."""
 
 from __future__ import annotations
 
@@ -16,6 +17,30 @@ PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
 _BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
 PIPELINE_OUTPUTS = ("dvc.lock", "results", "reports")  # rewritten by the pipeline itself
+
+
+NOT_FOUND = "RESOURCE_DOES_NOT_EXIST"  # MLflow's error code for a run the store does not hold
+
+
+def is_not_found(exc: BaseException) -> bool:
+    """Whether ``exc`` is MLflow saying the thing asked for does not exist (any store)."""
+    return getattr(exc, "error_code", None) == NOT_FOUND
+
+
+def find_run(client: Any, run_id: str) -> Any | None:
+    """The run ``run_id``, or None if the store does not hold it.
+
+    Only MLflow's "does not exist" means absent: any other error (a locked database, a server
+    error, a broken schema) propagates, so no caller takes a failing store for an empty one.
+    """
+    from mlflow.exceptions import MlflowException  # lazy: mlflow only once a store is used
+
+    try:
+        return client.get_run(run_id)
+    except MlflowException as exc:
+        if is_not_found(exc):
+            return None
+        raise
 
 
 HOST_TAG, PID_TAG = "tactilegcn.host", "tactilegcn.pid"  # who runs it: found dead -> FAILED
