@@ -93,17 +93,31 @@ def test_datasets_logged_to_a_store_read_back_as_logged(tmp_path, project_params
     assert len(datasets_of(client.get_run(run_id))) == 6
 
 
-def test_a_dataset_another_job_inserted_first_is_linked_on_a_retry():
-    """Parallel jobs log the same datasets: the store's insert races (a UNIQUE constraint on
-    experiment, name and digest); the loser retries and links the row the winner wrote."""
+def test_a_dataset_another_job_inserted_first_is_linked_on_a_retry(monkeypatch):
+    """Parallel jobs log the same datasets: the store's insert races (a unique row of
+    experiment, name and digest); the loser retries and links the row the winner wrote. The
+    loss is told by its class, SQLAlchemy's IntegrityError, which MLflow raises its error from
+    (SQLite and PostgreSQL word it differently), never by the words."""
+    import sqlalchemy.exc
     from mlflow.exceptions import MlflowException
 
+    from tactilegcn.tracking import provenance
     from tactilegcn.tracking.provenance import log_datasets
 
+    monkeypatch.setattr(provenance.time, "sleep", lambda s: None)
     record = {
         "name": "f.csv", "digest": "0" * 32, "source_type": "local", "source": "{}",
         "schema": None, "profile": None, "tags": {"mlflow.data.context": "training"},
     }  # fmt: skip
+
+    def lost_race() -> MlflowException:
+        # as MLflow's session maker raises it: BAD_REQUEST, from the driver's error
+        orig = Exception("duplicate key value violates unique constraint")
+        cause = sqlalchemy.exc.IntegrityError("INSERT", {}, orig)
+        try:
+            raise MlflowException("any words") from cause
+        except MlflowException as exc:
+            return exc
 
     class Store:
         def __init__(self, errors):
@@ -112,17 +126,21 @@ def test_a_dataset_another_job_inserted_first_is_linked_on_a_retry():
         def log_inputs(self, run_id, datasets):
             self.calls += 1
             if self.errors:
-                raise MlflowException(self.errors.pop(0))
+                raise self.errors.pop(0)
 
-    race = "(sqlite3.IntegrityError) UNIQUE constraint failed: datasets.experiment_id"
-    store = Store([race, race])
+    store = Store([lost_race(), lost_race()])
     log_datasets(store, "run", [record])
     assert store.calls == 3  # two lost races, then linked
-    other = Store(["RESOURCE_DOES_NOT_EXIST: run 'run' not found"])
-    with pytest.raises(MlflowException, match="not found"):
-        log_datasets(other, "run", [record])
-    assert other.calls == 1  # any other error is not retried
-    always = Store([race] * 10)
-    with pytest.raises(MlflowException, match="UNIQUE"):
+    for error in (
+        MlflowException("RESOURCE_DOES_NOT_EXIST: run 'run' not found"),
+        MlflowException("(sqlite3.IntegrityError) UNIQUE constraint failed"),  # words, no class
+    ):
+        other = Store([error])
+        with pytest.raises(MlflowException) as raised:
+            log_datasets(other, "run", [record])
+        assert raised.value is error
+        assert other.calls == 1  # any other error is not retried
+    always = Store([lost_race() for _ in range(10)])
+    with pytest.raises(MlflowException, match="any words"):
         log_datasets(always, "run", [record])
-    assert always.calls == 5
+    assert always.calls == provenance.DATASET_RETRIES

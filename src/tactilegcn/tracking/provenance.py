@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from tactilegcn.config.views import DataConfig
+from tactilegcn.tracking.mlflow_internals import is_write_conflict
 from tactilegcn.tracking.runs import git_commit
 
 SOURCE_NAME_TAG = "mlflow.source.name"
@@ -104,8 +105,9 @@ def log_datasets(client: Any, run_id: str, records: Sequence[Mapping[str, Any]])
             # Parallel jobs (joblib, SLURM) log the same datasets at once: the store checks
             # for each dataset, then inserts it, and the slower insert fails on the unique
             # (experiment, name, digest) row the other job just wrote. Its transaction rolled
-            # back; on the next try the dataset exists and is linked to this run.
-            if "UNIQUE constraint" not in str(exc) or attempt == DATASET_RETRIES - 1:
+            # back; on the next try the dataset exists and is linked to this run. The loss is
+            # told by the error's class (SQLite and PostgreSQL word it differently).
+            if not is_write_conflict(exc) or attempt == DATASET_RETRIES - 1:
                 raise
             time.sleep(0.2 * (attempt + 1))
 
