@@ -93,6 +93,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -169,6 +170,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -249,6 +251,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -326,6 +329,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -408,6 +412,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -510,6 +515,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -574,6 +580,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -649,6 +656,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -723,6 +731,7 @@ stages:
       - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
