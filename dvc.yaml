@@ -80,6 +80,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -90,17 +96,12 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -156,6 +157,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -166,17 +173,12 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -235,6 +237,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -246,17 +254,12 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -311,6 +314,10 @@ stages:
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -323,13 +330,10 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
@@ -496,6 +500,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -507,17 +517,12 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -562,6 +567,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -571,17 +582,12 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -635,6 +641,12 @@ stages:
       - src/tactilegcn/evaluation/epoch_selection.py
       - src/tactilegcn/evaluation/paper_protocol.py
       - src/tactilegcn/evaluation/selection_stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -646,17 +658,12 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -709,6 +716,12 @@ stages:
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/paper_budget.py
       - src/tactilegcn/evaluation/repeated.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -720,17 +733,12 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -772,6 +780,8 @@ stages:
       - src/tactilegcn/evaluation/selection_stats.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/evaluation/sweep_analysis.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
@@ -813,7 +823,6 @@ stages:
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/data/resources

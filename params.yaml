@@ -262,4 +262,4 @@ hydra:
     dir: multirun
   callbacks:
     mlflow_sweep:
-      _target_: tactilegcn.tracking.sweep.MlflowSweepCallback
+      _target_: tactilegcn.experiments.sweep.MlflowSweepCallback

@@ -14,7 +14,7 @@ import hydra
 
 from tactilegcn.config.checks import check_overrides, launchers
 from tactilegcn.config.views import ConfigError
-from tactilegcn.tracking.sweep import end_open_sweeps
+from tactilegcn.experiments.sweep import end_open_sweeps
 from tactilegcn.training.runtime import flush_denormals
 
 
@@ -28,7 +28,7 @@ def fail(exc: Exception) -> None:
 def main(cfg) -> float:
     # lazy: a bad override fails before torch_geometric and mlflow load
     from tactilegcn.data.graphs import CacheError
-    from tactilegcn.tracking.configuration import train
+    from tactilegcn.experiments.configuration import train
     from tactilegcn.tracking.store import TrackingUnavailable
 
     try:

@@ -39,4 +39,4 @@ hydra:
     dir: multirun           # jobs in multirun/<job number> (Hydra's default subdir)
   callbacks:
     mlflow_sweep:           # one MLflow parent run per multirun
-      _target_: tactilegcn.tracking.sweep.MlflowSweepCallback
+      _target_: tactilegcn.experiments.sweep.MlflowSweepCallback

@@ -3,7 +3,9 @@ only where they keep a heavy package off a light path, and rooms of a readable s
 
 The wings and their floors (a module may import its own wing or a lower floor, never higher):
 files/errors/closure (0) < config (1) < data (2) < models (3) < training (4) < tracking (5)
-< evaluation (6) < report (7) < runner (8) < cli (9) < stage_deps (10).
+< experiments (6) < evaluation (7) < report (8) < runner (9) < cli (10) < stage_deps (11).
+tracking is the MLflow adapter; experiments (a configuration's identity, sweeps, stacks, trials)
+orchestrates on top of it, so the adapter never imports experiments.
 """
 
 from __future__ import annotations
@@ -25,12 +27,13 @@ FLOORS = {
     "data": 2,
     "models": 3,
     "training": 4,
-    "tracking": 5,
-    "evaluation": 6,
-    "report": 7,
-    "runner": 8,
-    "cli": 9,
-    "stage_deps": 10,
+    "tracking": 5,  # the MLflow adapter
+    "experiments": 6,  # orchestration on the adapter: identity, sweeps, stacks, trials
+    "evaluation": 7,
+    "report": 8,
+    "runner": 9,
+    "cli": 10,
+    "stage_deps": 11,
 }
 # third-party packages that cost seconds to import (torch ~1.5 s, mlflow ~1 s, ...)
 HEAVY = {

@@ -146,7 +146,7 @@ def test_a_killed_configuration_resumes_and_logs_what_an_uninterrupted_one_logs(
     repo_root, graph_root, tmp_path
 ):
     """train.py SIGTERMed after a checkpoint, rerun: the run equals one never stopped."""
-    from tactilegcn.tracking.identity import CONFIG_KEY_TAG, RESUMED_TAG
+    from tactilegcn.experiments.identity import CONFIG_KEY_TAG, RESUMED_TAG
 
     args = ("model.depth=2", "train.epochs=24", "train.checkpoint_every=4", "train.threads=1")
     uri = f"sqlite:///{tmp_path}/mlflow.db"

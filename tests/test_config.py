@@ -87,7 +87,7 @@ def test_every_allowed_choice_is_implemented():
 
 
 def test_profiles_share_the_base_recipe_and_differ_in_budget(repo_root):
-    from tactilegcn.tracking.trials import RECIPE_KEYS
+    from tactilegcn.experiments.trials import RECIPE_KEYS
 
     base = compose_config(repo_root / "conf", ["train=base"])["train"]
     budgets = {}

@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from tactilegcn.closure import import_closure
+from tactilegcn.experiments.identity import code_digest
 from tactilegcn.stage_deps import (
     is_code,
     param_keys,
@@ -17,7 +18,6 @@ from tactilegcn.stage_deps import (
     stage_code_deps,
     stage_entries,
 )
-from tactilegcn.tracking.identity import code_digest
 
 REPO = Path(__file__).resolve().parents[1]
 STAGES = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
@@ -50,7 +50,7 @@ def test_a_missing_dependency_is_caught():
 def test_entries_come_from_the_command():
     sweep = stage_entries(STAGES["sweep_depth"]["cmd"], PARAMS)
     # train.py, and the sweep callback Hydra instantiates from params.yaml
-    assert sweep == ["train.py", "tactilegcn.tracking.sweep"]
+    assert sweep == ["train.py", "tactilegcn.experiments.sweep"]
     # a pipeline/ entry runs its stage's function (tactilegcn.stages), whose module no import shows
     assert stage_entries("python -m pipeline.report", PARAMS) == [
         "pipeline/report.py",
@@ -66,7 +66,7 @@ def test_entries_come_from_the_command():
         "pipeline/paper_budget.py",
         "tactilegcn.evaluation.paper_budget",
         "train.py",
-        "tactilegcn.tracking.sweep",
+        "tactilegcn.experiments.sweep",
     ]
 
 

@@ -184,7 +184,7 @@ def runs_by(client, **where):
 @pytest.mark.slow
 def test_a_sigkilled_sweep_resumes_without_retraining(repo_root, graph_root, tmp_path):
     """Fault injection: SIGKILL after the first of 4 configurations, rerun the same command."""
-    from tactilegcn.tracking.identity import REUSED_TAG
+    from tactilegcn.experiments.identity import REUSED_TAG
 
     def sweep(folder, reuse):
         folder.mkdir(exist_ok=True)

@@ -26,7 +26,7 @@ from tactilegcn.evaluation.paper_protocol import (
     run_label,
 )
 from tactilegcn.evaluation.selection_stats import matches_generalization, selection_summary
-from tactilegcn.tracking.configuration import prepare
+from tactilegcn.experiments.configuration import prepare
 from tactilegcn.training.cv import fit_members
 
 REQUIRED = (

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from tactilegcn.config.compose import compose_config
+from tactilegcn.experiments.trials import RECIPE_KEYS
 from tactilegcn.report.frozen import load_search, recipe_mismatches
-from tactilegcn.tracking.trials import RECIPE_KEYS
 
 
 def test_base_recipe_is_the_search_winner(repo_root):

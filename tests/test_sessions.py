@@ -94,7 +94,7 @@ def test_session_folds_leave_one_training_file_out(graph_root):
 
 
 def test_session_cv_sizes_a_stack_by_the_training_files(project_params):
-    from tactilegcn.tracking.stack_groups import members_of
+    from tactilegcn.experiments.stack_groups import members_of
 
     conf = {**project_params, "train": {**project_params["train"], "rounds": 2}}
     assert members_of(conf) == 2 * project_params["train"]["folds"]

@@ -15,9 +15,9 @@ from test_stacked import ring_graph, split, toy_problem
 from tactilegcn.config.compose import compose_config
 from tactilegcn.config.views import model_config, train_config
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.experiments.stack_groups import plan_groups
 from tactilegcn.models.gcn import normalized_adjacency
 from tactilegcn.models.stacked_gcn import StackedDenseGCN
-from tactilegcn.tracking.stack_groups import plan_groups
 from tactilegcn.training.batches import batch_schedule, block_schedule
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import (

@@ -139,7 +139,7 @@ def test_a_server_gone_mid_sweep_is_one_error_after_bounded_retries(
     assert waited < 120, waited
 
     # the server back (same store), the same command with reuse: the sweep completes
-    from tactilegcn.tracking.identity import REUSED_TAG
+    from tactilegcn.experiments.identity import REUSED_TAG
 
     proc_server, _ = start_server(tmp_path, int(uri.rsplit(":", 1)[1]))
     try:

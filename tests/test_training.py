@@ -6,7 +6,7 @@ import mlflow
 import pytest
 
 from tactilegcn.config.compose import compose_config
-from tactilegcn.tracking.configuration import train
+from tactilegcn.experiments.configuration import train
 
 
 @pytest.fixture

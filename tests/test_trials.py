@@ -10,8 +10,7 @@ import sys
 import mlflow
 import pytest
 
-from tactilegcn.tracking.summaries import MissingRunError
-from tactilegcn.tracking.trials import (
+from tactilegcn.experiments.trials import (
     RECIPE_KEYS,
     rank_recipes,
     read_trials,
@@ -19,6 +18,7 @@ from tactilegcn.tracking.trials import (
     winner_overrides,
     write_trials_summary,
 )
+from tactilegcn.tracking.summaries import MissingRunError
 
 BASE = {
     "scaling": "zscore",

@@ -16,11 +16,11 @@ from collections.abc import Callable, Sequence
 
 from tactilegcn.config.compose import write_params
 from tactilegcn.config.views import ConfigError, load_params, tracking_config
+from tactilegcn.experiments.trials import RECIPE_KEYS, winner_overrides
 from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
 from tactilegcn.stages import STAGES, Stage
 from tactilegcn.tracking.archive import restore_results
 from tactilegcn.tracking.serving import predict_csv
-from tactilegcn.tracking.trials import RECIPE_KEYS, winner_overrides
 
 log = logging.getLogger("tactilegcn")
 

@@ -3,7 +3,7 @@
 One answer to "which code made this result", used twice: ``dvc.yaml``'s code dependencies of
 every stage are this closure of the stage's entry (``tests/test_dvc_deps.py`` fails when one is
 missing), and a training run's config key hashes the closure of ``train.py``
-(:func:`tactilegcn.tracking.identity.config_key`), so editing report code neither reruns the
+(:func:`tactilegcn.experiments.identity.config_key`), so editing report code neither reruns the
 sweeps nor stops ``sweep.reuse`` from finding their runs.
 
 The closure is read from the source (``ast``), nothing is imported: every ``import`` statement
@@ -81,7 +81,7 @@ def import_closure(entries: Iterable[str], root: str | Path) -> list[Path]:
 
     Args:
         entries: script paths relative to ``root`` (``train.py``, ``pipeline/report.py``) or
-            dotted module names (``tactilegcn.tracking.sweep``).
+            dotted module names (``tactilegcn.experiments.sweep``).
         root: the project root (the folder holding ``src/``).
     """
     root = Path(root)

@@ -1,6 +1,6 @@
 """``hydra/launcher=stacked``: a multirun's configurations that differ only in ``graph.k`` train
 as one stack of fold-models, then each job logs its own MLflow run (see
-:mod:`tactilegcn.tracking.stack_groups`). Jobs run in this process, one stack after another::
+:mod:`tactilegcn.experiments.stack_groups`). Jobs run in this process, one stack after another::
 
     python train.py -m hydra/launcher=stacked train=authors graph.k=0,1,3,5,7,9,11,13,15,17,19,21,23
     python train.py -m hydra/launcher=stacked hydra.launcher.max_members=300 ...
@@ -43,7 +43,7 @@ ConfigStore.instance().store(
 
 
 class StackedLauncher(Launcher):
-    """Groups the jobs (:func:`tactilegcn.tracking.stack_groups.plan_groups`), trains each group
+    """Groups the jobs (:func:`tactilegcn.experiments.stack_groups.plan_groups`), trains each group
     as one stack of at most ``max_members`` fold-models, then runs its jobs as the basic launcher
     does."""
 
@@ -68,8 +68,8 @@ class StackedLauncher(Launcher):
     ) -> Sequence[JobReturn]:
         from tactilegcn.config.views import ConfigError
         from tactilegcn.data.graphs import CacheError
-        from tactilegcn.tracking.stack_groups import plan_groups, train_group
-        from tactilegcn.tracking.stacked_results import stacked_results
+        from tactilegcn.experiments.stack_groups import plan_groups, train_group
+        from tactilegcn.experiments.stacked_results import stacked_results
 
         setup_globals()
         assert self.config is not None and self.hydra_context is not None

@@ -37,10 +37,10 @@ from tactilegcn.evaluation.champion import (
     select_recipe,
 )
 from tactilegcn.evaluation.scoring import METRICS, evaluate, test_scores
+from tactilegcn.experiments.configuration import prepare
+from tactilegcn.experiments.identity import run_params, run_tags
 from tactilegcn.files import atomic_path, progress_enabled
 from tactilegcn.tracking.archive import FILENAME, export_runs
-from tactilegcn.tracking.configuration import prepare
-from tactilegcn.tracking.identity import run_params, run_tags
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register

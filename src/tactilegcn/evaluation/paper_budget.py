@@ -38,10 +38,10 @@ import pandas as pd
 
 from tactilegcn.config.views import tracking_config
 from tactilegcn.evaluation.repeated import round_interval
+from tactilegcn.experiments.trials import read_trials
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.store import tracking_uri
 from tactilegcn.tracking.summaries import MissingRunError, write_json
-from tactilegcn.tracking.trials import read_trials
 
 log = logging.getLogger(__name__)
 

@@ -38,11 +38,11 @@ from tactilegcn.config.views import resolve, tracking_config
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.evaluation.epoch_selection import ROLES, probe_model, recipe_of
 from tactilegcn.evaluation.selection_stats import matches_generalization, selection_summary
+from tactilegcn.experiments.configuration import prepare
+from tactilegcn.experiments.trials import read_trials
 from tactilegcn.files import atomic_path
-from tactilegcn.tracking.configuration import prepare
 from tactilegcn.tracking.store import tracking_uri
 from tactilegcn.tracking.summaries import MissingRunError, read_json, write_json
-from tactilegcn.tracking.trials import read_trials
 from tactilegcn.training.runtime import resolve_device
 
 log = logging.getLogger(__name__)

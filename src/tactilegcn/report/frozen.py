@@ -2,7 +2,7 @@
 (partial, 128 epochs), the paper's protocol in full, and the paper's figures at its budget.
 
 These stages are long measurements that ``dvc repro`` never reruns (``frozen: true``). When they
-ran, they wrote summaries from their MLflow runs (:mod:`tactilegcn.tracking.trials`) into
+ran, they wrote summaries from their MLflow runs (:mod:`tactilegcn.experiments.trials`) into
 ``results/``, which is committed; those files are the record the report renders, so it renders
 the same on a fresh clone whose MLflow store never saw the runs.
 """
@@ -16,8 +16,8 @@ from typing import Any
 
 import pandas as pd
 
+from tactilegcn.experiments.trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 from tactilegcn.tracking.summaries import MissingRunError, read_json
-from tactilegcn.tracking.trials import RECIPE_KEYS, best_eligible, rank_recipes, read_trials
 
 SEARCH_STAGES = ("a", "a23", "b", "b23", "b1", "b1_23")  # results/recipe_search/<stage>
 SEARCH_DIR = "recipe_search"

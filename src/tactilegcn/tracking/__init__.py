@@ -1,1 +1,3 @@
-"""Tracking: the MLflow store, runs and their identity, sweeps, archives, the MLflow model."""
+"""Tracking: the MLflow adapter only: the store, runs and their provenance, archive/restore,
+the results files and curves a run holds, the served MLflow model. It never imports
+:mod:`tactilegcn.experiments`, the orchestration built on it."""

@@ -5,7 +5,7 @@
 paper's protocol and a selection-free one (:meth:`CVResult.summary`). :func:`fit_members` trains
 members on any index sets (the generalization models, the baselines' GCNs); :func:`fit_blocks`
 stacks several configurations that differ only in their graph. Logging the result is
-:mod:`tactilegcn.tracking.configuration`'s job.
+:mod:`tactilegcn.experiments.configuration`'s job.
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@ folds that no reported number uses; never the test sets)."""
 
 from __future__ import annotations
 
+from tactilegcn.experiments.trials import RECIPE_BUDGET_S
 from tactilegcn.report.frozen import recipe_mismatches
 from tactilegcn.report.inputs import ReportInputs
 from tactilegcn.report.section import Section
 from tactilegcn.report.tables import factor_table, recipe_table, to_markdown, write_table
-from tactilegcn.tracking.trials import RECIPE_BUDGET_S
 
 TITLE = "How the training recipe was chosen"
 

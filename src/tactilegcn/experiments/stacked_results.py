@@ -1,8 +1,8 @@
 """Results of configurations trained together by the stacked launcher, until their jobs log them.
 
-:func:`tactilegcn.tracking.stack_groups.train_group` trains a sweep's configurations as one
+:func:`tactilegcn.experiments.stack_groups.train_group` trains a sweep's configurations as one
 stack and deposits each result here under its config key; the jobs then run
-:func:`tactilegcn.tracking.configuration.train`, which logs the deposited result instead of
+:func:`tactilegcn.experiments.configuration.train`, which logs the deposited result instead of
 training. :func:`stacked_results` clears them when the group's jobs are done.
 """
 

@@ -69,7 +69,7 @@ def training_code_digest() -> str:
     root = package.parents[1]
     if (root / TRAINING_ENTRY).is_file() and (root / "src" / "tactilegcn").is_dir():
         return code_digest(root)
-    return code_digest(package.parent, ("tactilegcn.tracking.configuration",))
+    return code_digest(package.parent, ("tactilegcn.experiments.configuration",))
 
 
 def run_params(conf: Mapping[str, Any]) -> dict[str, str]:

@@ -23,9 +23,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from tactilegcn.data.graphs import load_graphs
-from tactilegcn.files import progress_enabled
-from tactilegcn.tracking.configuration import prepare
-from tactilegcn.tracking.identity import (
+from tactilegcn.experiments.configuration import prepare
+from tactilegcn.experiments.identity import (
     RESUMED_TAG,
     STACK_TAG,
     config_key,
@@ -33,7 +32,8 @@ from tactilegcn.tracking.identity import (
     run_checkpoint,
     run_params,
 )
-from tactilegcn.tracking.stacked_results import STACKED_RESULTS
+from tactilegcn.experiments.stacked_results import STACKED_RESULTS
+from tactilegcn.files import progress_enabled
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import cross_validate_group
@@ -85,8 +85,8 @@ def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[li
 def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     """Train the configurations ``confs`` (resolved, one :func:`group_key`) as one stack.
 
-    Their results go to :data:`tactilegcn.tracking.stacked_results.STACKED_RESULTS` under their
-    config keys, where :func:`tactilegcn.tracking.configuration.train` (the jobs, run next) finds
+    Their results go to :data:`tactilegcn.experiments.stacked_results.STACKED_RESULTS` under their
+    config keys, where :func:`tactilegcn.experiments.configuration.train` (the jobs, run next) finds
     and logs them. With ``sweep.reuse`` a configuration that already has a FINISHED run is left out
     (its job copies that run). Returns the group's checkpoint (None without), to be removed once the
     jobs have logged their runs."""

@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 
 from tactilegcn.config.checks import check_sweep
 from tactilegcn.config.views import ConfigError, TrackingConfig, tracking_config
+from tactilegcn.experiments.trials import write_trials_summary
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.provenance import source_tags
 from tactilegcn.tracking.runs import PARENT_RUN_ENV, process_tags, reap_dead_runs
@@ -27,7 +28,6 @@ from tactilegcn.tracking.store import (
     tracking_uri,
 )
 from tactilegcn.tracking.summaries import write_sweep_summary
-from tactilegcn.tracking.trials import write_trials_summary
 
 log = logging.getLogger(__name__)
 

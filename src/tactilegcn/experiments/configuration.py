@@ -19,9 +19,7 @@ import yaml
 from tactilegcn.config.checks import check_config
 from tactilegcn.config.views import RunConfig, data_config, resolve, run_config
 from tactilegcn.data.graphs import load_graphs
-from tactilegcn.files import progress_enabled
-from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
-from tactilegcn.tracking.identity import (
+from tactilegcn.experiments.identity import (
     CONFIG_KEY_TAG,
     RESUMED_TAG,
     STACK_TAG,
@@ -30,9 +28,11 @@ from tactilegcn.tracking.identity import (
     run_params,
     run_tags,
 )
+from tactilegcn.experiments.stacked_results import STACKED_RESULTS
+from tactilegcn.files import progress_enabled
+from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
 from tactilegcn.tracking.provenance import CV_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.runs import log_metric_series, reap_dead_runs
-from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import server_errors_named, setup_experiment, tracking_uri
 from tactilegcn.training.cv import CVResult, cross_validate
 from tactilegcn.training.members import check_model, model_widths, run_prefix
