@@ -25,14 +25,15 @@ def fail(exc: Exception) -> None:
 
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
-def main(cfg) -> float:
+def main(cfg, stacked=None) -> float:
+    """One job; ``stacked``: what the stacked launcher trained for its group (or None)."""
     # lazy: a bad override fails before torch_geometric and mlflow load
     from tactilegcn.data.graphs import CacheError
     from tactilegcn.experiments.configuration import train
     from tactilegcn.tracking.store import TrackingUnavailable
 
     try:
-        return train(cfg)["val/acc_final"]
+        return train(cfg, stacked)["val/acc_final"]
     except (ConfigError, CacheError) as exc:
         fail(exc)
     except TrackingUnavailable as exc:  # not the parameters' fault: exit code 1

@@ -5,6 +5,12 @@ as one stack of fold-models, then each job logs its own MLflow run (see
     python train.py -m hydra/launcher=stacked train=authors graph.k=0,1,3,5,7,9,11,13,15,17,19,21,23
     python train.py -m hydra/launcher=stacked hydra.launcher.max_members=300 ...
 
+The launcher hands each job of a stack what the stack trained: it calls the task function
+(train.py's ``main``) with ``stacked=`` the group's
+:class:`~tactilegcn.experiments.stacked_results.StackedResults`, which ``main`` passes on to
+:func:`tactilegcn.experiments.configuration.train`; a group of one calls it as Hydra's basic
+launcher does.
+
 Each configuration's run has the numbers of a sweep without it, up to rounding; its
 ``time/train_s`` is its share (by fold-models) of the stack's time. It pays where a step is bound
 by kernel launches (a GPU at the authors' batch size 1); see README ("Scaling out") for what it
@@ -17,6 +23,7 @@ the library are imported only when a sweep launches).
 # No `from __future__ import annotations` here: Hydra's plugin scan executes this module before
 # it is in sys.modules, and @dataclass then fails on string annotations.
 import copy
+import functools
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -69,7 +76,6 @@ class StackedLauncher(Launcher):
         from tactilegcn.config.views import ConfigError
         from tactilegcn.data.graphs import CacheError
         from tactilegcn.experiments.stack_groups import plan_groups, train_group
-        from tactilegcn.experiments.stacked_results import stacked_results
 
         setup_globals()
         assert self.config is not None and self.hydra_context is not None
@@ -93,27 +99,29 @@ class StackedLauncher(Launcher):
         )
         runs: list[JobReturn | None] = [None] * len(sweep_configs)
         for group in groups:
-            checkpoint = None
-            with stacked_results():
-                if len(group) > 1:
-                    try:
-                        checkpoint = train_group([confs[i] for i in group])
-                    except (ConfigError, CacheError) as exc:  # each job reports it on its own
-                        log.warning("not stacked (%s): the jobs run one by one", exc)
-                for i in group:
-                    cfg = sweep_configs[i]
-                    lst = " ".join(filter_overrides(job_overrides[i]))
-                    log.info("\t#%d : %s", cfg.hydra.job.num, lst)
-                    runs[i] = run_job(
-                        hydra_context=self.hydra_context,
-                        task_function=self.task_function,
-                        config=cfg,
-                        job_dir_key="hydra.sweep.dir",
-                        job_subdir_key="hydra.sweep.subdir",
-                    )
-                    configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
-            if checkpoint is not None:
-                checkpoint.remove()  # every run of the stack is logged
+            stacked = None
+            if len(group) > 1:
+                try:
+                    stacked = train_group([confs[i] for i in group])
+                except (ConfigError, CacheError) as exc:  # each job reports it on its own
+                    log.warning("not stacked (%s): the jobs run one by one", exc)
+            task_function = self.task_function
+            if stacked is not None:  # the jobs log what the stack trained
+                task_function = functools.partial(self.task_function, stacked=stacked)
+            for i in group:
+                cfg = sweep_configs[i]
+                lst = " ".join(filter_overrides(job_overrides[i]))
+                log.info("\t#%d : %s", cfg.hydra.job.num, lst)
+                runs[i] = run_job(
+                    hydra_context=self.hydra_context,
+                    task_function=task_function,
+                    config=cfg,
+                    job_dir_key="hydra.sweep.dir",
+                    job_subdir_key="hydra.sweep.subdir",
+                )
+                configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+            if stacked is not None and stacked.checkpoint is not None:
+                stacked.checkpoint.remove()  # every run of the stack is logged
         return runs  # type: ignore[return-value]
 
 

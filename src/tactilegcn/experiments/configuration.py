@@ -1,9 +1,10 @@
 """One configuration as one MLflow run: ``train(cfg)``, the testable entry point of ``train.py``.
 
 It checks the config, copies a FINISHED run of the same config key (``sweep.reuse``) or logs
-results the stacked launcher already trained, or else cross-validates the configuration
-(:func:`tactilegcn.training.cv.cross_validate`) with checkpoints, and logs params, tags, the
-summary and per-epoch metrics, the per-fold table and curves, and the learning-curve figure.
+results the stacked launcher already trained (handed in as ``stacked``), or else cross-validates
+the configuration (:func:`tactilegcn.training.cv.cross_validate`) with checkpoints, and logs
+params, tags, the summary and per-epoch metrics, the per-fold table and curves, and the
+learning-curve figure.
 A run interrupted by SIGINT/SIGTERM ends KILLED, never FINISHED.
 """
 
@@ -28,7 +29,7 @@ from tactilegcn.experiments.identity import (
     run_params,
     run_tags,
 )
-from tactilegcn.experiments.stacked_results import STACKED_RESULTS
+from tactilegcn.experiments.stacked_results import StackedResults
 from tactilegcn.files import progress_enabled
 from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
 from tactilegcn.tracking.provenance import CV_CONTEXTS, dataset_records, log_datasets
@@ -60,14 +61,18 @@ def run_name(run: RunConfig) -> str:
     return run_prefix(run.model) + name
 
 
-def train(cfg: Any) -> dict[str, float]:
-    """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
+def train(cfg: Any, stacked: StackedResults | None = None) -> dict[str, float]:
+    """Cross-validate one configuration and log it as an MLflow run; its summary metrics.
+
+    ``stacked``: what the stacked launcher trained for this job's group; a result under this
+    configuration's key is logged as it is, not trained again.
+    """
     run = prepare(cfg)
     with server_errors_named(tracking_uri(run.tracking)):  # a server gone: one named error
-        return _train(run)
+        return _train(run, stacked)
 
 
-def _train(run: RunConfig) -> dict[str, float]:
+def _train(run: RunConfig, stacked_group: StackedResults | None) -> dict[str, float]:
     import mlflow  # lazy: train.py parses its overrides before paying for mlflow
 
     conf, tcfg, mcfg = run.conf, run.train, run.model
@@ -83,7 +88,7 @@ def _train(run: RunConfig) -> dict[str, float]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
             return reused
-    stacked = STACKED_RESULTS.get(tags[CONFIG_KEY_TAG])
+    stacked = stacked_group.get(tags[CONFIG_KEY_TAG]) if stacked_group is not None else None
     checkpoint = None if stacked else run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
     if stacked is not None:
         log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])

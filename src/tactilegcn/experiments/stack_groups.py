@@ -11,7 +11,9 @@ rounding; only ``time/train_s`` is a share (by members) of the stack's time.
 
 The launcher (``hydra_plugins.tactilegcn_launcher``) plans the stacks with :func:`plan_groups`,
 trains each with :func:`train_group` and then runs the stack's jobs as Hydra's basic launcher
-would; they find their results trained and only log them.
+would, handing each job what the stack trained
+(:class:`~tactilegcn.experiments.stacked_results.StackedResults`); they find their results
+trained and only log them.
 """
 
 from __future__ import annotations
@@ -32,10 +34,9 @@ from tactilegcn.experiments.identity import (
     run_checkpoint,
     run_params,
 )
-from tactilegcn.experiments.stacked_results import STACKED_RESULTS
+from tactilegcn.experiments.stacked_results import StackedResults
 from tactilegcn.files import progress_enabled
 from tactilegcn.tracking.store import setup_experiment
-from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.cv import cross_validate_group
 from tactilegcn.training.members import run_prefix
 from tactilegcn.training.runtime import resolve_device
@@ -82,14 +83,14 @@ def plan_groups(confs: Sequence[Mapping[str, Any]], max_members: int) -> list[li
     return groups
 
 
-def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
+def train_group(confs: Sequence[Mapping[str, Any]]) -> StackedResults | None:
     """Train the configurations ``confs`` (resolved, one :func:`group_key`) as one stack.
 
-    Their results go to :data:`tactilegcn.experiments.stacked_results.STACKED_RESULTS` under their
-    config keys, where :func:`tactilegcn.experiments.configuration.train` (the jobs, run next) finds
-    and logs them. With ``sweep.reuse`` a configuration that already has a FINISHED run is left out
-    (its job copies that run). Returns the group's checkpoint (None without), to be removed once the
-    jobs have logged their runs."""
+    Returns their results under their config keys, with the stack's checkpoint (to be removed
+    once the jobs have logged their runs), for the launcher to hand to the jobs (run next), whose
+    :func:`tactilegcn.experiments.configuration.train` finds and logs them; None when fewer than
+    two configurations are left to stack. With ``sweep.reuse`` a configuration that already has a
+    FINISHED run is left out (its job copies that run)."""
     import mlflow  # lazy: the launcher plans groups before anything trains
 
     runs = [prepare(c) for c in confs]
@@ -123,7 +124,6 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> Checkpoint | None:
     tags = {STACK_TAG: f"{name}: {len(chosen)} configurations, {members} members, {seconds:.1f} s"}
     if checkpoint is not None and checkpoint.resumed_epoch:
         tags[RESUMED_TAG] = str(checkpoint.resumed_epoch)
-    for i, result in zip(chosen, results, strict=True):
-        STACKED_RESULTS[keys[i]] = (result, tags)
     log.info("%s: trained in %.1f s; logging its runs", name, seconds)
-    return checkpoint
+    by_key = {keys[i]: result for i, result in zip(chosen, results, strict=True)}
+    return StackedResults(by_key, tags, checkpoint)
