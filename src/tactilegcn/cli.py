@@ -1,10 +1,10 @@
 """``tactilegcn`` console script: one subcommand per pipeline stage, plus the tools around them.
 
 The stage subcommands run the same functions as ``dvc.yaml``'s ``python -m pipeline.<stage>``
-on ``params.yaml`` (the composed configuration that DVC tracks). Each subcommand's module is
-imported only when it runs, so ``tactilegcn --help`` and ``tactilegcn download`` never load
-torch or mlflow. A failure prints one clear message and exits non-zero
-(:func:`tactilegcn.runner.run_command`).
+on ``params.yaml`` (the composed configuration that DVC tracks). Each subcommand's
+implementation is imported only when it runs (inside its function here), so ``tactilegcn --help``
+and ``tactilegcn download`` never load torch, mlflow or pandas. A failure prints one clear
+message and exits non-zero (:func:`tactilegcn.runner.run_command`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,8 @@ from collections.abc import Callable, Sequence
 
 from tactilegcn.config.compose import write_params
 from tactilegcn.config.views import ConfigError, load_params, tracking_config
-from tactilegcn.experiments.trials import RECIPE_KEYS, winner_overrides
 from tactilegcn.runner import add_global_options, flush_denormals_if_torch, run_command
 from tactilegcn.stages import STAGES, Stage
-from tactilegcn.tracking.archive import restore_results
-from tactilegcn.tracking.serving import predict_csv
 
 log = logging.getLogger("tactilegcn")
 
@@ -35,6 +32,8 @@ def _stage(stage: Stage) -> Callable[[argparse.Namespace], None]:
 
 
 def _predict(args: argparse.Namespace) -> None:
+    from tactilegcn.tracking.serving import predict_csv  # lazy: mlflow, pandas only to predict
+
     result = predict_csv(args.model, args.input, args.output, args.calibrate)
     where = args.output or "stdout"
     if "accuracy" in result:
@@ -44,12 +43,17 @@ def _predict(args: argparse.Namespace) -> None:
 
 
 def _restore_runs(args: argparse.Namespace) -> None:
+    from tactilegcn.tracking.archive import restore_results  # lazy: mlflow only to restore
+
     params = load_params(args.params)
     results_dir = args.results or str(params["pipeline"]["results_dir"])
     restore_results(results_dir, tracking_config(params["tracking"]))
 
 
 def _recipe_winner(args: argparse.Namespace) -> None:
+    # lazy: pandas only to read the trials
+    from tactilegcn.experiments.trials import RECIPE_KEYS, winner_overrides
+
     keys = args.keys or list(RECIPE_KEYS)
     unknown = sorted(set(keys) - set(RECIPE_KEYS))
     if unknown:

@@ -50,6 +50,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import pandas as pd
+
 from tactilegcn.config.views import (
     TEST_GROUPS,
     ConfigError,
@@ -111,7 +114,6 @@ def summary_metrics(results: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[
 
 def predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> Any:
     """Per test grasp: its orientation, object, truth, and each method's ``pred:``/``p:``."""
-    import pandas as pd  # lazy: pandas only for the table
 
     columns: dict[str, Any] = {
         "grasp": range(len(data.test_labels)),
@@ -129,7 +131,6 @@ def predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> An
 def grouped_predictions_frame(data: Any, results: Mapping[str, Mapping[str, Any]]) -> Any:
     """Per training grasp: its session, object, truth and each method's out-of-fold prediction
     by the object-grouped fold-model (round 0) that held it out (``pred:<method>``)."""
-    import pandas as pd  # lazy: pandas only for the table
 
     columns: dict[str, Any] = {
         "grasp": range(len(data.train_labels)),
@@ -245,7 +246,6 @@ def _log_method_run(
 
 def baselines_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     """Run every configured method, log one MLflow run each under a parent, write results."""
-    import mlflow  # lazy: mlflow only when the stage runs
 
     cfg = dict(params)
     b = cfg["pipeline"]["baselines"]

@@ -25,7 +25,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import mlflow
 import numpy as np
+import pandas as pd
 import torch
 
 from tactilegcn.config.views import TEST_GROUPS, data_config, resolve
@@ -96,8 +98,6 @@ def _train(
 
 
 def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, results, extra):
-    import mlflow  # lazy: mlflow only when the stage runs
-
     with mlflow.start_run(
         experiment_id=experiment_id,
         run_name=name,
@@ -171,7 +171,6 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     Writes ``{results_dir}/generalization/``: ``metrics.json`` (both models; the champion's
     selection), ``test_predictions.csv`` (per test grasp) and ``calibration_size.csv``.
     """
-    import mlflow  # lazy: mlflow only when the stage runs
 
     conf = resolve(cfg)
     gen = conf["pipeline"]["generalization"]
@@ -295,8 +294,6 @@ def generalization_headline(payload: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _write_csv(path: Path, rows: Any, columns: tuple[str, ...]) -> None:
-    import pandas as pd  # lazy: pandas only for the stage's tables
-
     with atomic_path(path) as tmp:
         pd.DataFrame(rows, columns=list(columns)).to_csv(tmp, index=False)
 

@@ -15,6 +15,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import pandas as pd
 import yaml
 
 from tactilegcn.config.checks import check_config
@@ -73,8 +75,6 @@ def train(cfg: Any, stacked: StackedResults | None = None) -> dict[str, float]:
 
 
 def _train(run: RunConfig, stacked_group: StackedResults | None) -> dict[str, float]:
-    import mlflow  # lazy: train.py parses its overrides before paying for mlflow
-
     conf, tcfg, mcfg = run.conf, run.train, run.model
     device = resolve_device(tcfg.device)
     graphs = load_graphs(run.graph.k, "train", run.graph.root)
@@ -135,9 +135,6 @@ def _train(run: RunConfig, stacked_group: StackedResults | None) -> dict[str, fl
 
 
 def _log_results(run_id: str, run: RunConfig, result: CVResult, summary: dict[str, float]) -> None:
-    import mlflow  # lazy: as in _train
-    import pandas as pd  # lazy: pandas only when a run is logged
-
     client = mlflow.MlflowClient()
     acc, loss = result.history.val_acc.numpy(), result.history.train_loss.numpy()
 

@@ -24,6 +24,8 @@ import logging
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import mlflow
+
 from tactilegcn.data.graphs import load_graphs
 from tactilegcn.experiments.configuration import prepare
 from tactilegcn.experiments.identity import (
@@ -91,8 +93,6 @@ def train_group(confs: Sequence[Mapping[str, Any]]) -> StackedResults | None:
     :func:`tactilegcn.experiments.configuration.train` finds and logs them; None when fewer than
     two configurations are left to stack. With ``sweep.reuse`` a configuration that already has a
     FINISHED run is left out (its job copies that run)."""
-    import mlflow  # lazy: the launcher plans groups before anything trains
-
     runs = [prepare(c) for c in confs]
     graphs = [load_graphs(r.graph.k, "train", r.graph.root) for r in runs]
     keys = [config_key(r.conf, g.meta["sources"]) for r, g in zip(runs, graphs, strict=True)]

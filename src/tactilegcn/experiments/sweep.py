@@ -17,8 +17,6 @@ from omegaconf import OmegaConf
 
 from tactilegcn.config.checks import check_sweep
 from tactilegcn.config.views import ConfigError, TrackingConfig, tracking_config
-from tactilegcn.experiments.trials import write_trials_summary
-from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.provenance import source_tags
 from tactilegcn.tracking.runs import PARENT_RUN_ENV, process_tags, reap_dead_runs
 from tactilegcn.tracking.store import (
@@ -27,12 +25,10 @@ from tactilegcn.tracking.store import (
     setup_experiment,
     tracking_uri,
 )
-from tactilegcn.tracking.summaries import write_sweep_summary
 
 log = logging.getLogger(__name__)
 
 CHECKED = ("model", "graph", "train")  # config sections a sweep checks before its parent run
-SUMMARY_WRITERS = {"points": write_sweep_summary, "trials": write_trials_summary}
 
 _OPEN_SWEEPS: dict[str, str] = {}  # parent run id -> tracking URI, while its multirun runs
 
@@ -120,14 +116,20 @@ def close_sweep(config: Any, run_id: str) -> None:
     """End the parent run; with ``sweep.summary``, write the summary and archive the runs."""
     import mlflow  # lazy: as in open_sweep
 
+    # lazy: pandas and the archive only once a sweep ends (Hydra builds this callback early)
+    from tactilegcn.experiments.trials import write_trials_summary
+    from tactilegcn.tracking.archive import FILENAME, export_runs
+    from tactilegcn.tracking.summaries import write_sweep_summary
+
+    writers = {"points": write_sweep_summary, "trials": write_trials_summary}
     client = mlflow.MlflowClient(tracking_uri(_tracking(config)))
     summary, fmt = config.sweep.summary, str(config.sweep.summary_format)
     try:
         if summary:
-            if fmt not in SUMMARY_WRITERS:
-                raise ValueError(f"sweep.summary_format: expected one of {sorted(SUMMARY_WRITERS)}")
+            if fmt not in writers:
+                raise ValueError(f"sweep.summary_format: expected one of {sorted(writers)}")
             name, profile = str(config.sweep.name or "sweep"), str(config.train.profile)
-            SUMMARY_WRITERS[fmt](client, run_id, name, profile, summary)
+            writers[fmt](client, run_id, name, profile, summary)
             log.info("sweep summary written to %s", summary)
     finally:
         client.set_terminated(run_id)

@@ -14,6 +14,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import yaml
 
 from tactilegcn.files import atomic_path
@@ -162,7 +163,6 @@ def write_trials_summary(
     client: Any, parent_run_id: str, name: str, profile: str, out_dir: str | Path
 ) -> dict[str, Any]:
     """Write ``metrics.json``, ``trials.csv``, ``recipes.csv`` and ``curves.csv`` of a sweep."""
-    import pandas as pd  # lazy: pandas only when a summary is written
 
     runs = child_runs(client, parent_run_id)
     rows = trial_rows(runs)
@@ -197,7 +197,6 @@ def write_trials_summary(
 
 def read_trials(dirs: Sequence[str | Path]) -> list[dict[str, Any]]:
     """The trial rows of one or more summaries (``trials.csv``), in order."""
-    import pandas as pd  # lazy: pandas only when trials are read
 
     rows = []
     for d in dirs:

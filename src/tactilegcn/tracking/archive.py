@@ -26,7 +26,15 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import mlflow
 import numpy as np
+import pandas as pd
+from mlflow.entities import LifecycleStage, Metric, Param, RunTag, SourceType
+from mlflow.exceptions import MlflowException
+from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
+from mlflow.store.tracking.dbmodels.models import SqlRun
+from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+from mlflow.utils.uri import append_to_uri_path
 
 from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
@@ -86,7 +94,6 @@ def _artifacts(client: Any, run_id: str) -> dict[str, str]:
 
 def _models(client: Any, run_id: str) -> list[dict[str, Any]]:
     """Registered versions made from this run: name, aliases and the model's bundle file."""
-    import mlflow  # lazy: mlflow only when runs are exported or restored
 
     out = []
     for found in client.search_model_versions(f"run_id = '{run_id}'"):
@@ -225,17 +232,12 @@ def _require_sql_store(uri: str) -> None:
 
 
 def _sql_store(uri: str, artifact_root: str) -> Any:
-    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore  # lazy: as above
-
     _require_sql_store(uri)
     return SqlAlchemyStore(uri, artifact_root)
 
 
 def _insert_run(store: Any, experiment_id: str, artifact_location: str, run: Mapping) -> None:
     """The run's row with its archived id, status and times (MLflow's ORM, one transaction)."""
-    from mlflow.entities import LifecycleStage, SourceType  # lazy: mlflow only when a store is used
-    from mlflow.store.tracking.dbmodels.models import SqlRun
-    from mlflow.utils.uri import append_to_uri_path
 
     with store.ManagedSessionMaker(read_only=False) as session:
         session.add(
@@ -264,8 +266,6 @@ def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
 
 
 def _log_data(client: Any, run: Mapping) -> None:
-    from mlflow.entities import Metric, Param, RunTag  # lazy: mlflow only when a store is used
-
     rid = run["run_id"]
     params = [Param(k, str(v)) for k, v in run["params"].items()]
     tags = [RunTag(k, str(v)) for k, v in run["tags"].items()]
@@ -285,7 +285,6 @@ def _log_data(client: Any, run: Mapping) -> None:
 
 def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
     """(val acc, train loss) as [epochs, members] for the learning-curve figure, if any."""
-    import pandas as pd  # lazy: pandas only for a restored run's curves
 
     if "fold_curves.csv" in files:
         table = pd.read_csv(io.BytesIO(files["fold_curves.csv"]))
@@ -302,9 +301,6 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
 
 
 def _log_artifacts(client: Any, run: Mapping) -> None:
-    # lazy: mlflow only when a store is used
-    from mlflow.store.artifact.artifact_repository_registry import get_artifact_repository
-
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
     curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
     if not files and curves is None:
@@ -325,7 +321,6 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
     """Log the archived bundle as the run's pyfunc model again and register it; its version."""
-    import mlflow  # lazy: as in _models
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / BUNDLE
@@ -340,8 +335,6 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
 
 def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
     """Recreate every archived run the store lacks, with its id; counts restored and present."""
-    import mlflow  # lazy: as in _models
-    from mlflow.exceptions import MlflowException
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     uri = tracking_uri(tracking)
@@ -412,7 +405,6 @@ def copy_run(client: Any, source: Any, experiment_id: str, tags: Mapping[str, st
 def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[str, int]:
     """Restore every archive under ``results_dir``, then check that the store holds every run
     that the results files cite (:class:`MissingRunError` listing those it lacks)."""
-    from mlflow.exceptions import MlflowException  # lazy: as in _models
 
     archives = find_archives(results_dir)
     counts = restore_archives(archives, tracking)
@@ -425,7 +417,6 @@ def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[s
         uri,
         counts["models"],
     )
-    import mlflow  # lazy: as in _models
 
     client = mlflow.MlflowClient(uri)
     missing = []

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 
 if TYPE_CHECKING:  # a type only: restoring runs needs no sklearn
     from tactilegcn.training.folds import Fold
@@ -17,7 +18,6 @@ if TYPE_CHECKING:  # a type only: restoring runs needs no sklearn
 
 def fold_curves(folds: list[Fold], acc: np.ndarray, loss: np.ndarray) -> Any:
     """One row per fold-model and epoch: member, round, fold, epoch, val_acc, train_loss."""
-    import pandas as pd  # lazy: pandas only when a run is logged
 
     epochs = np.arange(1, acc.shape[0] + 1)
     return pd.concat(

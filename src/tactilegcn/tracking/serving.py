@@ -27,7 +27,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import mlflow.pyfunc
 import numpy as np
+import pandas as pd
+from mlflow.models import ModelSignature
+from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
 from tactilegcn.config.views import ModelConfig, model_config
 from tactilegcn.errors import ProjectError
@@ -53,7 +58,6 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
     Raises:
         InputError: a missing column, a value that is not an integer, NaN, or outside 0..4095.
     """
-    import pandas as pd  # lazy: pandas only for tables
 
     if not isinstance(frame, pd.DataFrame):
         raise InputError(f"{source}: expected a table with columns {COLUMNS[0]} .. {COLUMNS[-1]}")
@@ -253,15 +257,11 @@ class Predictor:
     def predict_frame(
         self, frame: Any, source: str = "input", params: Mapping[str, Any] | None = None
     ) -> Any:
-        import pandas as pd  # lazy: pandas only for tables
-
         p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
 def _python_model_class():
-    import mlflow.pyfunc  # lazy: mlflow only when a model is logged
-
     class StabilityModel(mlflow.pyfunc.PythonModel):
         """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``).
 
@@ -323,9 +323,6 @@ def calibration_from_params(params: Mapping[str, Any] | None) -> tuple[Any, Any]
 
 
 def signature():
-    from mlflow.models import ModelSignature  # lazy: mlflow only here
-    from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
-
     return ModelSignature(
         inputs=Schema([ColSpec("long", c) for c in COLUMNS]),
         outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
@@ -340,8 +337,7 @@ def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
 
     Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
     """
-    import mlflow  # lazy: mlflow and torch only when a model is logged
-    import torch
+    import torch  # lazy: torch only when a model is logged
 
     requirements = [
         f"torch=={torch.__version__.split('+')[0]}",
@@ -366,8 +362,7 @@ def log_and_register(
 
     Returns the model URI of the run's model, the registered version and its alias URI.
     """
-    import mlflow  # lazy: as in log_bundle
-    import torch
+    import torch  # lazy: as in log_bundle
 
     path = Path(tmp_dir) / BUNDLE
     torch.save(bundle_payload(fitted, model_cfg), path)
@@ -384,8 +379,6 @@ def log_and_register(
 
 
 def _read_csv(path: str) -> tuple[Any, str]:
-    import pandas as pd  # lazy: pandas only for tables
-
     source = "stdin" if path == "-" else path
     try:
         return pd.read_csv(sys.stdin if path == "-" else path), source
@@ -405,8 +398,6 @@ def predict_csv(
     such a model calibrates on the input itself. Every input is checked before anything is
     loaded or written.
     """
-    import mlflow  # lazy: mlflow, pandas: only when predicting
-    import pandas as pd
 
     frame, source = _read_csv(input_path)
     readings_from_frame(frame, source)  # clear errors before loading or writing anything

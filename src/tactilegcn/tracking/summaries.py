@@ -16,6 +16,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 
@@ -155,7 +157,6 @@ def write_sweep_summary(
 ) -> dict[str, Any]:
     """Write ``metrics.json`` (every point), ``headline.json`` (for ``dvc metrics``) and
     ``points.csv`` (for ``dvc plots``)."""
-    import pandas as pd  # lazy: pandas only when a summary is written
 
     points = sweep_points(child_runs(client, parent_run_id))
     if not points:
