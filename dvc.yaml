@@ -80,6 +80,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -90,18 +96,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -157,6 +158,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -167,18 +174,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -237,6 +239,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -248,18 +256,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -314,6 +317,10 @@ stages:
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -326,14 +333,11 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
@@ -501,6 +505,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -512,18 +522,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -568,6 +573,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -577,18 +588,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -642,6 +648,12 @@ stages:
       - src/tactilegcn/evaluation/epoch_selection.py
       - src/tactilegcn/evaluation/paper_protocol.py
       - src/tactilegcn/evaluation/selection_stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -653,18 +665,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -717,6 +724,12 @@ stages:
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/paper_budget.py
       - src/tactilegcn/evaluation/repeated.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -728,18 +741,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -781,6 +789,8 @@ stages:
       - src/tactilegcn/evaluation/selection_stats.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/evaluation/sweep_analysis.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
@@ -822,7 +832,6 @@ stages:
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/data/resources

@@ -30,7 +30,10 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import mlflow
 import numpy as np
+import pandas as pd
+from mlflow.entities import Metric, Param, RunTag
 
 from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
@@ -97,7 +100,6 @@ def _artifacts(client: Any, run_id: str) -> dict[str, str]:
 
 def _models(client: Any, run_id: str) -> list[dict[str, Any]]:
     """Registered versions made from this run: name, aliases and the model's bundle file."""
-    import mlflow  # lazy: mlflow only when runs are exported or restored
 
     out = []
     for found in client.search_model_versions(f"run_id = '{run_id}'"):
@@ -241,8 +243,6 @@ def _chunks(items: Sequence[Any], size: int) -> Iterable[Sequence[Any]]:
 
 
 def _log_data(client: Any, run: Mapping) -> None:
-    from mlflow.entities import Metric, Param, RunTag  # lazy: mlflow only when a store is used
-
     rid = run["run_id"]
     params = [Param(k, str(v)) for k, v in run["params"].items()]
     tags = [RunTag(k, str(v)) for k, v in run["tags"].items()]
@@ -262,7 +262,6 @@ def _log_data(client: Any, run: Mapping) -> None:
 
 def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
     """(val acc, train loss) as [epochs, members] for the learning-curve figure, if any."""
-    import pandas as pd  # lazy: pandas only for a restored run's curves
 
     if "fold_curves.csv" in files:
         table = pd.read_csv(io.BytesIO(files["fold_curves.csv"]))
@@ -297,7 +296,6 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
     """Log the archived bundle as the run's pyfunc model again and register it; its version."""
-    import mlflow  # lazy: as in _models
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / BUNDLE
@@ -312,7 +310,6 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
 
 def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
     """Recreate every archived run the store lacks, with its id; counts restored and present."""
-    import mlflow  # lazy: as in _models
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     uri = tracking_uri(tracking)
@@ -391,7 +388,6 @@ def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[s
         uri,
         counts["models"],
     )
-    import mlflow  # lazy: as in _models
 
     client = mlflow.MlflowClient(uri)
     missing = []

@@ -1,9 +1,10 @@
 """One configuration as one MLflow run: ``train(cfg)``, the testable entry point of ``train.py``.
 
 It checks the config, copies a FINISHED run of the same config key (``sweep.reuse``) or logs
-results the stacked launcher already trained, or else cross-validates the configuration
-(:func:`tactilegcn.training.cv.cross_validate`) with checkpoints, and logs params, tags, the
-summary and per-epoch metrics, the per-fold table and curves, and the learning-curve figure.
+results the stacked launcher already trained (handed in as ``stacked``), or else cross-validates
+the configuration (:func:`tactilegcn.training.cv.cross_validate`) with checkpoints, and logs
+params, tags, the summary and per-epoch metrics, the per-fold table and curves, and the
+learning-curve figure.
 A run interrupted by SIGINT/SIGTERM ends KILLED, never FINISHED.
 """
 
@@ -14,14 +15,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import pandas as pd
 import yaml
 
 from tactilegcn.config.checks import check_config
 from tactilegcn.config.views import RunConfig, data_config, resolve, run_config
 from tactilegcn.data.graphs import load_graphs
-from tactilegcn.files import progress_enabled
-from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
-from tactilegcn.tracking.identity import (
+from tactilegcn.experiments.identity import (
     CONFIG_KEY_TAG,
     RESUMED_TAG,
     STACK_TAG,
@@ -30,9 +31,11 @@ from tactilegcn.tracking.identity import (
     run_params,
     run_tags,
 )
+from tactilegcn.experiments.stacked_results import StackedResults
+from tactilegcn.files import progress_enabled
+from tactilegcn.tracking.curves import fold_curves, learning_curve_figure
 from tactilegcn.tracking.provenance import CV_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.runs import log_metric_series, reap_dead_runs
-from tactilegcn.tracking.stacked_results import STACKED_RESULTS
 from tactilegcn.tracking.store import server_errors_named, setup_experiment, tracking_uri
 from tactilegcn.training.cv import CVResult, cross_validate
 from tactilegcn.training.members import check_model, model_widths, run_prefix
@@ -60,16 +63,18 @@ def run_name(run: RunConfig) -> str:
     return run_prefix(run.model) + name
 
 
-def train(cfg: Any) -> dict[str, float]:
-    """Cross-validate one configuration and log it as an MLflow run; its summary metrics."""
+def train(cfg: Any, stacked: StackedResults | None = None) -> dict[str, float]:
+    """Cross-validate one configuration and log it as an MLflow run; its summary metrics.
+
+    ``stacked``: what the stacked launcher trained for this job's group; a result under this
+    configuration's key is logged as it is, not trained again.
+    """
     run = prepare(cfg)
     with server_errors_named(tracking_uri(run.tracking)):  # a server gone: one named error
-        return _train(run)
+        return _train(run, stacked)
 
 
-def _train(run: RunConfig) -> dict[str, float]:
-    import mlflow  # lazy: train.py parses its overrides before paying for mlflow
-
+def _train(run: RunConfig, stacked_group: StackedResults | None) -> dict[str, float]:
     conf, tcfg, mcfg = run.conf, run.train, run.model
     device = resolve_device(tcfg.device)
     graphs = load_graphs(run.graph.k, "train", run.graph.root)
@@ -83,7 +88,7 @@ def _train(run: RunConfig) -> dict[str, float]:
         reused = reuse_finished_run(client, experiment_id, name, tags)
         if reused is not None:
             return reused
-    stacked = STACKED_RESULTS.get(tags[CONFIG_KEY_TAG])
+    stacked = stacked_group.get(tags[CONFIG_KEY_TAG]) if stacked_group is not None else None
     checkpoint = None if stacked else run_checkpoint(tcfg, tags[CONFIG_KEY_TAG])
     if stacked is not None:
         log.info("%s: trained in one stack (%s); logging it", name, stacked[1][STACK_TAG])
@@ -130,9 +135,6 @@ def _train(run: RunConfig) -> dict[str, float]:
 
 
 def _log_results(run_id: str, run: RunConfig, result: CVResult, summary: dict[str, float]) -> None:
-    import mlflow  # lazy: as in _train
-    import pandas as pd  # lazy: pandas only when a run is logged
-
     client = mlflow.MlflowClient()
     acc, loss = result.history.val_acc.numpy(), result.history.train_loss.numpy()
 
