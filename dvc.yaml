@@ -12,6 +12,7 @@ stages:
       - pipeline/download.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/download.py
@@ -35,6 +36,7 @@ stages:
       - pipeline/graphs.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -73,6 +75,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -149,6 +152,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -228,6 +232,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -299,6 +304,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -376,6 +382,7 @@ stages:
       - pipeline/baselines.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -488,6 +495,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/compose.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
@@ -555,6 +563,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -624,6 +633,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -699,6 +709,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -759,6 +770,7 @@ stages:
       - pipeline/report.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/drift.py

@@ -7,3 +7,7 @@ class ProjectError(Exception):
     The stage runner (:mod:`tactilegcn.runner`) prints it as one line and exits 1; anything else
     is a bug and keeps its traceback.
     """
+
+
+class ConfigError(ProjectError, ValueError):
+    """A configuration value is missing or has the wrong type or value."""

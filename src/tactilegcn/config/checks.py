@@ -14,15 +14,9 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from tactilegcn.config.choices import AUGMENTS, CV_METHODS, INITS, LR_SCHEDULES, SCALINGS
 from tactilegcn.config.overrides import expand_ranges
-from tactilegcn.config.views import (
-    AUGMENTS,
-    CV_METHODS,
-    INITS,
-    LR_SCHEDULES,
-    SCALINGS,
-    ConfigError,
-)
+from tactilegcn.config.views import ConfigError
 
 K_MAX = 23  # 24 electrodes: k = 23 is the complete graph
 BUILTIN_LAUNCHERS = ("basic", "joblib")  # Hydra's own and hydra-joblib-launcher
@@ -56,6 +50,8 @@ def _positive_number(value: Any) -> str | None:
 
 
 def _one_of(names: Sequence[str]) -> Callable[[Any], str | None]:
+    """A check against ``names``, read when it runs (a registry: what is registered by then)."""
+
     def check(value: Any) -> str | None:
         return None if str(value) in names else f"one of {', '.join(names)}"
 

@@ -5,8 +5,10 @@ frozen dataclasses and fail with the name of the missing, unknown or malformed k
 bare ``KeyError`` deep inside a stage. Every default lives in ``conf/``: the views have no
 defaults of their own, so a key that ``conf/`` lacks is an error, never a silent fallback.
 
-The allowed values of the configuration's choice fields are here too (the floor every wing
-imports from); the modules that implement a choice check against these names.
+The allowed values of the other choice fields are here too (the floor every wing imports from);
+the five that pick an implementation by name (scaling, augment, cv, lr_schedule, init) are the
+registries of :mod:`tactilegcn.config.choices`, checked here and in :mod:`.checks`, nowhere
+else.
 """
 
 from __future__ import annotations
@@ -19,28 +21,14 @@ from typing import Any
 
 import yaml
 
-from tactilegcn.errors import ProjectError
+from tactilegcn.config.choices import AUGMENTS, CV_METHODS, INITS, LR_SCHEDULES, SCALINGS, Choices
+from tactilegcn.errors import ConfigError
 
 SPLITS = ("train", "test")
-# Choice fields (the modules implementing them: training.scaling, training.folds, models.gcn,
-# training.loop, models.gcn's head).
-SCALINGS = ("minmax", "zscore", "none", "per_grasp", "per_session", "per_session_grasp")
-CV_METHODS = ("random", "grouped", "session")
-# none | noise: the authors' augmentation, uniform integer noise on the raw readings, each batch
-# trained once clean and once noisy (training.augment)
-AUGMENTS = ("none", "noise")
-# glorot: PyG's GCNConv default, the authors'; kaiming: He uniform, variance 2 / fan_in (the heads
-# always use torch.nn.Linear's default)
-INITS = ("glorot", "kaiming")
-LR_SCHEDULES = ("constant", "cosine")
 HEAD_ACTIVATIONS = ("relu", "elu", "tanh")
 ORIENTATIONS = ("palm_down", "palm_side", "palm_45")
 TEST_GROUPS = ORIENTATIONS + ("all",)  # the test sets scored: each orientation, and all grasps
 KNN_AXES = ("x", "y", "z")
-
-
-class ConfigError(ProjectError, ValueError):
-    """A configuration value is missing or has the wrong type or value."""
 
 
 def _get(section: Mapping[str, Any], key: str, where: str, kind: type | tuple[type, ...]) -> Any:
@@ -181,11 +169,8 @@ def _optional_number(section: Mapping[str, Any], key: str, where: str) -> float 
     return None if value is None else float(value)
 
 
-def _choice(section: Mapping[str, Any], key: str, where: str, allowed: tuple[str, ...]) -> str:
-    value = _get(section, key, where, str)
-    if value not in allowed:
-        raise ConfigError(f"{where}.{key}: expected one of {', '.join(allowed)}, got {value!r}")
-    return value
+def _choice(section: Mapping[str, Any], key: str, where: str, allowed: Choices) -> str:
+    return allowed.check(_get(section, key, where, str), f"{where}.{key}")
 
 
 def _exact_keys(section: Mapping[str, Any], where: str, fields: tuple[str, ...]) -> None:

@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from tactilegcn.config.views import (
+    SCALINGS,
     TEST_GROUPS,
     ConfigError,
     ModelConfig,
@@ -69,7 +70,6 @@ from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_headline, write_json
 from tactilegcn.training.members import check_model
 from tactilegcn.training.runtime import resolve_device
-from tactilegcn.training.scaling import check_method
 
 log = logging.getLogger(__name__)
 
@@ -157,10 +157,7 @@ def check_config(b: Mapping[str, Any], families: Mapping[str, ModelConfig] | Non
         )
     for key in ("scalings", "family_scalings"):
         for s in b[key]:
-            try:
-                check_method(s)
-            except ValueError as exc:
-                raise ConfigError(f"pipeline.baselines.{key}: {exc}") from None
+            SCALINGS.check(s, f"pipeline.baselines.{key}")
     for name in b["methods"]:
         if name in families:
             check_model(families[name])

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from tactilegcn.config.views import AUGMENTS, ConfigError, ModelConfig, TrainConfig
+from tactilegcn.config.views import AUGMENTS, SCALINGS, ConfigError, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.training.cv import FittedMembers, cross_validate_group
-from tactilegcn.training.scaling import check_method, needs_sessions, session_stats
+from tactilegcn.training.scaling import needs_sessions, session_stats
 
 log = logging.getLogger(__name__)
 
@@ -81,8 +81,9 @@ def candidates_of(spec: Mapping[str, Any], epochs: int) -> list[Candidate]:
             f"pipeline.generalization.candidates.augment: expected some of {list(AUGMENTS)}, "
             f"got {spec['augment']}"
         )
+    where = "pipeline.generalization.candidates"
     return [
-        Candidate(check_method(str(s)), int(k), n, a)
+        Candidate(SCALINGS.check(str(s), f"{where}.scaling"), int(k), n, a)
         for s in spec["scaling"]
         for a in augments
         for k in spec["k"]

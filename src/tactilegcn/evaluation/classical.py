@@ -25,7 +25,7 @@ from tactilegcn.config.views import ConfigError, TrainConfig
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
 from tactilegcn.evaluation.scoring import test_scores
 from tactilegcn.training.folds import Fold
-from tactilegcn.training.scaling import apply_scaler, check_method, fit_scaler, grasp_features
+from tactilegcn.training.scaling import scaling_method
 
 CLASSICAL = ("logreg", "svm_rbf", "random_forest", "hist_gb", "mlp")
 # Small hyper-parameter grids (each point also crossed with every baselines.scalings entry).
@@ -69,11 +69,13 @@ def make_estimator(method: str, params: Mapping[str, Any], seed: int, *, trees: 
 
 
 def split_features(data: Data, scaling: str) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`grasp_features` of the whole training and test splits, each session on its own
-    grasps for the per-session scalings (label-free statistics of a whole recording file)."""
+    """The scaling's fitting-free part (:meth:`~tactilegcn.training.scaling.ScalingMethod.features`)
+    of the whole training and test splits, each session on its own grasps for the per-session
+    scalings (label-free statistics of a whole recording file)."""
+    method = scaling_method(scaling)
     return (
-        grasp_features(data.train_readings, scaling, data.train_sessions),
-        grasp_features(data.test_readings, scaling, data.test_sessions),
+        method.features(data.train_readings, data.train_sessions),
+        method.features(data.test_readings, data.test_sessions),
     )
 
 
@@ -82,14 +84,13 @@ def flat_features(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Scale with statistics of ``train_features`` only; both as [N, 72] (ff 1..24, mf, th).
 
-    The features are :func:`grasp_features` of raw readings (the readings themselves for
+    The features are the scaling's fitting-free part of raw readings (the readings themselves for
     ``none``, ``zscore`` and ``minmax``).
     """
-    check_method(scaling)
-    scaler = fit_scaler(train_features, scaling)
+    scaler = scaling_method(scaling).fit(train_features)
 
     def flat(x: torch.Tensor) -> np.ndarray:
-        return apply_scaler(x, scaler).permute(0, 2, 1).reshape(len(x), -1).double().numpy()
+        return scaler.transform(x).permute(0, 2, 1).reshape(len(x), -1).double().numpy()
 
     return flat(train_features), flat(eval_features)
 

@@ -24,7 +24,6 @@ comparison with the GCN changes the message passing alone.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import ClassVar
 
@@ -32,18 +31,14 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from tactilegcn.config.views import INITS
 from tactilegcn.models.gcn import head_activation_fn, normalized_adjacency, widths_for_depth
-from tactilegcn.models.stacked_gcn import StackedDenseGCN
+from tactilegcn.models.stacked_gcn import StackedDenseGCN, init_bound
 
 
 def init_weight_(weight: Tensor, init: str, fan_in: int, fan_out: int) -> None:
     """Glorot uniform (bound ``sqrt(6 / (fan_in + fan_out))``) or He uniform (``sqrt(6 / fan_in)``)
     in place, as :meth:`~tactilegcn.models.stacked_gcn.StackedDenseGCN.reset_parameters` does."""
-    fans = {"glorot": fan_in + fan_out, "kaiming": fan_in}
-    if init not in fans:
-        raise ValueError(f"train.init: expected one of {INITS}, got {init!r}")
-    bound = math.sqrt(6.0 / fans[init])
+    bound = init_bound(init, fan_in, fan_out)
     with torch.no_grad():
         weight.uniform_(-bound, bound)
 

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from tactilegcn.config.views import INITS
+from tactilegcn.config.choices import INITS
 from tactilegcn.models.backward import StackedBackprop
 from tactilegcn.models.gcn import (
     TactileGCN,
@@ -25,6 +25,25 @@ from tactilegcn.models.gcn import (
     head_activation_fn,
     widths_for_depth,
 )
+
+
+# The initialisations of graph-layer weights (train.init): uniform in ±sqrt(6 / fan), the fan
+# from the weight's fan-in and fan-out.
+@INITS.register("glorot")
+def glorot_fan(fan_in: int, fan_out: int) -> int:
+    """Glorot uniform, ``GCNConv``'s default (the authors'): bound sqrt(6 / (fan_in + fan_out))."""
+    return fan_in + fan_out
+
+
+@INITS.register("kaiming")
+def kaiming_fan(fan_in: int, fan_out: int) -> int:
+    """He uniform (variance 2 / fan_in): bound sqrt(6 / fan_in)."""
+    return fan_in
+
+
+def init_bound(init: str, fan_in: int, fan_out: int) -> float:
+    """The uniform bound of ``train.init`` ``init`` for a weight of these fans."""
+    return math.sqrt(6.0 / INITS.get(init)(fan_in, fan_out))
 
 
 class StackedDenseGCN(torch.nn.Module):
@@ -97,15 +116,8 @@ class StackedDenseGCN(torch.nn.Module):
         weight and bias uniform in ``±1/sqrt(fan_in)``. Draws come from ``generator`` (the
         global RNG if ``None``), which must live on the parameters' device.
         """
-        if init not in INITS:
-            raise ValueError(f"train.init: expected one of {INITS}, got {init!r}")
         for w, b in zip(self.conv_weights, self.conv_biases, strict=True):
-            fan_in, fan_out = w.shape[1], w.shape[2]
-            fans = {"glorot": fan_in + fan_out, "kaiming": fan_in}
-            if init not in fans:  # allowed by config.views.INITS but not written here
-                raise NotImplementedError(f"train.init={init!r} has no implementation")
-            fan = fans[init]
-            bound = math.sqrt(6.0 / fan)
+            bound = init_bound(init, w.shape[1], w.shape[2])
             w.uniform_(-bound, bound, generator=generator)
             b.zero_()
         for w, b in ((self.lin1_weight, self.lin1_bias), (self.lin2_weight, self.lin2_bias)):

@@ -197,6 +197,7 @@ class Predictor:
         import torch  # lazy: torch only when a model is loaded
 
         from tactilegcn.models.stacked_gcn import StackedDenseGCN
+        from tactilegcn.training.scaling import Scaler, scaling_method
 
         if "family" in payload:
             self.model = _family_ensemble(payload["family"])
@@ -205,8 +206,10 @@ class Predictor:
         self.model.load_state_dict(payload["state_dict"])
         self.model.eval()
         self.adj = payload["adj"]
-        self.shift, self.factor = payload["shift"], payload["factor"]
+        # the saved format: the fitted scaler's tensors and the scaling's name
+        self.scaler = Scaler(payload["shift"], payload["factor"])
         self.scaling = str(payload["scaling"])
+        self.method = scaling_method(self.scaling)
         self._torch = torch
 
     @classmethod
@@ -224,15 +227,11 @@ class Predictor:
         takes ``readings`` as one session calibrating itself.
         """
         torch = self._torch
-        from tactilegcn.training.scaling import (  # lazy: as in __init__
-            grasp_features,
-            needs_sessions,
-            session_stats,
-        )
+        from tactilegcn.training.scaling import session_stats  # lazy: as in __init__
 
         with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
             readings = torch.as_tensor(readings)
-            if needs_sessions(self.scaling) and calibration is None:
+            if self.method.needs_sessions and calibration is None:
                 try:
                     calibration = session_stats(readings)
                 except ValueError as exc:
@@ -240,8 +239,8 @@ class Predictor:
                         f"this model calibrates each recording session on its own grasps: {exc} "
                         "(give a calibration set of the session: tactilegcn predict --calibrate)"
                     ) from None
-            feats = grasp_features(readings, self.scaling, calibration=calibration)
-            x = (feats.unsqueeze(0) - self.shift) * self.factor
+            feats = self.method.features(readings, calibration=calibration)
+            x = self.scaler.transform(feats.unsqueeze(0))
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
 

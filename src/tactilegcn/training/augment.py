@@ -10,18 +10,23 @@ member's z-score fitted on its clean training part.
 
 The noise has its own generator per block of members (:class:`NoiseAugment`), so turning the
 augmentation on leaves the shuffles as they were and a block draws the noise it would alone.
+
+Each ``train.augment`` is registered in :data:`tactilegcn.config.choices.AUGMENTS` as a builder
+with :meth:`NoiseAugment.build`'s arguments: ``none`` builds nothing, ``noise`` the noise.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from tactilegcn.training.scaling import grasp_session_stats, sample_transform
+from tactilegcn.config.choices import AUGMENTS
+from tactilegcn.training.scaling import Scaler, scaling_method
 
 
 def draw_noise(
@@ -82,7 +87,7 @@ class NoiseAugment:
             amplitude=tuple(int(a) for a in amplitude),
             generators=[torch.Generator().manual_seed(int(s)) for s in seeds],
             blocks=[int(b) for b in blocks],
-            stats=grasp_session_stats(readings, method, sessions),
+            stats=scaling_method(method).session_stats_of(readings, sessions),
         )
 
     def to(self, device: torch.device, dtype: torch.dtype) -> NoiseAugment:
@@ -116,10 +121,9 @@ class NoiseAugment:
         stats = None
         if self.stats is not None:
             stats = tuple(t[index] for t in self.stats)
-        x = sample_transform(raw, self.method, stats)
+        x = scaling_method(self.method).sample(raw, stats)
         if scale is not None:  # member i: (x - shift[i]) * factor[i]; scale tensors [S, 1, 1, C]
-            shift, factor = (t.to(device=x.device, dtype=x.dtype).unsqueeze(0) for t in scale)
-            x = (x - shift) * factor
+            x = Scaler(*scale).transform(x)
         return x
 
     def generator_states(self) -> list[Tensor]:
@@ -130,3 +134,18 @@ class NoiseAugment:
             raise ValueError(f"{len(states)} noise generator states for {len(self.generators)}")
         for gen, state in zip(self.generators, states, strict=True):
             gen.set_state(state)
+
+
+@AUGMENTS.register("none")
+def no_augment(*_: Any) -> None:
+    """``train.augment=none``: every batch trained once, as it is (nothing to build)."""
+    return None
+
+
+AUGMENTS.register("noise")(NoiseAugment.build)
+
+
+def build_augment(name: str, *args: Any) -> NoiseAugment | None:
+    """The augmentation ``name`` (``train.augment``) built from :meth:`NoiseAugment.build`'s
+    arguments ``args``, or None for ``none``."""
+    return AUGMENTS.get(name)(*args)

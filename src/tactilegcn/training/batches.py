@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from tactilegcn.training.scaling import Scaler
+
 
 @dataclass(frozen=True)
 class BatchSchedule:
@@ -161,12 +163,12 @@ def scaled_source(
     """
     if scale is None:
         return x, None
-    shift, factor = (t.to(device=x.device, dtype=x.dtype) for t in scale)
-    scaled = (x.unsqueeze(0) - shift) * factor
+    scaler = Scaler(*scale)
+    scaled = scaler.transform(x.unsqueeze(0))
     if scaled.shape != (members, *x.shape):
         raise ValueError(
             f"scale tensors must broadcast to [{members}, 1, 1, {x.size(-1)}], "
-            f"got {tuple(shift.shape)} and {tuple(factor.shape)}"
+            f"got {tuple(scaler.shift.shape)} and {tuple(scaler.factor.shape)}"
         )
     offsets = torch.arange(members, device=x.device) * x.size(0)
     return scaled.reshape(members * x.size(0), *x.shape[1:]), offsets

@@ -23,14 +23,14 @@ from tqdm import tqdm
 from tactilegcn.config.views import ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.models.stack import MemberStack
-from tactilegcn.training.augment import NoiseAugment
+from tactilegcn.training.augment import build_augment
 from tactilegcn.training.checkpoints import Checkpoint
 from tactilegcn.training.collapse import collapsed, majority_rate
 from tactilegcn.training.folds import Fold, cv_folds
 from tactilegcn.training.loop import train_stacked
 from tactilegcn.training.members import build_stack, graph_operator
 from tactilegcn.training.runtime import flush_denormals
-from tactilegcn.training.scaling import fit_stacked_scalers, grasp_features
+from tactilegcn.training.scaling import Scaler, scaling_method
 from tactilegcn.training.state import EpochCallback, StackedHistory, TrainState
 
 log = logging.getLogger(__name__)
@@ -125,7 +125,7 @@ class FittedMembers:
     model: MemberStack
     history: StackedHistory
     adj: torch.Tensor
-    scale: tuple[torch.Tensor, torch.Tensor]
+    scale: Scaler
     seconds: float
     scaling: str = "zscore"
 
@@ -143,9 +143,8 @@ class FittedMembers:
         ``readings``: :func:`~tactilegcn.training.scaling.session_stats`).
         """
         param = next(self.model.parameters())
-        shift, factor = (t.to(param.device) for t in self.scale)
-        feats = grasp_features(readings, self.scaling, sessions, calibration).to(param.device)
-        x = (feats.unsqueeze(0) - shift) * factor  # each member's scaling
+        feats = scaling_method(self.scaling).features(readings, sessions, calibration)
+        x = Scaler(*self.scale).transform(feats.to(param.device).unsqueeze(0))  # each member's
         self.model.eval()
         return self.model(x, self.adj.to(param.device)).cpu()
 
@@ -195,11 +194,11 @@ class _Stack:
 
     model: MemberStack
     adj: torch.Tensor
-    scale: tuple[torch.Tensor, torch.Tensor]
+    scale: Scaler
     generators: list[torch.Generator]
     sizes: list[int]
     block_adjs: list[torch.Tensor]
-    block_scales: list[tuple[torch.Tensor, torch.Tensor]]
+    block_scales: list[Scaler]
 
 
 def _stack_blocks(
@@ -217,14 +216,14 @@ def _stack_blocks(
         count = len(block.train_idx)
         models.append(build_stack(model_cfg, count, block.seed, train_cfg.init, channels, nodes))
         adjs.append(graph_operator(model_cfg, block.graphs.edge_index, nodes))
-        scales.append(fit_stacked_scalers(features, block.train_idx, train_cfg.scaling))
+        scales.append(scaling_method(train_cfg.scaling).fit_members(features, block.train_idx))
         generators.append(torch.Generator().manual_seed(block.seed + 1))
     sizes = [m.num_members for m in models]
     if len(blocks) == 1:
         return _Stack(models[0], adjs[0], scales[0], generators, sizes, adjs, scales)
     stack = type(models[0]).concat(models)
     adj = torch.cat([a.expand(n, nodes, nodes) for a, n in zip(adjs, sizes, strict=True)])
-    scale = tuple(torch.cat(parts) for parts in zip(*scales, strict=True))
+    scale = Scaler(*(torch.cat(parts) for parts in zip(*scales, strict=True)))
     return _Stack(stack, adj, scale, generators, sizes, adjs, scales)
 
 
@@ -272,13 +271,18 @@ def fit_blocks(
     """
     _check_blocks(blocks)
     ref, scaling = blocks[0].graphs, train_cfg.scaling
-    features = grasp_features(ref.readings, scaling, ref.sessions)
+    features = scaling_method(scaling).features(ref.readings, ref.sessions)
     stack = _stack_blocks(blocks, features, model_cfg, train_cfg)
-    augment = None
-    if train_cfg.augment == "noise":  # the noise's own generators: the shuffles stay as they are
-        seeds = [block.seed + 2 for block in blocks]
-        noise = train_cfg.noise_counts
-        augment = NoiseAugment.build(ref.readings, scaling, noise, ref.sessions, seeds, stack.sizes)
+    seeds = [block.seed + 2 for block in blocks]  # the noise's own: the shuffles stay as they are
+    augment = build_augment(
+        train_cfg.augment,
+        ref.readings,
+        scaling,
+        train_cfg.noise_counts,
+        ref.sessions,
+        seeds,
+        stack.sizes,
+    )
     stack.model.to(device)
     bar, show = _progress_bar(train_cfg.epochs, desc, progress)
     flush_denormals()

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from tactilegcn.config.views import LR_SCHEDULES
+from tactilegcn.config.choices import LR_SCHEDULES
 from tactilegcn.models.stack import Backprop, MemberStack
 from tactilegcn.training.augment import NoiseAugment
 from tactilegcn.training.batches import (
@@ -50,26 +50,32 @@ from tactilegcn.training.state import EpochCallback, StackedHistory, TrainState
 log = logging.getLogger(__name__)
 
 
-SCHEDULES = LR_SCHEDULES  # what lr_factor implements
 BACKWARDS = ("manual", "autograd")
+
+
+# The learning-rate schedules (train.lr_schedule): the factor after the warm-up at ``step``.
+@LR_SCHEDULES.register("constant")
+def constant_lr(step: int, total_steps: int, warmup_steps: int) -> float:
+    return 1.0
+
+
+@LR_SCHEDULES.register("cosine")
+def cosine_lr(step: int, total_steps: int, warmup_steps: int) -> float:
+    """Half a cosine from 1 down to 0 at the last step."""
+    span = max(total_steps - warmup_steps, 1)
+    return 0.5 * (1.0 + math.cos(math.pi * (step - warmup_steps) / span))
 
 
 def lr_factor(step: int, total_steps: int, schedule: str, warmup_steps: int = 0) -> float:
     """Multiplier of the base learning rate before optimiser step ``step`` (0-based).
 
     A linear warm-up over the first ``warmup_steps`` steps (from ``1 / warmup_steps`` to 1),
-    then ``constant`` (1) or ``cosine`` (half a cosine from 1 down to 0 at the last step).
+    then the ``schedule`` registered in :data:`~tactilegcn.config.choices.LR_SCHEDULES`.
     """
-    if schedule not in SCHEDULES:
-        raise ValueError(f"train.lr_schedule: expected one of {SCHEDULES}, got {schedule!r}")
+    after_warmup = LR_SCHEDULES.get(schedule)
     if step < warmup_steps:
         return (step + 1) / warmup_steps
-    if schedule == "constant":
-        return 1.0
-    if schedule == "cosine":
-        span = max(total_steps - warmup_steps, 1)
-        return 0.5 * (1.0 + math.cos(math.pi * (step - warmup_steps) / span))
-    raise NotImplementedError(f"train.lr_schedule={schedule!r} has no implementation")
+    return after_warmup(step, total_steps, warmup_steps)
 
 
 @torch.no_grad()
