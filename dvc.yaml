@@ -12,6 +12,7 @@ stages:
       - pipeline/download.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/download.py
@@ -35,6 +36,7 @@ stages:
       - pipeline/graphs.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -73,6 +75,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -151,6 +154,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -232,6 +236,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -305,6 +310,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -384,6 +390,7 @@ stages:
       - pipeline/baselines.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -497,6 +504,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/compose.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
@@ -566,6 +574,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -637,6 +646,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -714,6 +724,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -776,6 +787,7 @@ stages:
       - pipeline/report.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/drift.py
