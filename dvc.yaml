@@ -12,6 +12,7 @@ stages:
       - pipeline/download.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/download.py
@@ -35,6 +36,7 @@ stages:
       - pipeline/graphs.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -73,6 +75,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -80,6 +83,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -90,17 +99,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -149,6 +154,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -156,6 +162,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -166,17 +178,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -228,6 +236,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -235,6 +244,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -246,17 +261,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -299,6 +310,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -311,6 +323,10 @@ stages:
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -323,13 +339,11 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
@@ -376,6 +390,7 @@ stages:
       - pipeline/baselines.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/graphs.py
@@ -408,6 +423,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -488,6 +504,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/compose.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
@@ -496,6 +513,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -507,17 +530,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -555,6 +574,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -562,6 +582,12 @@ stages:
       - src/tactilegcn/data/schema.py
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -571,17 +597,13 @@ stages:
       - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -624,6 +646,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -635,6 +658,12 @@ stages:
       - src/tactilegcn/evaluation/epoch_selection.py
       - src/tactilegcn/evaluation/paper_protocol.py
       - src/tactilegcn/evaluation/selection_stats.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -646,17 +675,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -699,6 +724,7 @@ stages:
       - src/tactilegcn/closure.py
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -709,6 +735,12 @@ stages:
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/paper_budget.py
       - src/tactilegcn/evaluation/repeated.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/configuration.py
+      - src/tactilegcn/experiments/identity.py
+      - src/tactilegcn/experiments/stacked_results.py
+      - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
       - src/tactilegcn/models/backward.py
@@ -720,17 +752,13 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/configuration.py
       - src/tactilegcn/tracking/curves.py
-      - src/tactilegcn/tracking/identity.py
+      - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
-      - src/tactilegcn/tracking/stacked_results.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/sweep.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
@@ -759,6 +787,7 @@ stages:
       - pipeline/report.py
       - src/tactilegcn/__init__.py
       - src/tactilegcn/config/__init__.py
+      - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
       - src/tactilegcn/data/drift.py
@@ -772,6 +801,8 @@ stages:
       - src/tactilegcn/evaluation/selection_stats.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/evaluation/sweep_analysis.py
+      - src/tactilegcn/experiments/__init__.py
+      - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/build.py
@@ -813,7 +844,6 @@ stages:
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
-      - src/tactilegcn/tracking/trials.py
       - src/tactilegcn/training/__init__.py
       - src/tactilegcn/training/runtime.py
       - src/tactilegcn/data/resources

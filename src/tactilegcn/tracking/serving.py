@@ -27,7 +27,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import mlflow.pyfunc
 import numpy as np
+import pandas as pd
+from mlflow.models import ModelSignature
+from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
 from tactilegcn.config.views import ModelConfig, model_config
 from tactilegcn.errors import ProjectError
@@ -53,7 +58,6 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
     Raises:
         InputError: a missing column, a value that is not an integer, NaN, or outside 0..4095.
     """
-    import pandas as pd  # lazy: pandas only for tables
 
     if not isinstance(frame, pd.DataFrame):
         raise InputError(f"{source}: expected a table with columns {COLUMNS[0]} .. {COLUMNS[-1]}")
@@ -197,6 +201,7 @@ class Predictor:
         import torch  # lazy: torch only when a model is loaded
 
         from tactilegcn.models.stacked_gcn import StackedDenseGCN
+        from tactilegcn.training.scaling import Scaler, scaling_method
 
         if "family" in payload:
             self.model = _family_ensemble(payload["family"])
@@ -205,8 +210,10 @@ class Predictor:
         self.model.load_state_dict(payload["state_dict"])
         self.model.eval()
         self.adj = payload["adj"]
-        self.shift, self.factor = payload["shift"], payload["factor"]
+        # the saved format: the fitted scaler's tensors and the scaling's name
+        self.scaler = Scaler(payload["shift"], payload["factor"])
         self.scaling = str(payload["scaling"])
+        self.method = scaling_method(self.scaling)
         self._torch = torch
 
     @classmethod
@@ -224,15 +231,11 @@ class Predictor:
         takes ``readings`` as one session calibrating itself.
         """
         torch = self._torch
-        from tactilegcn.training.scaling import (  # lazy: as in __init__
-            grasp_features,
-            needs_sessions,
-            session_stats,
-        )
+        from tactilegcn.training.scaling import session_stats  # lazy: as in __init__
 
         with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
             readings = torch.as_tensor(readings)
-            if needs_sessions(self.scaling) and calibration is None:
+            if self.method.needs_sessions and calibration is None:
                 try:
                     calibration = session_stats(readings)
                 except ValueError as exc:
@@ -240,8 +243,8 @@ class Predictor:
                         f"this model calibrates each recording session on its own grasps: {exc} "
                         "(give a calibration set of the session: tactilegcn predict --calibrate)"
                     ) from None
-            feats = grasp_features(readings, self.scaling, calibration=calibration)
-            x = (feats.unsqueeze(0) - self.shift) * self.factor
+            feats = self.method.features(readings, calibration=calibration)
+            x = self.scaler.transform(feats.unsqueeze(0))
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
 
@@ -253,15 +256,11 @@ class Predictor:
     def predict_frame(
         self, frame: Any, source: str = "input", params: Mapping[str, Any] | None = None
     ) -> Any:
-        import pandas as pd  # lazy: pandas only for tables
-
         p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
 def _python_model_class():
-    import mlflow.pyfunc  # lazy: mlflow only when a model is logged
-
     class StabilityModel(mlflow.pyfunc.PythonModel):
         """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``).
 
@@ -323,9 +322,6 @@ def calibration_from_params(params: Mapping[str, Any] | None) -> tuple[Any, Any]
 
 
 def signature():
-    from mlflow.models import ModelSignature  # lazy: mlflow only here
-    from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
-
     return ModelSignature(
         inputs=Schema([ColSpec("long", c) for c in COLUMNS]),
         outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
@@ -340,8 +336,7 @@ def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
 
     Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
     """
-    import mlflow  # lazy: mlflow and torch only when a model is logged
-    import torch
+    import torch  # lazy: torch only when a model is logged
 
     requirements = [
         f"torch=={torch.__version__.split('+')[0]}",
@@ -366,8 +361,7 @@ def log_and_register(
 
     Returns the model URI of the run's model, the registered version and its alias URI.
     """
-    import mlflow  # lazy: as in log_bundle
-    import torch
+    import torch  # lazy: as in log_bundle
 
     path = Path(tmp_dir) / BUNDLE
     torch.save(bundle_payload(fitted, model_cfg), path)
@@ -384,8 +378,6 @@ def log_and_register(
 
 
 def _read_csv(path: str) -> tuple[Any, str]:
-    import pandas as pd  # lazy: pandas only for tables
-
     source = "stdin" if path == "-" else path
     try:
         return pd.read_csv(sys.stdin if path == "-" else path), source
@@ -405,8 +397,6 @@ def predict_csv(
     such a model calibrates on the input itself. Every input is checked before anything is
     loaded or written.
     """
-    import mlflow  # lazy: mlflow, pandas: only when predicting
-    import pandas as pd
 
     frame, source = _read_csv(input_path)
     readings_from_frame(frame, source)  # clear errors before loading or writing anything
