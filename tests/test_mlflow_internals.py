@@ -157,6 +157,7 @@ def test_internals_through_an_mlflow_server(tmp_path, monkeypatch):
     from test_tracking_server import start_server, stop_server
 
     proc, uri = start_server(tmp_path)
+    before = mlflow.get_tracking_uri()
     try:
         client = mlflow.MlflowClient(uri)
         run = client.create_run(client.create_experiment("e")).info
@@ -164,8 +165,11 @@ def test_internals_through_an_mlflow_server(tmp_path, monkeypatch):
         assert find_run(client, uuid.uuid4().hex) is None
         with pytest.raises(NotASqlStore):
             sql_store(uri, str(tmp_path))
-        # artifacts to the run's own URI (mlflow-artifacts:/…, proxied by the server)
+        # artifacts to the run's own URI (mlflow-artifacts:/…, proxied by the server, which
+        # the repository finds as the tracking URI: MLflow's global one where an earlier test
+        # in this process set it, so set here too, and put back below)
         monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+        mlflow.set_tracking_uri(uri)
         (tmp_path / "up").mkdir()
         (tmp_path / "up" / "a.txt").write_text("sent")
         log_artifacts_at(run.artifact_uri, str(tmp_path / "up"))
@@ -187,6 +191,7 @@ def test_internals_through_an_mlflow_server(tmp_path, monkeypatch):
             client.log_inputs(uuid.uuid4().hex, datasets=dataset())
         assert is_not_found(err.value) and not is_write_conflict(err.value)
     finally:
+        mlflow.set_tracking_uri(before)
         stop_server(proc)
 
 
