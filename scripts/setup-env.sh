@@ -13,10 +13,12 @@ if [[ ! -x .venv/bin/python ]]; then
 fi
 stamp=.venv/.tactilegcn-install-stamp
 want=$(cat pyproject.toml constraints.txt requirements.lock | sha256sum | cut -d' ' -f1)
-# uv installs the lock about twice as fast as pip on a fresh machine (scripts/setup-env.sh timed
-# in a new venv: 154 s against 335 s; most of the rest is torch's wheel). It runs from a scratch
-# folder, so the venv holds the lock and nothing else; torch's wheel is the one pip's own
-# configuration finds (pip download: the CPU build a machine keeps on disk, where it keeps one).
+# uv installs the lock faster than pip (a new venv: 123 s against 312 s, back to back beside a
+# test run). It runs from a scratch folder, so the venv holds the lock and nothing else; torch's
+# wheel is the one pip's own configuration finds (pip download: the CPU build a machine keeps on
+# disk, where it keeps one). --compile-bytecode, as pip does: where PYTHONDONTWRITEBYTECODE is
+# set (as on these machines) no process would ever cache one, and every test subprocess would
+# compile torch, MLflow and the rest from source (the tests took 1565 s so, against 1072 s).
 # Where uv cannot install (TACTILEGCN_NO_UV=1, or it fails), pip installs the lock as before.
 uv_version=${TACTILEGCN_UV_VERSION:-0.13.15}
 install_lock_with_uv() {
@@ -25,7 +27,7 @@ install_lock_with_uv() {
   tmp=$(mktemp -d)
   .venv/bin/python -m pip download --quiet --no-deps -d "$tmp/wheels" "$torch_pin" &&
     .venv/bin/python -m pip install --quiet --target "$tmp/uv" "uv==$uv_version" &&
-    "$tmp/uv/bin/uv" pip install --quiet --python .venv/bin/python \
+    "$tmp/uv/bin/uv" pip install --quiet --compile-bytecode --python .venv/bin/python \
       "$tmp"/wheels/torch-*.whl -r requirements.lock || status=1
   rm -rf "$tmp"
   return "$status"
