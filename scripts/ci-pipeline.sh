@@ -224,7 +224,7 @@ again=$(dvc repro 2>&1)
 if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
-step "changing only the k list reruns only sweep_connectivity (k = 1 trained, 0 and 3 reused) and report"
+step "changing only the k list reruns only sweep_connectivity (k = 3 trained, 0 and 1 reused) and report"
 # only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own)
 sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
 changed=$(dvc repro 2>&1)

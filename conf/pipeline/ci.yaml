@@ -9,15 +9,15 @@ defaults:
   - paper
   - _self_
 
-# the sweeps' points: depth 5 and k = 0 in each (scripts/ci-pipeline.sh reruns depth 5, k = 0 by
-# hand and changes the k list to 0,1,3: one new configuration, two reused), the GIN sweep's ks
-# among the GCN's; three depths, the fewest a repeated-measures verdict takes
+# the sweeps' points: depth 5 and k = 0 and 1 in each (scripts/ci-pipeline.sh reruns depth 5,
+# k = 0 by hand and changes the k list to 0,1,3: one new configuration, two reused; the report's
+# connectivity claims compare k = 1 with k = 0), the GIN sweep's ks among the GCN's
 depth_sweep:
-  depths: "3..5"
+  depths: "1..5"
 connectivity_sweep:
-  ks: "0,3,5"
+  ks: "0,1,5"
 gin_connectivity_sweep:
-  ks: "0,5"
+  ks: "0,1,5"
 
 generalization:
   seeds: 2
