@@ -224,13 +224,26 @@ again=$(dvc repro 2>&1)
 if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
-step "changing only the k list reruns only sweep_connectivity (k = 3 trained, 0 and 1 reused) and report"
-# only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own)
+step "changing only the k list: only sweep_connectivity stale; it trains k = 3 and reuses 0 and 1; then only report stale"
+# only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own). The report is not
+# rendered again here (~45 s): the first dvc repro above rendered it, and that DVC now finds it
+# stale, and it alone, is what this step checks of it
 sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
-changed=$(dvc repro 2>&1)
+stale() { dvc status --json 2>/dev/null | python -c 'import json, sys; print(*sorted(json.load(sys.stdin)))'; }
+now=$(stale)
+[[ "$now" == "sweep_connectivity" ]] || { echo "ci-pipeline: stale [$now], expected [sweep_connectivity]" >&2; exit 1; }
+changed=$(dvc repro sweep_connectivity 2>&1)
 ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
-expected="Running stage 'report' Running stage 'sweep_connectivity' "
-[[ "$ran" == "$expected" ]] || { echo "ci-pipeline: ran [$ran], expected [$expected]" >&2; exit 1; }
+reused=$(grep -c "reused FINISHED run" <<<"$changed" || true)
+trained=$(grep -o "depth5-k[0-9]*: val/acc_best_epoch" <<<"$changed" | tr '\n' ' ')
+[[ "$ran" == "Running stage 'sweep_connectivity' " && $reused == 2 &&
+   "$trained" == "depth5-k3: val/acc_best_epoch " ]] || {
+  echo "$changed" >&2
+  echo "ci-pipeline: ran [$ran], $reused reused, trained [$trained]; expected sweep_connectivity, 2, k3" >&2
+  exit 1
+}
+now=$(stale)
+[[ "$now" == "report" ]] || { echo "ci-pipeline: stale [$now], expected [report]" >&2; exit 1; }
 git checkout -- params.yaml
 tactilegcn export-params "${profile[@]}"
 
