@@ -3,6 +3,8 @@
 data:
   base_url: https://raw.githubusercontent.com/3dperceptionlab/biotacsp-stability-set-v2/50245a427e522bbe476039b203a408767195e065
   raw_dir: data/raw
+  mirrors:
+  - ../shared/biotacsp-stability-set-v2
   retries: 4
   backoff_s: 1.0
   timeout_s: 60

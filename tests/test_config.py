@@ -46,6 +46,21 @@ def test_config_errors_name_the_key(project_params):
         graph_config(bad)
 
 
+def test_data_mirrors_must_be_a_list_of_folders(project_params):
+    import copy
+
+    bad = copy.deepcopy(project_params)
+    bad["data"]["mirrors"] = "../shared/biotacsp-stability-set-v2"  # a string, not a list
+    with pytest.raises(ConfigError, match=r"data\.mirrors: expected list, got str"):
+        data_config(bad)
+    bad["data"]["mirrors"] = ["../shared/biotacsp-stability-set-v2", ""]
+    with pytest.raises(ConfigError, match=r"data\.mirrors: expected a list of folder paths"):
+        data_config(bad)
+    del bad["data"]["mirrors"]
+    with pytest.raises(ConfigError, match=r"data: missing key 'mirrors'"):
+        data_config(bad)
+
+
 @pytest.mark.parametrize("profile", ["laptop", "paper", "ci", "authors", "base"])
 def test_every_profile_composes_with_a_valid_recipe(repo_root, profile):
     from tactilegcn.config.views import train_config

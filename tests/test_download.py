@@ -1,10 +1,17 @@
-"""Download stage through a real HTTP server on 127.0.0.1, and from a local mirror folder."""
+"""Download stage through a real HTTP server on 127.0.0.1, from a local mirror folder, and with
+no network (an unresolvable host, a refused connection): the configured sources in order."""
 
 from __future__ import annotations
 
 import hashlib
+import logging
+import os
 import shutil
+import socket
+import subprocess
+import sys
 import threading
+import time
 from functools import partial
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -166,3 +173,113 @@ def test_unknown_source_is_a_clear_error(make_params, monkeypatch, capsys, tmp_p
     rc = run_download(params, monkeypatch, str(tmp_path / "nowhere"))
     assert rc != 0
     assert "neither an http(s) URL nor a directory" in capsys.readouterr().err
+
+
+# --- no network: the configured sources, tried in order (no TACTILEGCN_DATA_URL) ---
+
+
+def closed_port_url() -> str:
+    """A loopback URL whose port nothing listens on (connection refused)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return f"http://127.0.0.1:{port}"
+
+
+def run_configured(params: Path, monkeypatch) -> tuple[int, float]:
+    """``tactilegcn download`` with the sources of the config alone: exit code and seconds."""
+    monkeypatch.delenv("TACTILEGCN_DATA_URL", raising=False)
+    start = time.perf_counter()
+    rc = main(["--params", str(params), "download"])
+    return rc, time.perf_counter() - start
+
+
+UNRESOLVABLE = "https://biotacsp-data.invalid/v2"  # RFC 6761: .invalid never resolves
+
+
+def one_line_error(err: str, why: str, no_mirror: Path) -> str:
+    """The one non-empty line of ``err``, checked to be the no-source message."""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err  # no per-file errors, no retry warnings, not printed twice
+    line = lines[0]
+    assert line.startswith("tactilegcn download: error: no data source reachable"), line
+    assert why in line and f"{no_mirror}: no such folder" in line
+    assert "TACTILEGCN_DATA_URL" in line and 'README.md, "Data source"' in line
+    return line
+
+
+@pytest.mark.parametrize("failure", ["dns", "refused"])
+def test_unreachable_source_stops_at_once_with_one_line(
+    make_params, monkeypatch, capsys, caplog, tmp_path, failure
+):
+    base_url, why = {
+        "dns": (UNRESOLVABLE, "name resolution failed"),
+        "refused": (closed_port_url(), "ConnectionRefusedError"),
+    }[failure]
+    no_mirror = tmp_path / "no-mirror"
+    # a back-off that would take minutes if the failure were retried as transient
+    params = make_params(
+        data={"base_url": base_url, "mirrors": [str(no_mirror)], "backoff_s": 30.0}
+    )
+    monkeypatch.chdir(tmp_path)
+    rc, seconds = run_configured(params, monkeypatch)
+    assert rc == 1 and seconds < 10
+    one_line_error(capsys.readouterr().err, why, no_mirror)
+    assert [r for r in caplog.records if r.levelno >= logging.WARNING] == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["params.yaml"]  # no raw/, empty or not
+
+
+def test_stage_entry_without_network_or_mirror_exits_in_seconds(make_params, repo_root, tmp_path):
+    """What ``bash scripts/repro.sh`` reaches first: ``python -m pipeline.download``, run from
+    the project root with no TACTILEGCN_DATA_URL."""
+    no_mirror = tmp_path / "no-mirror"
+    params = make_params(data={"base_url": UNRESOLVABLE, "mirrors": [str(no_mirror)]})
+    env = {k: v for k, v in os.environ.items() if k != "TACTILEGCN_DATA_URL"}
+    start = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "pipeline.download", "--params", str(params)],
+        cwd=repo_root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 1 and time.perf_counter() - start < 30
+    one_line_error(proc.stderr, "name resolution failed", no_mirror)
+    assert proc.stdout == ""
+    assert not (tmp_path / "raw").exists()
+
+
+def test_unreachable_url_falls_back_to_a_conf_mirror(
+    make_params, monkeypatch, mirror_dir, tmp_path, caplog
+):
+    # the mirror as a path relative to the working directory (the project root in a stage)
+    monkeypatch.chdir(tmp_path)
+    data = {
+        "base_url": closed_port_url(),
+        "mirrors": ["missing-mirror", os.path.relpath(mirror_dir, tmp_path)],
+        "backoff_s": 30.0,
+    }
+    rc, seconds = run_configured(make_params(data=data), monkeypatch)
+    assert rc == 0 and seconds < 10
+    expected = sha256sums(mirror_dir)
+    raw = tmp_path / "raw"
+    assert sorted(p.name for p in raw.iterdir()) == sorted(FILES)
+    for name in FILES:
+        assert digest(raw / name) == expected[name]
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1 and "ConnectionRefusedError" in warnings[0], warnings
+
+
+def test_conf_mirror_checksums_are_verified(served, make_params, monkeypatch, tmp_path, capsys):
+    bad = "bts3v2_palm_45_test.csv"
+    data = bytearray((served / bad).read_bytes())
+    data[-3] = ord("7") if data[-3] != ord("7") else ord("8")  # one reading changed
+    (served / bad).write_bytes(bytes(data))
+    monkeypatch.chdir(tmp_path)
+    data = {"base_url": "https://biotacsp-data.invalid/v2", "mirrors": [str(served)]}
+    rc, _ = run_configured(make_params(data=data), monkeypatch)
+    err = capsys.readouterr().err
+    assert rc == 1 and f"{bad}: sha256 mismatch" in err and str(served / bad) in err
+    assert not (tmp_path / "raw" / bad).exists()
+    assert sorted(p.name for p in (tmp_path / "raw").iterdir()) == sorted(set(FILES) - {bad})

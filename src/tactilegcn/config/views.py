@@ -63,6 +63,7 @@ class DataConfig:
     base_url: str
     raw_dir: Path
     files: tuple[DataFile, ...]
+    mirrors: tuple[str, ...]  # local folders tried after base_url, relative to the project root
     retries: int = 4
     backoff_s: float = 1.0
     timeout_s: float = 60.0
@@ -115,10 +116,14 @@ def data_config(params: Mapping[str, Any]) -> DataConfig:
     names = [f.name for f in files]
     if len(set(names)) != len(names):
         raise ConfigError(f"data.files: duplicate file names in {names}")
+    mirrors = _get(sec, "mirrors", "data", list)
+    if any(not isinstance(m, str) or not m for m in mirrors):
+        raise ConfigError(f"data.mirrors: expected a list of folder paths, got {mirrors!r}")
     return DataConfig(
         base_url=_get(sec, "base_url", "data", str),
         raw_dir=Path(_get(sec, "raw_dir", "data", str)),
         files=tuple(files),
+        mirrors=tuple(mirrors),
         retries=_get(sec, "retries", "data", int),
         backoff_s=float(_get(sec, "backoff_s", "data", (int, float))),
         timeout_s=float(_get(sec, "timeout_s", "data", (int, float))),
