@@ -3,10 +3,11 @@
     .venv/bin/python benchmarks/latency.py          # models:/tactilegcn-stability@champion
     .venv/bin/python benchmarks/latency.py --model runs:/<id>/model --requests 2000 --skip-http
 
-In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (the pyfunc wrapper, its
-per-column schema check and our input validation included); the registered model's Python
+In-process: ``mlflow.pyfunc.load_model(URI).predict(one_row_frame)`` (the pyfunc wrapper and our
+input validation included, and MLflow's per-column check for a model logged with an input
+schema, as the champion of LATENCY.md was); the registered model's Python
 object, ``load_model(URI).unwrap_python_model().predict_readings(row)`` with the grasp as a dict
-of its 72 named columns (the fast path: our validation, no pandas, no schema enforcement); and
+of its 72 named columns (the fast path: our validation, no pandas, no pyfunc wrapper); and
 the bare :class:`tactilegcn.tracking.serving.Predictor` on a [1, 24, 3] array (the network and
 scaling alone). A per-session model gets the session's calibration (``session_mean`` /
 ``session_std`` of the whole ``--csv`` file) as params on every path. Over HTTP:

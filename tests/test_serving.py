@@ -33,14 +33,41 @@ def test_readings_are_the_csv_columns_by_finger(raw_dir):
 
 
 @pytest.mark.parametrize(
-    ("value", "why"),
-    [(np.nan, "nan"), (4096, "4096"), (-1, "-1"), (12.5, "12.5"), ("x", "'x'")],
+    ("text", "why"),
+    [
+        ("", "nan"),
+        ("NaN", "nan"),
+        ("4096", "4096"),
+        ("-1", "-1"),
+        ("12.5", "12.5"),
+        ("inf", "inf"),
+        ("x", "'x'"),
+        ("12a4", "'12a4'"),  # pandas 3 reads the column as text (StringDtype)
+        ("True", "'True'"),
+    ],
 )
-def test_a_bad_value_is_named_by_row_and_column(raw_dir, value, why):
-    frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").head(5).astype(object)
-    frame.loc[3, "mf_biotac_7"] = value
-    with pytest.raises(InputError, match=rf"t\.csv: row 4, column mf_biotac_7: {why}"):
-        readings_from_frame(frame, "t.csv")
+def test_a_bad_value_is_named_by_row_and_column(raw_dir, tmp_path, text, why):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").head(5)
+    lines = frame.to_csv(index=False).splitlines()
+    cells = lines[4].split(",")  # data row 4 (line 5 of the file)
+    cells[list(frame.columns).index("mf_biotac_7")] = text
+    lines[4] = ",".join(cells)
+    (tmp_path / "t.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=rf"t\.csv: row 4, column mf_biotac_7: {why} is not"):
+        readings_from_frame(pd.read_csv(tmp_path / "t.csv"), "t.csv")
+
+
+def test_integral_numbers_of_any_column_type_are_readings(raw_dir, tmp_path):
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_down_test.csv").head(5)
+    want = readings_from_frame(frame)
+    as_floats = frame.astype({c: float for c in COLUMNS})  # 12.0: a CSV written with floats
+    as_text = frame.astype({c: "string" for c in COLUMNS})
+    nullable = frame.astype({c: "Int64" for c in COLUMNS})
+    for other in (as_floats, as_text, nullable):
+        np.testing.assert_array_equal(readings_from_frame(other), want)
+    as_floats.to_csv(tmp_path / "f.csv", index=False)
+    assert f",{frame['ff_biotac_1'].iloc[0]}.0," in (tmp_path / "f.csv").read_text()
+    np.testing.assert_array_equal(readings_from_frame(pd.read_csv(tmp_path / "f.csv")), want)
 
 
 def test_missing_columns_are_named(raw_dir):
@@ -49,8 +76,8 @@ def test_missing_columns_are_named(raw_dir):
         readings_from_frame(frame)
 
 
-def random_predictor(scaling: str, members: int = 3) -> Predictor:
-    """A Predictor of an untrained stack (random weights and scaling): answers to compare."""
+def random_payload(scaling: str, members: int = 3) -> dict:
+    """The saved form of an untrained stack (random weights and scaling): answers to compare."""
     import torch
 
     from tactilegcn.models.stacked_gcn import StackedDenseGCN
@@ -59,16 +86,19 @@ def random_predictor(scaling: str, members: int = 3) -> Predictor:
     arch = {"num_members": members, "in_channels": 3, "widths": [8, 16], "num_nodes": 24}
     model = StackedDenseGCN(**arch)
     adj = torch.rand(24, 24) / 24
-    return Predictor(
-        {
-            "arch": {**arch, "hidden_channels": 128, "num_classes": 2, "head_activation": None},
-            "state_dict": model.state_dict(),
-            "adj": adj,
-            "shift": torch.randn(members, 1, 1, 3),
-            "factor": torch.rand(members, 1, 1, 3) + 0.5,
-            "scaling": scaling,
-        }
-    )
+    return {
+        "arch": {**arch, "hidden_channels": 128, "num_classes": 2, "head_activation": None},
+        "state_dict": model.state_dict(),
+        "adj": adj,
+        "shift": torch.randn(members, 1, 1, 3),
+        "factor": torch.rand(members, 1, 1, 3) + 0.5,
+        "scaling": scaling,
+    }
+
+
+def random_predictor(scaling: str, members: int = 3) -> Predictor:
+    """A Predictor of an untrained stack (:func:`random_payload`)."""
+    return Predictor(random_payload(scaling, members))
 
 
 @pytest.mark.parametrize("scaling", ["zscore", "per_session_grasp"])
@@ -172,8 +202,7 @@ def test_registered_champion_predicts_what_its_run_logged(
     assert version.run_id == payload["run_id"]
     assert payload["model"]["version"] == str(version.version)
     model = mlflow.pyfunc.load_model("models:/tactilegcn-stability@champion")
-    inputs = model.metadata.get_input_schema().input_names()
-    assert inputs == list(COLUMNS)
+    assert model.metadata.get_input_schema() is None  # the model checks its 72 columns itself
     assert model.metadata.get_output_schema().input_names() == ["p_slip", "label"]
 
     logged = client.get_run(payload["run_id"]).data.metrics
@@ -238,7 +267,7 @@ def test_registered_champion_predicts_what_its_run_logged(
     assert list(back["note"]) == ["x"] * 7
     np.testing.assert_allclose(back["p_slip"], pred["p_slip"].head(7), rtol=0, atol=1e-6)
 
-    # a bad value: a clear error naming row and column, nothing written
+    # a bad value: a clear error naming the first bad cell by row and column, nothing written
     bad = original.head(4).astype(object)
     bad.loc[2, "ff_biotac_3"] = 5000
     bad.to_csv(tmp_path / "bad.csv", index=False)
@@ -246,6 +275,20 @@ def test_registered_champion_predicts_what_its_run_logged(
     assert proc.returncode == 1
     assert "row 3, column ff_biotac_3" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "o.csv").exists()
+    bad.loc[1, "mf_biotac_4"] = "12a4"  # text: pandas reads the column as strings
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    proc = predict(repo_root, store, str(tmp_path / "bad.csv"), "-o", str(tmp_path / "o.csv"))
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "bad.csv: row 2, column mf_biotac_4: '12a4' is not an integer reading" in proc.stderr
+    with pytest.raises(InputError, match=r"row 2, column mf_biotac_4: '12a4'"):
+        model.predict(pd.read_csv(tmp_path / "bad.csv"))  # pyfunc predict: the same message
+
+    # a model the store does not hold: the error names the store
+    from tactilegcn.tracking.predict import StoreError, predict_csv
+
+    with pytest.raises(StoreError, match="no-such-model") as err:
+        predict_csv("models:/no-such-model@champion", side, str(tmp_path / "n.csv"))
+    assert f"(MLflow store {store})" in str(err.value) and not (tmp_path / "n.csv").exists()
 
     # the stage's archive, restored into an empty store (a fresh clone): same run id, and the
     # champion there predicts exactly what the original predicted
@@ -280,6 +323,7 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
     """`mlflow models serve -m models:/tactilegcn-stability@champion --env-manager local`."""
     import json
     import time
+    import urllib.error
     import urllib.request
 
     _, store, _ = champion
@@ -322,6 +366,18 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
             except OSError:
                 time.sleep(0.5)
         assert answer is not None, server.stdout.read().decode()[-3000:] if server.poll() else ""
+        # a CSV with a text cell: 400 and the row and column, as from predict
+        text = rows[list(COLUMNS)].head(3).to_csv(index=False).splitlines()
+        text[2] = ",".join(["12a4", *text[2].split(",")[1:]])
+        req = urllib.request.Request(
+            f"http://127.0.0.1:{port}/invocations",
+            data=("\n".join(text) + "\n").encode(),
+            headers={"Content-Type": "text/csv"},
+        )
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(req, timeout=10)
+        assert err.value.code == 400
+        assert "row 2, column ff_biotac_1: '12a4' is not an integer" in err.value.read().decode()
     finally:
         server.terminate()
         server.wait(timeout=30)

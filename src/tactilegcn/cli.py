@@ -32,14 +32,13 @@ def _stage(stage: Stage) -> Callable[[argparse.Namespace], None]:
 
 
 def _predict(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.serving import predict_csv  # lazy: mlflow, pandas only to predict
+    from tactilegcn.tracking.predict import predict_csv  # lazy: mlflow, pandas only to predict
 
-    result = predict_csv(args.model, args.input, args.output, args.calibrate)
+    result = predict_csv(args.model, args.input, args.output, args.calibrate, args.params)
+    model = args.model + (f" from the MLflow store {result['store']}" if result["store"] else "")
     where = args.output or "stdout"
-    if "accuracy" in result:
-        log.info("predict: %d rows to %s, accuracy %.4f", result["rows"], where, result["accuracy"])
-    else:
-        log.info("predict: %d rows to %s", result["rows"], where)
+    accuracy = f", accuracy {result['accuracy']:.4f}" if "accuracy" in result else ""
+    log.info("predict: %s: %d rows to %s%s", model, result["rows"], where, accuracy)
 
 
 def _restore_runs(args: argparse.Namespace) -> None:

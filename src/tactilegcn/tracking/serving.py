@@ -8,7 +8,9 @@ project's data folder nor its config.
 
 Input: a table with the dataset's 72 reading columns ``ff_biotac_1 .. ff_biotac_24,
 mf_biotac_1 .. mf_biotac_24, th_biotac_1 .. th_biotac_24`` (integers in 0..4095; other columns
-are ignored). Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
+are ignored), checked by the model itself (:func:`readings_from_frame`), so a bad cell is named
+by row and column whether it comes from ``predict``, pyfunc ``predict`` or ``mlflow models
+serve``. Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
 
 A model trained with a per-session scaling (``per_session``, ``per_session_grasp``) standardises
 the readings of a recording session by statistics of that session's own unlabeled grasps
@@ -22,7 +24,7 @@ calibrates itself, so it needs at least that many rows. Models of other scalings
 from __future__ import annotations
 
 import math
-import sys
+import numbers
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -31,12 +33,13 @@ import mlflow
 import mlflow.pyfunc
 import numpy as np
 import pandas as pd
+from mlflow.exceptions import MlflowException
 from mlflow.models import ModelSignature
+from mlflow.protos.databricks_pb2 import INVALID_PARAMETER_VALUE
 from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
 from tactilegcn.config.views import ModelConfig, model_config
 from tactilegcn.errors import ProjectError
-from tactilegcn.files import atomic_path
 
 FINGERS = ("ff", "mf", "th")  # index, middle, thumb: node features 0, 1, 2
 COLUMNS = tuple(f"{f}_biotac_{i}" for f in FINGERS for i in range(1, 25))
@@ -50,13 +53,26 @@ class InputError(ProjectError, ValueError):
     """A prediction input that is not a table of valid readings (names the row and column)."""
 
 
+class ServedInputError(InputError, MlflowException):
+    """:class:`InputError` as the pyfunc model raises it: also an ``MlflowException`` (invalid
+    parameter value), so ``mlflow models serve`` answers 400 with its message; any other
+    exception it reports as "an unexpected error", without the message."""
+
+    def __init__(self, message: str):
+        MlflowException.__init__(self, message, error_code=INVALID_PARAMETER_VALUE)
+
+
 def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
     """Validate the 72 reading columns of ``frame``; the readings as [N, 24, 3] int64.
 
-    Row numbers in errors are 1-based data rows (the CSV line is that + 1 for the header).
+    A reading is an integer in 0..4095 of any dtype pandas gives a column: integers (nullable
+    too), integral floats (12.0) and text that reads as such a number ("12", as a CSV column
+    holding any text arrives in pandas 3). NaN, missing values, booleans, dates and other text
+    are refused. Row numbers in errors are 1-based data rows (the CSV line is that + 1 for the
+    header); the first bad cell in reading order is named.
 
     Raises:
-        InputError: a missing column, a value that is not an integer, NaN, or outside 0..4095.
+        InputError: a missing or repeated column, no rows, or a cell that is not a reading.
     """
 
     if not isinstance(frame, pd.DataFrame):
@@ -66,26 +82,47 @@ def readings_from_frame(frame: Any, source: str = "input") -> np.ndarray:
         more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
         shown = ", ".join(missing[:5]) + more
         raise InputError(f"{source}: missing reading column(s) {shown}")
+    columns = [frame[c] for c in COLUMNS]
+    for name, column in zip(COLUMNS, columns, strict=True):
+        if isinstance(column, pd.DataFrame):  # a repeated name (or a level of a MultiIndex)
+            raise InputError(f"{source}: column {name} appears {column.shape[1]} times")
     if len(frame) == 0:
         raise InputError(f"{source}: no rows")
-    block = frame[list(COLUMNS)]
-    if all(np.issubdtype(t, np.integer) for t in block.dtypes):  # fast path: ints in range
-        values = block.to_numpy(dtype=np.int64)
+    if all(isinstance(c.dtype, np.dtype) and c.dtype.kind in ("i", "u") for c in columns):
+        values = np.stack([c.to_numpy(dtype=np.int64) for c in columns], axis=1)  # fast path
         if not ((values < 0) | (values > READING_MAX)).any():
             return values.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
-    out = np.empty((len(frame), len(COLUMNS)), dtype=np.int64)
-    for j, col in enumerate(COLUMNS):
-        values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=float)
-        bad = ~np.isfinite(values) | (values != np.round(values))
-        bad |= (values < 0) | (values > READING_MAX)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise InputError(
-                f"{source}: row {i + 1}, column {col}: {frame[col].iloc[i]!r} is not an integer "
-                f"reading in 0..{READING_MAX}"
-            )
-        out[:, j] = values.astype(np.int64)
-    return out.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
+    floats = np.stack([column_numbers(c) for c in columns], axis=1)  # [N, 72]
+    bad = ~np.isfinite(floats) | (floats != np.round(floats))
+    bad |= (floats < 0) | (floats > READING_MAX)
+    if bad.any():
+        i, j = (int(v[0]) for v in np.nonzero(bad))  # the first bad cell, row by row
+        cell = columns[j].iloc[i]
+        shown = cell.item() if isinstance(cell, np.generic) else cell
+        raise InputError(
+            f"{source}: row {i + 1}, column {COLUMNS[j]}: {shown!r} is not an integer "
+            f"reading in 0..{READING_MAX}"
+        )
+    values = floats.astype(np.int64)
+    return values.reshape(len(frame), 3, 24).transpose(0, 2, 1).copy()
+
+
+def column_numbers(column: pd.Series) -> np.ndarray:
+    """A column's cells as floats, NaN for a cell that is no number (see readings_from_frame)."""
+    if isinstance(column.dtype, np.dtype) and column.dtype.kind in ("i", "u", "f"):
+        return column.to_numpy(dtype=float)
+    if getattr(column.dtype, "kind", "O") in ("i", "u", "f"):  # nullable and other extensions
+        try:
+            return column.to_numpy(dtype=float, na_value=np.nan)
+        except (TypeError, ValueError):
+            pass  # judged cell by cell below
+    cells = column.to_numpy(dtype=object)
+    floats = np.fromiter((_number(v) for v in cells), dtype=float, count=len(cells))
+    text = np.fromiter((isinstance(v, str) for v in cells), dtype=bool, count=len(cells))
+    if text.any():  # numbers as text read as pandas reads them ("12", " 7", "1e3")
+        parsed = pd.to_numeric(pd.Series(cells[text], dtype=object), errors="coerce")
+        floats[text] = np.fromiter((_number(v) for v in parsed), dtype=float, count=len(parsed))
+    return floats
 
 
 def readings_from_values(values: Any, source: str = "input") -> np.ndarray:
@@ -143,10 +180,13 @@ def readings_from_values(values: Any, source: str = "input") -> np.ndarray:
 
 
 def _number(value: Any) -> float:
-    """A reading as a float, NaN for what is not a number (a string, None, a bool)."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+    """A reading as a float, NaN for what is not a real number (a string, None, a bool)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         return math.nan
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond float range: out of range all the same
+        return math.inf
 
 
 def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
@@ -265,7 +305,7 @@ def _python_model_class():
         """MLflow pyfunc wrapper of :class:`Predictor` (artifact ``bundle``).
 
         ``mlflow.pyfunc.load_model(uri).unwrap_python_model()`` is this object: its
-        :meth:`predict_readings` skips MLflow's per-column schema enforcement and pandas (the
+        :meth:`predict_readings` skips MLflow's pyfunc wrapper and pandas (the
         fast path for a control loop), with the same names, checks and answers as ``predict``.
         """
 
@@ -273,7 +313,10 @@ def _python_model_class():
             self._predictor = Predictor.load(context.artifacts["bundle"])
 
         def predict(self, context, model_input, params=None):
-            return self._predictor.predict_frame(model_input, params=params)
+            try:
+                return self._predictor.predict_frame(model_input, params=params)
+            except InputError as exc:
+                raise ServedInputError(str(exc)) from None
 
         def predict_readings(self, values, params=None):
             return self._predictor.predict_readings(values, params)
@@ -322,8 +365,10 @@ def calibration_from_params(params: Mapping[str, Any] | None) -> tuple[Any, Any]
 
 
 def signature():
+    """The model's output and params. No input schema: MLflow would enforce one before the model
+    sees its input and answer a bad cell with its own message, which names neither the row nor,
+    for a CSV, the column; the model checks the 72 columns itself (:func:`readings_from_frame`)."""
     return ModelSignature(
-        inputs=Schema([ColSpec("long", c) for c in COLUMNS]),
         outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
         params=ParamSchema(
             [ParamSpec(name, "double", [], (-1,)) for name in ("session_mean", "session_std")]
@@ -375,52 +420,3 @@ def log_and_register(
         "version": version,
         "alias_uri": f"models:/{name}@{ALIAS}",
     }
-
-
-def _read_csv(path: str) -> tuple[Any, str]:
-    source = "stdin" if path == "-" else path
-    try:
-        return pd.read_csv(sys.stdin if path == "-" else path), source
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"{source}: cannot read a CSV: {exc}") from None
-
-
-def predict_csv(
-    model_uri: str, input_path: str, output_path: str | None, calibrate: str | None = None
-) -> dict[str, Any]:
-    """``tactilegcn predict``: score a CSV (``-`` for stdin) with an MLflow model URI.
-
-    Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
-    stdout when None). When the input has ``slipped``, returns (and the CLI prints) accuracy.
-    ``calibrate``: a CSV of unlabeled grasps of the input's recording session (at least
-    ``MIN_SESSION_GRASPS`` rows), whose statistics calibrate a per-session model; without it
-    such a model calibrates on the input itself. Every input is checked before anything is
-    loaded or written.
-    """
-
-    frame, source = _read_csv(input_path)
-    readings_from_frame(frame, source)  # clear errors before loading or writing anything
-    params = None
-    if calibrate is not None:
-        cal_frame, cal_source = _read_csv(calibrate)
-        params = calibration_params(readings_from_frame(cal_frame, cal_source), cal_source)
-    truth = None
-    if "slipped" in frame.columns:
-        truth = pd.to_numeric(frame["slipped"], errors="coerce").to_numpy()
-        if not np.isin(truth, (0, 1)).all():
-            i = int(np.flatnonzero(~np.isin(truth, (0, 1)))[0])
-            raise InputError(f"{source}: row {i + 1}, column slipped: expected 0 or 1")
-    model = mlflow.pyfunc.load_model(model_uri)
-    pred = model.predict(frame[list(COLUMNS)].astype("int64"), params=params)
-    out = frame.copy()
-    out["p_slip"] = np.asarray(pred["p_slip"], dtype=float)
-    out["label"] = np.asarray(pred["label"], dtype=np.int64)
-    if output_path is None:
-        out.to_csv(sys.stdout, index=False)
-    else:
-        with atomic_path(Path(output_path)) as tmp:
-            out.to_csv(tmp, index=False)
-    result: dict[str, Any] = {"rows": len(out)}
-    if truth is not None:
-        result["accuracy"] = float((out["label"].to_numpy() == truth).mean())
-    return result

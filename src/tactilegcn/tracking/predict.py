@@ -1,0 +1,160 @@
+"""``tactilegcn predict``: score a CSV of readings with an MLflow model, from a named store.
+
+A ``models:/`` or ``runs:/`` URI is looked up in one MLflow store: ``MLFLOW_TRACKING_URI``, else
+``tracking.uri`` of the params file (``params.yaml``: the project's ``sqlite:///mlflow.db``).
+That store must exist: predict only reads, so a SQLite file or a store folder that is not there
+is an error naming it, never a new, empty store (opening one with MLflow would create it). A
+model path (or any other artifact URI) needs no store.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import mlflow
+import mlflow.artifacts
+import mlflow.pyfunc
+import numpy as np
+import pandas as pd
+from mlflow.exceptions import MlflowException
+
+from tactilegcn.config.views import load_params, tracking_config
+from tactilegcn.errors import ProjectError
+from tactilegcn.files import atomic_path
+from tactilegcn.tracking.serving import (
+    COLUMNS,
+    InputError,
+    calibration_params,
+    column_numbers,
+    readings_from_frame,
+)
+from tactilegcn.tracking.store import tracking_uri
+
+STORE_SCHEMES = ("models:", "runs:")  # model URIs resolved through a tracking store
+
+
+class StoreError(ProjectError, LookupError):
+    """The MLflow store predict reads is not there, or it does not hold the model."""
+
+
+def predict_store(params_path: str | Path = "params.yaml") -> str:
+    """The store a ``models:/`` or ``runs:/`` URI is read from: ``MLFLOW_TRACKING_URI``, else
+    ``tracking.uri`` of the params file.
+
+    Raises:
+        StoreError: neither is there.
+    """
+    if os.environ.get("MLFLOW_TRACKING_URI"):
+        return os.environ["MLFLOW_TRACKING_URI"]
+    if not Path(params_path).is_file():
+        raise StoreError(
+            f"which MLflow store? MLFLOW_TRACKING_URI is not set and there is no {params_path} "
+            "here (its tracking.uri names the project's store): run predict in the project "
+            "folder, or set MLFLOW_TRACKING_URI (e.g. sqlite:////path/to/tactilegcn/mlflow.db)"
+        )
+    return tracking_uri(tracking_config(load_params(params_path)["tracking"]))
+
+
+def local_store_path(uri: str) -> Path | None:
+    """The file or folder of a store on this machine (``sqlite:///``, ``file:``, a plain path),
+    None for a server, another database, or SQLite in memory."""
+    if uri.startswith("sqlite:///"):
+        return Path(uri[len("sqlite:///") :].split("?", 1)[0])
+    if uri.startswith("file:"):
+        return Path(uri[len("file:") :].removeprefix("//"))
+    if "://" in uri or uri.startswith("sqlite:"):
+        return None
+    return Path(uri)
+
+
+def load_model(model_uri: str, store: str | None) -> Any:
+    """The pyfunc model at ``model_uri``; a ``models:/`` or ``runs:/`` URI read from ``store``.
+
+    Raises:
+        StoreError: the store is not there (nothing is created), or MLflow cannot give the model
+            (the message names the store).
+    """
+    if store is None:
+        return mlflow.pyfunc.load_model(model_uri)
+    path = local_store_path(store)
+    if path is not None and not path.exists():
+        raise StoreError(
+            f"{model_uri}: the MLflow store {store} does not exist (no {path.resolve()}); "
+            "predict reads MLFLOW_TRACKING_URI, else tracking.uri of params.yaml: run it in "
+            "the project folder or point MLFLOW_TRACKING_URI at the store"
+        )
+    with tempfile.TemporaryDirectory(prefix="tactilegcn-model-") as tmp:
+        try:
+            local = mlflow.artifacts.download_artifacts(
+                artifact_uri=model_uri, dst_path=tmp, tracking_uri=store, registry_uri=store
+            )
+        except MlflowException as exc:
+            raise StoreError(f"{model_uri}: {exc.message} (MLflow store {store})") from None
+        return mlflow.pyfunc.load_model(local)  # loads the weights: the folder may go
+
+
+def _read_csv(path: str) -> tuple[Any, str]:
+    source = "stdin" if path == "-" else path
+    try:
+        return pd.read_csv(sys.stdin if path == "-" else path), source
+    except (OSError, ValueError) as exc:  # pandas' parser and empty-file errors, bad bytes
+        raise InputError(f"{source}: cannot read a CSV: {exc}") from None
+
+
+def _labels(frame: Any, source: str) -> np.ndarray | None:
+    """The optional ``slipped`` column as 0/1 floats (None when absent)."""
+    if "slipped" not in frame.columns:
+        return None
+    column = frame["slipped"]
+    if isinstance(column, pd.DataFrame):
+        raise InputError(f"{source}: column slipped appears {column.shape[1]} times")
+    truth = column_numbers(column)
+    if not np.isin(truth, (0, 1)).all():
+        i = int(np.flatnonzero(~np.isin(truth, (0, 1)))[0])
+        raise InputError(f"{source}: row {i + 1}, column slipped: expected 0 or 1")
+    return truth
+
+
+def predict_csv(
+    model_uri: str,
+    input_path: str,
+    output_path: str | None,
+    calibrate: str | None = None,
+    params_path: str | Path = "params.yaml",
+) -> dict[str, Any]:
+    """Score a CSV (``-`` for stdin) with an MLflow model URI.
+
+    Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
+    stdout when None). Returns the row count, the store read (None for a model path) and, when
+    the input has ``slipped``, the accuracy. ``calibrate``: a CSV of unlabeled grasps of the
+    input's recording session (at least ``MIN_SESSION_GRASPS`` rows), whose statistics
+    calibrate a per-session model; without it such a model calibrates on the input itself.
+    Every input is checked before anything is loaded or written.
+    """
+    frame, source = _read_csv(input_path)
+    readings = readings_from_frame(frame, source)  # clear errors before loading or writing
+    params = None
+    if calibrate is not None:
+        cal_frame, cal_source = _read_csv(calibrate)
+        params = calibration_params(readings_from_frame(cal_frame, cal_source), cal_source)
+    truth = _labels(frame, source)
+    store = predict_store(params_path) if model_uri.startswith(STORE_SCHEMES) else None
+    model = load_model(model_uri, store)
+    table = readings.transpose(0, 2, 1).reshape(len(frame), len(COLUMNS))  # COLUMNS order
+    pred = model.predict(pd.DataFrame(table, columns=list(COLUMNS)), params=params)
+    out = frame.copy()
+    out["p_slip"] = np.asarray(pred["p_slip"], dtype=float)
+    out["label"] = np.asarray(pred["label"], dtype=np.int64)
+    if output_path is None:
+        out.to_csv(sys.stdout, index=False)
+    else:
+        with atomic_path(Path(output_path)) as tmp:
+            out.to_csv(tmp, index=False)
+    result: dict[str, Any] = {"rows": len(out), "store": store}
+    if truth is not None:
+        result["accuracy"] = float((out["label"].to_numpy() == truth).mean())
+    return result
