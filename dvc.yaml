@@ -76,6 +76,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -155,6 +156,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -237,6 +239,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -505,6 +508,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/compose.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
@@ -575,6 +579,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -647,6 +652,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py
@@ -725,6 +731,7 @@ stages:
       - src/tactilegcn/config/__init__.py
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
+      - src/tactilegcn/config/command_line.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py

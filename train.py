@@ -12,10 +12,8 @@ from pathlib import Path
 
 import hydra
 
-from tactilegcn.config.checks import check_overrides, launchers
+from tactilegcn.config.command_line import check_command_line
 from tactilegcn.config.views import ConfigError
-from tactilegcn.experiments.sweep import end_open_sweeps
-from tactilegcn.training.runtime import flush_denormals
 
 
 def fail(exc: Exception) -> None:
@@ -42,11 +40,15 @@ def main(cfg, stacked=None) -> float:
 
 
 if __name__ == "__main__":
-    flush_denormals()  # first thing: before torch starts its thread pool
-    try:  # a..b ranges expanded and every value of the known fields checked before Hydra
-        sys.argv[1:] = check_overrides(sys.argv[1:], launchers(Path(__file__).parent / "conf"))
+    try:  # before Hydra and torch: a..b ranges expanded, values and keys checked
+        sys.argv[1:] = check_command_line(sys.argv[1:], Path(__file__).parent)
     except ConfigError as exc:
         fail(exc)
+    # torch (and MLflow) only once the command line is good
+    from tactilegcn.experiments.sweep import end_open_sweeps
+    from tactilegcn.training.runtime import flush_denormals
+
+    flush_denormals()  # before torch starts its thread pool
 
     def terminate(signum, frame):  # SIGTERM (a scheduler, `kill`) unwinds like Ctrl-C
         raise KeyboardInterrupt(f"signal {signum}")
