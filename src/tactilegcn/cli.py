@@ -1,17 +1,20 @@
-"""``tactilegcn`` console script: one subcommand per pipeline stage, plus the tools around them.
+"""tactilegcn: the pipeline's stages and the tools around them, one subcommand each.
 
-The stage subcommands run the same functions as ``dvc.yaml``'s ``python -m pipeline.<stage>``
-on ``params.yaml`` (the composed configuration that DVC tracks). Each subcommand's
-implementation is imported only when it runs (inside its function here), so ``tactilegcn --help``
-and ``tactilegcn download`` never load torch, mlflow or pandas. A failure prints one clear
-message and exits non-zero (:func:`tactilegcn.runner.run_command`).
+The stage subcommands (named as the stages of ``dvc.yaml``) run the same functions as
+``dvc.yaml``'s ``python -m pipeline.<stage>`` on ``params.yaml`` (the composed configuration
+that DVC tracks). Each subcommand's implementation is imported only when it runs (inside its
+function here), so ``tactilegcn --help`` and ``tactilegcn download`` never load torch, mlflow or
+pandas. A failure prints one clear message and exits non-zero
+(:func:`tactilegcn.runner.run_command`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import logging
 import sys
+import textwrap
 from collections.abc import Callable, Sequence
 
 from tactilegcn.config.compose import write_params
@@ -92,36 +95,110 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str, tuple[str, 
 }
 
 
+PREDICT_DESCRIPTION = (
+    "Score a CSV of grasps with an MLflow model: the slip probability and the label of each row.",
+    "Store: a models:/ or runs:/ URI is looked up in the MLflow store that MLFLOW_TRACKING_URI "
+    "names, else in tracking.uri of the --params file (params.yaml's: sqlite:///mlflow.db, the "
+    "current folder's mlflow.db).",
+    "Reads the 72 reading columns ff_biotac_1..ff_biotac_24, mf_biotac_1..mf_biotac_24, "
+    "th_biotac_1..th_biotac_24 (integers in 0..4095; a bad cell stops it with its row and "
+    "column, before anything is written); other columns (object, slipped, ...) are kept.",
+    "Writes the input's columns plus p_slip (the probability of a slip) and label (1 = slip, "
+    "0 = stable: p_slip > 0.5); with a slipped column it also logs the accuracy.",
+    "Calibration: a model trained with a per-session scaling (per_session, per_session_grasp) "
+    "standardises each recording session by the statistics of at least 10 unlabeled grasps of "
+    "that session: --calibrate SESSION.csv gives them, else the input is taken as one session "
+    "and must hold at least 10 rows. Models of the other scalings ignore --calibrate.",
+)
+
+
+def _description(paragraphs: Sequence[str]) -> str:
+    """Paragraphs filled to the terminal's usual width (the formatter keeps them apart)."""
+    return "\n\n".join(textwrap.fill(p, 78, break_on_hyphens=False) for p in paragraphs)
+
+
+def _stage_description(stage: Stage) -> str:
+    aliases = f" (also called {', '.join(stage.aliases)})" if stage.aliases else ""
+    return _description(
+        (
+            f"{stage.help[0].upper()}{stage.help[1:]}.",
+            f"The DVC stage {stage.name}{aliases}: runs what python -m {stage.entry} runs, on "
+            "the --params file (default params.yaml).",
+        )
+    )
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("tactilegcn")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
+        return "unknown (not installed)"
+
+
+def _global_options_after(p: argparse.ArgumentParser) -> None:
+    """The global options (:func:`~tactilegcn.runner.add_global_options`) on a subcommand's
+    parser too: with no default there, an option left out keeps the main parser's value."""
+    p.add_argument("--params", default=argparse.SUPPRESS, help="params file (default: params.yaml)")
+    p.add_argument(
+        "-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging"
+    )
+
+
+def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
+    """The subcommand's own arguments."""
+    if name == "export-params":
+        p.add_argument("--config-dir", default="conf", help="Hydra config folder")
+        p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train=ci")
+    if name == "predict":
+        p.add_argument(
+            "--model",
+            default="models:/tactilegcn-stability@champion",
+            help="MLflow model URI (default: %(default)s)",
+        )
+        p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
+        p.add_argument(
+            "--calibrate",
+            metavar="SESSION.csv",
+            help="unlabeled grasps (at least 10 rows, the 72 reading columns) of the input's "
+            "recording session: a per-session model standardises the input by their "
+            "statistics (default: by the input's own rows)",
+        )
+        p.add_argument("-o", "--output", help="output CSV (default: stdout)")
+    if name == "restore-runs":
+        p.add_argument("--results", help="results folder (default: pipeline.results_dir)")
+    if name == "recipe-winner":
+        p.add_argument("dirs", nargs="+", help="summary folders (with trials.csv)")
+        p.add_argument("--keys", nargs="+", help="recipe keys to print (default: all)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tactilegcn", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="tactilegcn",
+        description=__doc__.splitlines()[0],
+        epilog="--params and -v go before or after the subcommand; "
+        "tactilegcn COMMAND --help describes one.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     add_global_options(parser)
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    stages = {s.name: s for s in STAGES}
     for name, (func, help_text, aliases) in COMMANDS.items():
-        p = sub.add_parser(name, help=help_text, aliases=list(aliases))
+        if name in stages:
+            description = _stage_description(stages[name])
+        elif name == "predict":
+            description = _description(PREDICT_DESCRIPTION)
+        else:
+            description = _description((f"{help_text[0].upper()}{help_text[1:]}.",))
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            aliases=list(aliases),
+            description=description,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        _global_options_after(p)
         p.set_defaults(func=func)
-        if name == "export-params":
-            p.add_argument("--config-dir", default="conf", help="Hydra config folder")
-            p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. train=ci")
-        if name == "predict":
-            p.add_argument(
-                "--model",
-                default="models:/tactilegcn-stability@champion",
-                help="MLflow model URI (default: %(default)s)",
-            )
-            p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
-            p.add_argument(
-                "--calibrate",
-                metavar="SESSION.csv",
-                help="unlabeled grasps (at least 10 rows, the 72 reading columns) of the input's "
-                "recording session: a per-session model standardises the input by their "
-                "statistics (default: by the input's own rows)",
-            )
-            p.add_argument("-o", "--output", help="output CSV (default: stdout)")
-        if name == "restore-runs":
-            p.add_argument("--results", help="results folder (default: pipeline.results_dir)")
-        if name == "recipe-winner":
-            p.add_argument("dirs", nargs="+", help="summary folders (with trials.csv)")
-            p.add_argument("--keys", nargs="+", help="recipe keys to print (default: all)")
+        _add_arguments(name, p)
     return parser
 
 
