@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Creates .venv (if missing) and installs exactly requirements.lock, then the project itself
 # (editable, no further dependencies). Idempotent: a second call only checks a stamp of
-# pyproject.toml + constraints.txt + requirements.lock and returns at once.
+# pyproject.toml + constraints.txt + requirements.lock and returns at once. Then
+# scripts/setup-vega.sh: the Vega libraries of `dvc plots show`'s page (npm, where there is one).
 # The lock is pip-compile's resolution of pyproject.toml (scripts/lock.sh regenerates it);
 # tests/test_lock.py fails when what is installed differs from it.
 set -euo pipefail
@@ -42,3 +43,5 @@ if [[ "$(cat "$stamp" 2>/dev/null)" != "$want" ]]; then
   .venv/bin/python -m pip check
   echo "$want" > "$stamp"
 fi
+# the Vega libraries of `dvc plots show`'s page (vega/plots.html), from npm; skipped without npm
+bash scripts/setup-vega.sh
