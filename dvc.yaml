@@ -536,6 +536,7 @@ stages:
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/predict.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
