@@ -88,6 +88,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -102,6 +103,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -167,6 +170,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -181,6 +185,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -249,6 +255,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -264,6 +271,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -342,6 +351,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -425,6 +436,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -518,6 +531,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -533,6 +547,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -587,6 +603,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -600,6 +617,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -663,6 +682,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -678,6 +698,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -740,6 +762,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -755,6 +778,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py

@@ -5,8 +5,10 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import json
+import logging
 import subprocess
 import sys
+import warnings
 from dataclasses import replace
 from pathlib import Path
 from urllib.parse import urlparse
@@ -33,6 +35,7 @@ from tactilegcn.tracking.provenance import (
     datasets_of,
     log_datasets,
 )
+from tactilegcn.tracking.quiet import known_mlflow_warnings_silenced
 from tactilegcn.tracking.runs import PARENT_TAG
 from tactilegcn.tracking.store import setup_experiment
 
@@ -214,6 +217,72 @@ def test_bad_archives_and_stores_are_refused_by_name(source, tmp_path):
     server = replace(target, uri="http://127.0.0.1:9/")
     with pytest.raises(ArchiveError, match="needs a SQL tracking store"):
         restore_archives([good], server)
+
+
+def old_sweep_archive(path):
+    """An archive as the pipeline's sweeps wrote it before parents had params and metrics: a
+    parent with none and one configuration run (hand-made: no store to export from)."""
+    base = {"status": "FINISHED", "start_time": 1000, "end_time": 2000, "user_id": "someone"}
+    base |= {"artifacts": {}, "inputs": [], "models": []}
+    parent = {**base, "run_id": "a" * 32, "run_name": "depth", "params": {}, "metrics": {}}
+    parent["tags"] = {"tactilegcn.kind": "sweep", "tactilegcn.sweep": "depth"}
+    child = {**base, "run_id": "b" * 32, "run_name": "depth1-k0", "params": {"model.depth": "1"}}
+    child["tags"] = {"tactilegcn.kind": "configuration", PARENT_TAG: "a" * 32}
+    child["metrics"] = {"val/acc_final": [[0, 1500, 0.75]]}
+    payload = {"format": archive.FORMAT, "version": archive.VERSION, "experiment": "tactilegcn"}
+    payload |= {"roots": ["a" * 32], "runs": [parent, child]}
+    path.write_bytes(gzip.compress(json.dumps(payload).encode()))
+    return path
+
+
+def test_a_restore_of_an_old_archive_warns_of_nothing_known_and_passes_others_through(
+    tmp_path, monkeypatch, caplog
+):
+    """MLflow's known warnings are silenced while a restore runs (here SQLAlchemy's, raised from
+    MLflow's store); an unrelated warning raised during the restore still shows."""
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    log_artifacts = archive._log_artifacts
+
+    def unrelated(client, run):
+        warnings.warn("an unrelated warning", UserWarning, stacklevel=1)
+        log_artifacts(client, run)
+
+    monkeypatch.setattr(archive, "_log_artifacts", unrelated)
+    target = tracking(tmp_path, "target")
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        counts = restore_archives([old_sweep_archive(tmp_path / "old.json.gz")], target)
+    assert counts == {"restored": 2, "present": 0, "models": 0}
+    assert [str(w.message) for w in shown] == ["an unrelated warning"] * 2  # one per run
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+    # the parent, archived without params or metrics, is restored as it was
+    client = mlflow.MlflowClient(target.uri)
+    parent = client.get_run("a" * 32)
+    assert (parent.info.run_name, parent.data.params, parent.data.metrics) == ("depth", {}, {})
+    assert client.get_run("b" * 32).data.metrics == {"val/acc_final": 0.75}
+
+
+def test_the_known_warnings_are_silenced_from_mlflow_only_and_only_inside():
+    known = "\x1b[33mAn input example was not provided when logging the model. To ..."
+
+    def warn(text, module, category=UserWarning):
+        warnings.warn_explicit(text, category, "x.py", 1, module=module, registry={})
+
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.simplefilter("always")
+        with known_mlflow_warnings_silenced():
+            warn(known, "mlflow.pyfunc")  # silenced
+            warn("The ``noload`` loader strategy is deprecated", "mlflow.store", DeprecationWarning)
+            warn(known, "somewhere.else")  # the same words from elsewhere: shown
+            warn("another UserWarning of MLflow's", "mlflow.pyfunc")  # shown
+            warn(known, "mlflow.pyfunc", RuntimeWarning)  # another category: shown
+        warn(known, "mlflow.pyfunc")  # after the block: shown
+    assert [(w.category, w.message.args[0][:12]) for w in shown] == [
+        (UserWarning, known[:12]),
+        (UserWarning, "another User"),
+        (RuntimeWarning, known[:12]),
+        (UserWarning, known[:12]),
+    ]
 
 
 def test_cited_run_ids_reads_metrics_and_runs_files(tmp_path):

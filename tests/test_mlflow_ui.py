@@ -3,7 +3,7 @@
 Skipped where Chromium or its driver is missing, unless ``TACTILEGCN_REQUIRE_BROWSER`` is set
 (``.ci/run`` sets it, after installing Debian's ``chromium`` and ``chromium-driver``). The
 screenshots stay in the test's tmp dir (from_list.png, from_list_model_training.png, runs.png,
-metrics.png, val_acc.png, artifact.png).
+metrics.png, val_acc.png, artifact.png, charts.png).
 """
 
 from __future__ import annotations
@@ -180,3 +180,16 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     WebDriverWait(browser, 60).until(image)
     browser.save_screenshot(str(tmp / "artifact.png"))
     assert parent.info.status == "FINISHED"
+
+    # the sweep in the chart view: its parent's own metrics (the best configuration) draw
+    # charts, whether or not its configuration runs are unfolded; its overrides are its params
+    assert parent.data.params["model.depth"] == "1,2"
+    assert parent.data.params["best.model.depth"] in ("1", "2")
+    assert {"best/acc_final", "sweep/runs"} <= set(parent.data.metrics)
+    browser.get(
+        f"{url}/#/experiments/{exp.experiment_id}/runs?workflowType=machine_learning"
+        "&compareRunsMode=CHART"
+    )
+    wait_for_text(browser, "best/acc_final", "sweep/runs")
+    WebDriverWait(browser, 60).until(lambda d: d.find_elements(By.CSS_SELECTOR, "svg.main-svg"))
+    browser.save_screenshot(str(tmp / "charts.png"))

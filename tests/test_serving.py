@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import warnings
 
 import mlflow
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 from stores import sqlite_tracking
 
 from tactilegcn.config.compose import compose_config
+from tactilegcn.tracking.registry import MODEL_DESCRIPTION, version_record
 from tactilegcn.tracking.serving import (
     COLUMNS,
     InputError,
@@ -171,6 +173,15 @@ def test_registered_champion_predicts_what_its_run_logged(
     version = client.get_model_version_by_alias("tactilegcn-stability", "champion")
     assert version.run_id == payload["run_id"]
     assert payload["model"]["version"] == str(version.version)
+    # the registry says what the model is; the version, its test numbers, input, calibration
+    assert client.get_registered_model("tactilegcn-stability").description == MODEL_DESCRIPTION
+    ensemble = payload["test"]["all"]["ensemble"]
+    acc, (lo, hi) = ensemble["acc"], ensemble["ci95"]["acc"]
+    assert version.tags["test/all/acc"] == f"{acc:.3f} (95 % CI {lo:.3f} to {hi:.3f})"
+    assert version.tags["scaling"] == "per_session"
+    assert version.tags["calibration"].startswith("per session (per_session): give the")
+    assert version.tags["input"].startswith("a table with the 72 integer reading columns")
+    assert f"all {acc:.3f} (95 % CI" in version.description
     model = mlflow.pyfunc.load_model("models:/tactilegcn-stability@champion")
     inputs = model.metadata.get_input_schema().input_names()
     assert inputs == list(COLUMNS)
@@ -253,15 +264,21 @@ def test_registered_champion_predicts_what_its_run_logged(
 
     fresh = sqlite_tracking(tmp_path, "fresh").uri
     monkeypatch.delenv("MLFLOW_TRACKING_URI")
-    counts = restore_archives(
-        [root / "results" / "generalization" / FILENAME],
-        sqlite_tracking(tmp_path, "fresh"),
-    )
+    with warnings.catch_warnings(record=True) as shown:  # MLflow's known warnings silenced
+        warnings.simplefilter("always")
+        counts = restore_archives(
+            [root / "results" / "generalization" / FILENAME],
+            sqlite_tracking(tmp_path, "fresh"),
+        )
+    assert [f"{w.category.__name__}: {w.message}" for w in shown] == []
     assert counts == {"restored": 2, "present": 0, "models": 1}  # reproduction and champion
-    again = mlflow.MlflowClient(fresh).get_model_version_by_alias(
-        "tactilegcn-stability", "champion"
-    )
+    fresh_client = mlflow.MlflowClient(fresh)
+    again = fresh_client.get_model_version_by_alias("tactilegcn-stability", "champion")
     assert again.run_id == payload["run_id"]
+    assert (again.description, again.tags) == (version.description, version.tags)
+    assert fresh_client.get_registered_model("tactilegcn-stability").description == (
+        MODEL_DESCRIPTION
+    )
     proc = predict(repo_root, fresh, "--calibrate", side, side, "-o", str(out))
     assert proc.returncode == 0, proc.stderr[-3000:]
     np.testing.assert_array_equal(pd.read_csv(out)["p_slip"], pred["p_slip"])
@@ -343,3 +360,40 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
     expected = pd.read_csv(tmp_path / "p.csv")
     np.testing.assert_allclose(served["p_slip"], expected["p_slip"], rtol=0, atol=1e-6)
     assert (served["label"] == expected["label"]).all()
+
+
+def test_a_model_version_states_its_test_numbers_input_and_calibration():
+    metrics = {
+        "test/palm_45/acc_ensemble": 0.7553,
+        "test/all/acc_ensemble": 0.78,
+        "test/all/acc_ensemble_ci_low": 0.7269,
+        "test/all/acc_ensemble_ci_high": 0.8309,
+        "test/all/f1_ensemble": 0.5,
+    }
+    params = {"train.scaling": "zscore", "train.augment": "none", "graph.k": "0"}
+    description, tags = version_record(metrics, params | {"train.epochs": "64"})
+    columns = (
+        "a table with the 72 integer reading columns ff_biotac_1 .. ff_biotac_24, mf_biotac_1 .. "
+        "mf_biotac_24, th_biotac_1 .. th_biotac_24 (0..4095; other columns are ignored)"
+    )
+    none = "none: the zscore scaling reads no statistics of the input's session"
+    assert tags == {
+        "test/palm_45/acc": "0.755",  # palm_down and palm_side: not logged, not stated
+        "test/all/acc": "0.780 (95 % CI 0.727 to 0.831)",
+        "input": columns,
+        "output": "p_slip (the probability of a slip) and label (1 = slip, 0 = stable) per row",
+        "scaling": "zscore",
+        "calibration": none,
+    }
+    assert description == (
+        "Recipe: scaling zscore, augment none, graph k = 0, epochs 64. Test accuracy of the "
+        "ensemble (slip is the positive class): palm_45 0.755; all 0.780 (95 % CI 0.727 to "
+        f"0.831). Input: {columns}. Calibration: {none}."
+    )
+    _, tags = version_record({}, {"train.scaling": "per_session_grasp"})
+    assert tags["calibration"] == (
+        "per session (per_session_grasp): give the unlabeled grasps of the input's recording "
+        "session as the params session_mean and session_std (72 values each, in column order; "
+        "`tactilegcn predict --calibrate SESSION.csv`), or the input is taken as one session and "
+        "needs at least 10 rows"
+    )

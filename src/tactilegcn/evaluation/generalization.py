@@ -44,6 +44,7 @@ from tactilegcn.experiments.identity import run_params, run_tags
 from tactilegcn.files import atomic_path, progress_enabled
 from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets
+from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
@@ -136,6 +137,10 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
         if extra.get("register"):
             with tempfile.TemporaryDirectory() as tmp:
                 model = log_and_register(fitted, setup.model, tmp)
+            logged = client.get_run(run.info.run_id).data  # the numbers the version states
+            describe_version(
+                client, model["registered_model"], model["version"], logged.metrics, logged.params
+            )
             log.info(
                 "%s: logged as %s, registered as %s version %s (%s)",
                 name,

@@ -74,15 +74,23 @@ def _fatal(step: Any, config: Any) -> None:
         sys.exit(1)
 
 
+def _overrides(config: Any) -> list[str]:
+    """The multirun's own overrides, sweep lists included (HydraConfig is not set up yet)."""
+    return [str(o) for o in OmegaConf.select(config, "hydra.overrides.task", default=[])]
+
+
 def open_sweep(config: Any) -> str:
     """Check every configuration of the multirun, then create its parent run; the run's id.
 
-    A bad value in any sweep list exits with code 2 before the parent run exists.
+    A bad value in any sweep list exits with code 2 before the parent run exists. The run is
+    named ``sweep.name``, else after its overrides, and holds them as params
+    (:mod:`tactilegcn.experiments.sweep_parent`).
     """
     import mlflow  # lazy: mlflow only once the sweep starts (Hydra builds callbacks early)
 
-    # the multirun's own overrides, sweep lists included (HydraConfig is not set up yet)
-    overrides = [str(o) for o in OmegaConf.select(config, "hydra.overrides.task", default=[])]
+    from tactilegcn.experiments.sweep_parent import log_sweep_params, sweep_run_name  # as mlflow
+
+    overrides = _overrides(config)
     try:
         sections = {k: OmegaConf.to_container(config[k], resolve=True) for k in CHECKED}
         check_sweep(sections, overrides)
@@ -95,7 +103,7 @@ def open_sweep(config: Any) -> str:
     reap_dead_runs(client, experiment_id)
     run = client.create_run(
         experiment_id,
-        run_name=str(config.sweep.name or "sweep"),
+        run_name=str(config.sweep.name or sweep_run_name(overrides)),
         tags={
             **process_tags(),
             "tactilegcn.kind": "sweep",
@@ -107,16 +115,19 @@ def open_sweep(config: Any) -> str:
     )
     run_id = run.info.run_id
     _OPEN_SWEEPS[run_id] = tracking_uri(tracking)
+    log_sweep_params(client, run_id, overrides)
     os.environ[PARENT_RUN_ENV] = run_id
     log.info("MLflow sweep parent run %s in %s", run_id, tracking_uri(tracking))
     return run_id
 
 
 def close_sweep(config: Any, run_id: str) -> None:
-    """End the parent run; with ``sweep.summary``, write the summary and archive the runs."""
+    """Log the best configuration on the parent run and end it; with ``sweep.summary``, write
+    the summary and archive the runs."""
     import mlflow  # lazy: as in open_sweep
 
     # lazy: pandas and the archive only once a sweep ends (Hydra builds this callback early)
+    from tactilegcn.experiments.sweep_parent import log_sweep_result
     from tactilegcn.experiments.trials import write_trials_summary
     from tactilegcn.tracking.archive import FILENAME, export_runs
     from tactilegcn.tracking.summaries import write_sweep_summary
@@ -125,6 +136,7 @@ def close_sweep(config: Any, run_id: str) -> None:
     client = mlflow.MlflowClient(tracking_uri(_tracking(config)))
     summary, fmt = config.sweep.summary, str(config.sweep.summary_format)
     try:
+        log_sweep_result(client, run_id, _overrides(config))
         if summary:
             if fmt not in writers:
                 raise ValueError(f"sweep.summary_format: expected one of {sorted(writers)}")

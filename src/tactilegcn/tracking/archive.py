@@ -47,6 +47,8 @@ from tactilegcn.tracking.mlflow_internals import (
     sql_store,
 )
 from tactilegcn.tracking.provenance import datasets_of, log_datasets
+from tactilegcn.tracking.quiet import known_mlflow_warnings_silenced
+from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import PARENT_TAG, find_run
 from tactilegcn.tracking.serving import BUNDLE, log_bundle
 from tactilegcn.tracking.store import setup_experiment, tracking_uri
@@ -295,7 +297,9 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
 
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
-    """Log the archived bundle as the run's pyfunc model again and register it; its version."""
+    """Log the archived bundle as the run's pyfunc model again and register it, with its
+    aliases, descriptions and tags (from the run: :mod:`tactilegcn.tracking.registry`); its
+    version."""
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / BUNDLE
@@ -305,13 +309,24 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
     version = str(info.registered_model_version)
     for alias in model.get("aliases", []):
         client.set_registered_model_alias(model["registered_model"], alias, version)
+    latest = {key: points[-1][2] for key, points in run["metrics"].items() if points}
+    describe_version(client, model["registered_model"], version, latest, run["params"])
     return version
 
 
 def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
-    """Recreate every archived run the store lacks, with its id; counts restored and present."""
+    """Recreate every archived run the store lacks, with its id; counts restored and present.
+
+    MLflow's known warnings about what a restore does on purpose are silenced meanwhile
+    (:mod:`tactilegcn.tracking.quiet`), any other warning shown.
+    """
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
+    with known_mlflow_warnings_silenced():
+        return _restore(archives, tracking)
+
+
+def _restore(archives: Sequence[tuple[Path, Mapping]], tracking: TrackingConfig) -> dict[str, int]:
     uri = tracking_uri(tracking)
     _require_sql_store(uri)  # before creating anything
     experiment_id = setup_experiment(tracking)

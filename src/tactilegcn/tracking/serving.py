@@ -272,7 +272,9 @@ def _python_model_class():
         def load_context(self, context):
             self._predictor = Predictor.load(context.artifacts["bundle"])
 
-        def predict(self, context, model_input, params=None):
+        # the hint MLflow asks for (a pd.DataFrame hint adds no validation and no inferred
+        # signature: signature() states the columns); without one it warns at every log
+        def predict(self, context, model_input: pd.DataFrame, params=None):
             return self._predictor.predict_frame(model_input, params=params)
 
         def predict_readings(self, values, params=None):

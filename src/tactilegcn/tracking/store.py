@@ -25,6 +25,24 @@ log = logging.getLogger(__name__)
 # Marks the experiment as model training for MLflow 3's UI. Its experiment page still opens on
 # the GenAI overview in 3.18 (seen in Chromium), so README links to /#/experiments/<id>/runs.
 EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
+# The experiment's description (MLflow's note tag, shown on the experiment page): what its runs
+# are and how they are tagged. Set once; a note written in the UI is never overwritten.
+EXPERIMENT_NOTE = (
+    "mlflow.note.content",
+    "TactileGCN (IJCNN 2019) reproduced: whether a grasp is stable or will slip, from one "
+    "reading of three BioTac SP sensors (24 electrodes each) as a graph of 24 nodes with 3 "
+    "features (index, middle, thumb finger).\n\n"
+    "- **Sweeps** (`tactilegcn.kind = sweep`): one parent run per multirun, its overrides as "
+    "params, its best configuration as `best/...` metrics and `best.<key>` params; each "
+    "configuration (`configuration`, named `depth{D}-k{K}`) is a nested run of "
+    "cross-validation: `val/acc_final`, `val/acc_best_epoch`, curves `val/acc`, `train/loss`.\n"
+    "- **Generalization** (`generalization`, `champion`): trained on all training grasps, scored "
+    "on the three test files (`test/<file>/...`); the champion is the registered model "
+    "`tactilegcn-stability@champion`.\n"
+    "- **Baselines** (`baseline`): classical models and model families on the same folds.\n\n"
+    "Runs restored by `tactilegcn restore-runs` keep the ids that `results/` and "
+    "`reports/README.md` cite.",
+)
 
 
 def tracking_uri(tracking: TrackingConfig) -> str:
@@ -127,8 +145,9 @@ def _setup_experiment(tracking: TrackingConfig, uri: str) -> str:
     name = tracking.experiment
     exp = mlflow.get_experiment_by_name(name)
     if exp is not None:
-        if exp.tags.get(EXPERIMENT_KIND[0]) is None:
-            mlflow.MlflowClient(uri).set_experiment_tag(exp.experiment_id, *EXPERIMENT_KIND)
+        for key, value in (EXPERIMENT_KIND, EXPERIMENT_NOTE):
+            if exp.tags.get(key) is None:
+                mlflow.MlflowClient(uri).set_experiment_tag(exp.experiment_id, key, value)
         return exp.experiment_id
     artifact_root = tracking.artifact_root
     location = None
@@ -137,7 +156,7 @@ def _setup_experiment(tracking: TrackingConfig, uri: str) -> str:
         location = Path(artifact_root).resolve().as_uri()
     try:
         return mlflow.create_experiment(
-            name, artifact_location=location, tags=dict([EXPERIMENT_KIND])
+            name, artifact_location=location, tags=dict([EXPERIMENT_KIND, EXPERIMENT_NOTE])
         )
     except MlflowException:  # created meanwhile by another worker
         exp = mlflow.get_experiment_by_name(name)
