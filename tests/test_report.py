@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 
 import mlflow
 import pytest
@@ -273,6 +274,27 @@ def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(built
     ):
         assert (out / rel).stat().st_size > 0, rel
     assert json.loads((out / "metrics.json").read_text()) == metrics
+
+
+@pytest.mark.slow
+def test_report_links_the_runs_it_cites_to_the_mlflow_ui(built):
+    """The sweeps' parent runs, the paper protocol's runs and the authors' sweep are links to
+    their pages at ``pipeline.statistics.mlflow_ui``, in its machine-learning view."""
+    params, _, _, readme = built
+    ui = params["pipeline"]["statistics"]["mlflow_ui"]
+    assert ui == "http://127.0.0.1:5000"
+
+    def link(run_id):
+        return (
+            f"[`{run_id[:8]}`](http://127.0.0.1:5000/#/runs/{run_id}?workflowType=machine_learning)"
+        )
+
+    results = Path(params["pipeline"]["results_dir"])
+    for stage in ("sweep_depth", "sweep_connectivity"):
+        parent = json.loads((results / stage / "metrics.json").read_text())["parent_run_id"]
+        assert f"; sweep run {link(parent)}; " in readme, stage
+    assert f"; run {link('ours' * 4)}; the frozen `paper_protocol` stage" in readme
+    assert f"its runs under sweep run {link('q' * 32)}." in readme
 
 
 @pytest.mark.slow

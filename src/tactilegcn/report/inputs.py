@@ -86,6 +86,14 @@ class ReportInputs:
     def link(self, run_id: str) -> str:
         return run_link(run_id, self.settings.mlflow_ui)
 
+    def sweep_parent(self, stage: str) -> str | None:
+        """A pipeline sweep's parent run id (its configurations nested under it), if it ran."""
+        return self.sweeps[stage]["parent_run_id"] if stage in self.sweeps else None
+
+    def run_note(self, run_id: str | None, what: str = "run") -> str:
+        """``; run [`abcd1234`](...)`` to append inside brackets; empty without a run id."""
+        return f"; {what} {self.link(run_id)}" if run_id else ""
+
     @property
     def train(self) -> Mapping[str, Any]:
         return self.params["train"]

@@ -55,11 +55,14 @@ def trend(sweep: Sweep) -> dict | None:
     return res.trend
 
 
-def _sweep_lines(name: str, sweep: Sweep, a: SweepAnalysis, fall: dict | None, tol: float):
+def _sweep_lines(
+    name: str, sweep: Sweep, a: SweepAnalysis, fall: dict | None, tol: float, run: str = ""
+):
+    """The sweep's verdict and its agreement with the paper; ``run``: its run link note."""
     agree = paper_agreement(
         list(sweep.points["x"]), sweep.points["acc_best_epoch"], paper.CONNECTIVITY, tol
     )
-    text = [f"- **{name}** ({sweep.detail}; tests on the final epoch): {omnibus_text(a)}"]
+    text = [f"- **{name}** ({sweep.detail}{run}; tests on the final epoch): {omnibus_text(a)}"]
     if fall is not None:
         text[0] += (
             f"; Page's trend test for a fall over k = 1–23: L = {fall['L']:.0f}, "
@@ -127,7 +130,8 @@ def render(inp: ReportInputs) -> Section:
         "",
     ]
     if lap is not None:
-        lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance)
+        run = inp.run_note(inp.sweep_parent("sweep_connectivity"), "sweep run")
+        lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance, run)
         lap_rises = rises(list(laptop.points["x"]), list(laptop.points["acc_best_epoch"]))
         lines.append(
             f"- **Shape.** The paper's curve rises again at k = {', '.join(map(str, paper_rises))} "

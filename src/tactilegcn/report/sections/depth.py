@@ -100,9 +100,10 @@ def render(inp: ReportInputs) -> Section:
             list(laptop.points["x"]), laptop.points["acc_best_epoch"], PAPER, inp.settings.tolerance
         )
         lines += [
-            f"- **Laptop budget** ({laptop.detail}; the tests use the final epoch, free of "
-            f"selection): {omnibus_text(lap)}: depth matters, {ranks_text(lap)}; "
-            f"{against_text(lap)}. Highest "
+            f"- **Laptop budget** ({laptop.detail}"
+            f"{inp.run_note(inp.sweep_parent('sweep_depth'), 'sweep run')}; the tests use the "
+            f"final epoch, free of selection): {omnibus_text(lap)}: depth matters, "
+            f"{ranks_text(lap)}; {against_text(lap)}. Highest "
             f"mean: depth {lap.xs[int(pd.Series(lap.means).idxmax())]} "
             f"({max(lap.means):.3f}); depth 5: {lap.means[lap.xs.index(REFERENCE)]:.3f}.",
             f"- **Against the paper's points** (laptop, best epoch): {len(agree['within'])} of "

@@ -157,8 +157,10 @@ def gin_over_k(inp: ReportInputs) -> list[str]:
         "**Over-smoothing?** At k = 23 the GCN's first layer gives every node the mean of all "
         "24 electrodes. GIN (sum of neighbours plus (1 + ε) times the node, then an MLP) does "
         "not average, so if the fall with k were over-smoothing, GIN would not fall. Both at "
-        f"depth 5, the laptop profile, the same folds: from k = {lo} to {hi} the GCN changes by "
-        f"{g_drop:+.3f}, GIN by {i_drop:+.3f} (GIN's fall: corrected resampled t, "
+        f"depth 5, the laptop profile, the same folds (sweep runs: GCN "
+        f"{inp.link(inp.sweep_parent('sweep_connectivity'))}, GIN "
+        f"{inp.link(inp.sweep_parent('sweep_gin_connectivity'))}): from k = {lo} to {hi} the GCN "
+        f"changes by {g_drop:+.3f}, GIN by {i_drop:+.3f} (GIN's fall: corrected resampled t, "
         f"p = {gin_fall['p']:.1e}). **Verdict:** {head} (difference of the falls: "
         f"{did.numbers()}). Per k: [tables/gin_vs_gcn_k.md](tables/gin_vs_gcn_k.md).",
         "",

@@ -96,13 +96,15 @@ def _budget_lines(
     ci: list[float] | None,
     fci: list[float] | None,
     target: float,
+    run: str = "",
 ) -> list[str]:
-    """Our recipe at the paper's budget: what was run, the runs table, its numbers."""
+    """Our recipe at the paper's budget: what was run, the runs table, its numbers; ``run``:
+    its run link note."""
     return [
         f"The headline point with the paper's whole budget, {ours['rounds']} rounds of "
         f"{ours['folds']}-fold random CV and {ours['epochs']} epochs ({ours['members']} "
         f"fold-models), measured once on a {machine['cpus']}-core CPU (torch "
-        f"{machine['torch']}; the frozen `paper_protocol` stage, which `dvc repro` never "
+        f"{machine['torch']}{run}; the frozen `paper_protocol` stage, which `dvc repro` never "
         "reruns). The paper's statistic is the best epoch: per fold-model the maximum of its "
         "validation accuracy over the 512 epochs, averaged, which selects on the validation "
         "folds; the final epoch selects nothing.",
@@ -118,15 +120,15 @@ def _budget_lines(
     ]
 
 
-def _authors_line(r: Mapping[str, Any]) -> str:
-    """One bullet for a run of the authors' protocol."""
+def _authors_line(r: Mapping[str, Any], run: str = "") -> str:
+    """One bullet for a run of the authors' protocol; ``run``: its run link note."""
     scaling = {
         "none": "raw readings",
         "minmax": "min-max scaled readings (the authors' flag, as the paper's lr 0.01 implies)",
     }.get(r["scaling"], r["scaling"])
     return (
         f"- **The authors' protocol, lr {float(r['lr']):g}** ({r['rounds']} x {r['folds']} "
-        f"folds, batch 1, {scaling}): best epoch {r['acc_best_epoch']:.3f}, final "
+        f"folds, batch 1, {scaling}{run}): best epoch {r['acc_best_epoch']:.3f}, final "
         f"{r['acc_final']:.3f}, {r['collapsed']} of {r['members']} fold-models collapsed "
         f"({r['wall_s'] / 60:.0f} min)."
     )
@@ -175,9 +177,10 @@ def render(inp: ReportInputs) -> Section:
     ci, fci = best["ci95"], final["ci95"]
     target = paper.BEST_VALIDATION_ACC
     authors = [r for r in runs if r["run"].startswith("authors")]
-    lines += _budget_lines(ours, prot.meta["machine"], table, ci, fci, target)
+    run = inp.run_note(ours.get("run_id"))
+    lines += _budget_lines(ours, prot.meta["machine"], table, ci, fci, target, run)
     for r in sorted(authors, key=lambda r: float(r["lr"])):
-        lines.append(_authors_line(r))
+        lines.append(_authors_line(r, inp.run_note(r.get("run_id"))))
     lines += [
         "",
         f"Validation accuracy (left; dashed: the paper's {target:.3f}) and training loss "
@@ -187,12 +190,14 @@ def render(inp: ReportInputs) -> Section:
         "",
     ]
     claim = _headline_claim(ours, ci, target, inp.settings.tolerance)
+    pid = inp.authors.meta.get("parent_run_id") if inp.authors is not None else None
+    authors_runs = f", its runs under sweep run {inp.link(pid)}" if pid else ""
     appendix = [
         "### The authors' protocol stopped at 128 epochs (superseded)",
         "",
         "The `authors_protocol` stage ran the authors' protocol for 128 of its 512 epochs "
         "(1 x 5 folds, raw readings, lr 0.01 and 1e-4); the 512-epoch runs above supersede it. "
-        "Its record stays in `results/authors_protocol/`.",
+        f"Its record stays in `results/authors_protocol/`{authors_runs}.",
         "",
     ]
     metrics = {
