@@ -190,6 +190,6 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
         f"{url}/#/experiments/{exp.experiment_id}/runs?workflowType=machine_learning"
         "&compareRunsMode=CHART"
     )
-    wait_for_text(browser, "best/acc_final", "sweep/runs")
+    wait_for_text(browser, "best/acc_final", "best/model.depth")  # the section "best", drawn
     WebDriverWait(browser, 60).until(lambda d: d.find_elements(By.CSS_SELECTOR, "svg.main-svg"))
     browser.save_screenshot(str(tmp / "charts.png"))
