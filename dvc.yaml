@@ -89,6 +89,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -103,6 +104,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -169,6 +172,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -183,6 +187,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -252,6 +258,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -267,6 +274,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -345,6 +354,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -428,6 +439,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -522,6 +535,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -538,6 +552,8 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/predict.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -593,6 +609,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -606,6 +623,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -670,6 +689,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -685,6 +705,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -748,6 +770,7 @@ stages:
       - src/tactilegcn/experiments/identity.py
       - src/tactilegcn/experiments/stacked_results.py
       - src/tactilegcn/experiments/sweep.py
+      - src/tactilegcn/experiments/sweep_parent.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/models/__init__.py
@@ -763,6 +786,8 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py

@@ -40,7 +40,9 @@ out_of_range = st.sampled_from([-1, -4095, 4096, 10**6]).map(lambda v: (v, None)
 ints = st.one_of(in_range, out_of_range)
 floats = st.one_of(
     ints.map(lambda c: (float(c[0]), c[1])),  # 12.0 is the reading 12
-    st.floats(allow_nan=True, allow_infinity=True).map(
+    # no subnormals: a CLI test of the same process may have set torch's flush-denormal mode,
+    # in which Hypothesis refuses to draw them (a subnormal is no integral reading anyway)
+    st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False).map(
         lambda v: (v, int(v) if math.isfinite(v) and v == int(v) and 0 <= v <= 4095 else None)
     ),
 )

@@ -312,7 +312,9 @@ def _python_model_class():
         def load_context(self, context):
             self._predictor = Predictor.load(context.artifacts["bundle"])
 
-        def predict(self, context, model_input, params=None):
+        # the hint MLflow asks for (a pd.DataFrame hint adds no validation and no inferred
+        # signature: the model checks its 72 columns itself); without one it warns at every log
+        def predict(self, context, model_input: pd.DataFrame, params=None):
             try:
                 return self._predictor.predict_frame(model_input, params=params)
             except InputError as exc:
