@@ -20,7 +20,7 @@ from mlflow.entities import Metric
 from stores import sqlite_tracking
 
 from tactilegcn.config.views import data_config
-from tactilegcn.tracking import archive
+from tactilegcn.tracking import archive, curves
 from tactilegcn.tracking.archive import (
     ArchiveError,
     cited_run_ids,
@@ -173,12 +173,44 @@ def test_restore_recreates_runs_with_their_ids(source, tmp_path):
 
 
 @pytest.mark.slow
+def test_many_figures_are_drawn_in_parallel_as_one_process_draws_them(
+    source, tmp_path, monkeypatch
+):
+    path = tmp_path / "a" / archive.FILENAME
+    export_runs(source["client"], [source["parent"]], path)
+    again = tmp_path / "b" / archive.FILENAME  # the same runs in a second archive
+    again.parent.mkdir()
+    again.write_bytes(path.read_bytes())
+    one = tracking(tmp_path, "one")
+    assert restore_archives([path], one)["restored"] == 3  # 2 figures: drawn in this process
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)  # exported by the restore
+    pools = []
+
+    class Pool(curves.ProcessPoolExecutor):
+        def __init__(self, workers, **kwargs):
+            pools.append(workers)
+            super().__init__(workers, **kwargs)
+
+    monkeypatch.setattr(curves, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(curves, "PARALLEL_FROM", 2)
+    monkeypatch.setattr(curves.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    many = tracking(tmp_path, "many")
+    # a run in two archives is restored once, from the first
+    assert restore_archives([path, again], many) == {"restored": 3, "present": 3, "models": 0}
+    assert pools == [2]
+    for run_id in source["children"]:
+        drawn = local_artifacts(mlflow.MlflowClient(many.uri), run_id)[archive.RENDERED]
+        assert drawn[:8] == b"\x89PNG\r\n\x1a\n"
+        assert drawn == local_artifacts(mlflow.MlflowClient(one.uri), run_id)[archive.RENDERED]
+
+
+@pytest.mark.slow
 def test_a_failed_restore_leaves_no_half_run(source, tmp_path, monkeypatch):
     path = tmp_path / archive.FILENAME
     export_runs(source["client"], [source["parent"]], path)
     target = tracking(tmp_path, "target")
 
-    def boom(client, run):
+    def boom(client, run, figure=None):
         raise OSError("disk full")
 
     monkeypatch.setattr(archive, "_log_artifacts", boom)
@@ -243,9 +275,9 @@ def test_a_restore_of_an_old_archive_warns_of_nothing_known_and_passes_others_th
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     log_artifacts = archive._log_artifacts
 
-    def unrelated(client, run):
+    def unrelated(client, run, figure=None):
         warnings.warn("an unrelated warning", UserWarning, stacklevel=1)
-        log_artifacts(client, run)
+        log_artifacts(client, run, figure)
 
     monkeypatch.setattr(archive, "_log_artifacts", unrelated)
     target = tracking(tmp_path, "target")

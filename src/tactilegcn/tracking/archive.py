@@ -38,7 +38,7 @@ from mlflow.entities import Metric, Param, RunTag
 from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
-from tactilegcn.tracking.curves import learning_curve_figure
+from tactilegcn.tracking.curves import draw_learning_curves, learning_curve_figure
 from tactilegcn.tracking.mlflow_internals import (
     hard_delete_run,
     insert_run,
@@ -279,10 +279,11 @@ def _curves(run: Mapping, files: Mapping[str, bytes]) -> tuple[Any, Any] | None:
     )
 
 
-def _log_artifacts(client: Any, run: Mapping) -> None:
+def _log_artifacts(client: Any, run: Mapping, figure: Path | None = None) -> None:
+    """The run's archived files and its learning-curve figure (``figure`` if drawn already)."""
     files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
-    curves = _curves(run, files) if run["tags"].get("tactilegcn.kind") == "configuration" else None
-    if not files and curves is None:
+    curves = None if figure is not None else _configuration_curves(run, files)
+    if not files and curves is None and figure is None:
         return
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -290,10 +291,21 @@ def _log_artifacts(client: Any, run: Mapping) -> None:
             target = root / rel
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
-        if curves is not None:
+        if figure is not None:
+            (root / RENDERED).write_bytes(figure.read_bytes())
+        elif curves is not None:
             learning_curve_figure(*curves, root / RENDERED)
         # to this store's run, whatever another store's run of the same id did in this process
         log_artifacts_at(client.get_run(run["run_id"]).info.artifact_uri, str(root))
+
+
+def _configuration_curves(run: Mapping, files: Mapping[str, bytes] | None = None) -> Any:
+    """A configuration run's (val acc, train loss) for its figure; None for other runs."""
+    if run["tags"].get("tactilegcn.kind") != "configuration":
+        return None
+    if files is None:
+        files = {rel: base64.b64decode(data) for rel, data in run["artifacts"].items()}
+    return _curves(run, files)
 
 
 def _register(client: Any, run: Mapping, model: Mapping) -> str:
@@ -333,41 +345,52 @@ def _restore(archives: Sequence[tuple[Path, Mapping]], tracking: TrackingConfig)
     client = mlflow.MlflowClient(uri)
     artifact_location = client.get_experiment(experiment_id).artifact_location
     store = sql_store(uri, artifact_location)
+    # the runs the store lacks, then all their figures at once (in parallel), then each run
+    seen: set[str] = set()  # a run in two archives is restored once, from the first
+
+    def lacking(run: Mapping) -> bool:
+        new = run["run_id"] not in seen and find_run(client, run["run_id"]) is None
+        seen.add(run["run_id"])
+        return new
+
+    missing = [
+        (path, payload, [r for r in payload["runs"] if lacking(r)]) for path, payload in archives
+    ]
+    curves = {
+        run["run_id"]: c
+        for _, _, runs in missing
+        for run in runs
+        if (c := _configuration_curves(run)) is not None
+    }
     counts = {"restored": 0, "present": 0, "models": 0}
-    for path, payload in archives:
-        if payload.get("experiment") and payload["experiment"] != tracking.experiment:
-            log.info(
-                "%s: runs of experiment %r restored into %r",
-                path,
-                payload["experiment"],
-                tracking.experiment,
-            )
-        restored = 0
-        for run in payload["runs"]:
-            if find_run(client, run["run_id"]) is not None:
-                counts["present"] += 1
-                continue
-            insert_run(store, experiment_id, artifact_location, run)
-            try:
-                _log_data(client, run)
-                _log_artifacts(client, run)
-                for model in run.get("models", []):
-                    _register(client, run, model)
-                    counts["models"] += 1
-                if run["status"] != "RUNNING":
-                    client.set_terminated(run["run_id"], run["status"], run.get("end_time"))
-            except BaseException:
-                # never leave a half-restored run that a later restore would take as present
-                hard_delete_run(store, run["run_id"])
-                raise
-            restored += 1
-        counts["restored"] += restored
-        log.info(
-            "%s: %d run(s) restored, %d already in the store",
-            path,
-            restored,
-            len(payload["runs"]) - restored,
-        )
+    with tempfile.TemporaryDirectory() as figures:
+        drawn = draw_learning_curves(curves, Path(figures))
+        for path, payload, runs in missing:
+            if payload.get("experiment") and payload["experiment"] != tracking.experiment:
+                log.info(
+                    "%s: runs of experiment %r restored into %r",
+                    path,
+                    payload["experiment"],
+                    tracking.experiment,
+                )
+            for run in runs:
+                insert_run(store, experiment_id, artifact_location, run)
+                try:
+                    _log_data(client, run)
+                    _log_artifacts(client, run, drawn.get(run["run_id"]))
+                    for model in run.get("models", []):
+                        _register(client, run, model)
+                        counts["models"] += 1
+                    if run["status"] != "RUNNING":
+                        client.set_terminated(run["run_id"], run["status"], run.get("end_time"))
+                except BaseException:
+                    # never leave a half-restored run that a later restore would take as present
+                    hard_delete_run(store, run["run_id"])
+                    raise
+            present = len(payload["runs"]) - len(runs)
+            counts["restored"] += len(runs)
+            counts["present"] += present
+            log.info("%s: %d run(s) restored, %d already in the store", path, len(runs), present)
     return counts
 
 

@@ -6,11 +6,18 @@ The figure is drawn again from the table when a run is restored from its archive
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+from collections.abc import Mapping
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+
+#: below this many figures one process draws them: starting workers costs more than it saves
+PARALLEL_FROM = 32
 
 if TYPE_CHECKING:  # a type only: restoring runs needs no sklearn
     from tactilegcn.training.folds import Fold
@@ -64,3 +71,29 @@ def learning_curve_figure(acc: np.ndarray, loss: np.ndarray, path: Path) -> None
     fig.subplots_adjust(left=0.11, right=0.88, bottom=0.14, top=0.91)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _draw(job: tuple[np.ndarray, np.ndarray, Path]) -> None:
+    learning_curve_figure(*job)
+
+
+def draw_learning_curves(
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]], folder: Path
+) -> dict[str, Path]:
+    """Each run's figure (:func:`learning_curve_figure`) as ``folder/<run id>.png``; many of
+    them (:data:`PARALLEL_FROM`, as a restore of a whole results folder draws) in one process
+    per available core: drawing was half of ``restore-runs``' time, in one process."""
+
+    paths = {run_id: Path(folder) / f"{run_id}.png" for run_id in curves}
+    jobs = [(acc, loss, paths[run_id]) for run_id, (acc, loss) in curves.items()]
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    workers = cores or 1
+    if workers < 2 or len(jobs) < PARALLEL_FROM:
+        for job in jobs:
+            _draw(job)
+        return paths
+    # spawned, not forked: the parent holds MLflow's and SQLAlchemy's threads and locks
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        list(pool.map(_draw, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+    return paths
