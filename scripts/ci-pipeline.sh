@@ -52,9 +52,9 @@ PY
 }
 check_restored
 
-# the ci profiles at 6 epochs, half train=ci's 12: this run checks that every stage runs and
+# the ci profiles at 3 epochs, a quarter of train=ci's 12: this run checks that every stage runs and
 # hangs together (its numbers are no result); that train=ci learns is the tests' to check
-profile=(train=ci pipeline=ci train.epochs=6)
+profile=(train=ci pipeline=ci train.epochs=3)
 tactilegcn export-params "${profile[@]}"
 step "dvc repro (ci profile)"
 dvc repro
