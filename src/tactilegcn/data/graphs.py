@@ -2,7 +2,9 @@
 
 Every reading becomes a graph with 24 nodes (electrodes) and 3 features per node (ff, mf, th).
 All graphs of one k share one topology, so a cache stores the readings as one dense tensor plus a
-single ``edge_index``; the dataset materialises PyG ``Data`` objects on access.
+single ``edge_index``; the dataset materialises PyG ``Data`` objects on access (a sequence of
+them, as PyG's ``DataLoader`` takes; PyG itself, about 3 s to import, only loaded then: the
+training paths read the dense tensors and never do).
 """
 
 from __future__ import annotations
@@ -14,11 +16,10 @@ import logging
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
-from torch_geometric.data import Data, Dataset
 from tqdm import tqdm
 
 from tactilegcn.config.views import DataConfig, GraphConfig, data_config, graph_config
@@ -26,6 +27,9 @@ from tactilegcn.data.schema import read_grasps
 from tactilegcn.data.sensor import AXES, NUM_TAXELS, manual_edges, taxel_coordinates_in
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path, progress_enabled, sha256_file
+
+if TYPE_CHECKING:  # a type only: see the module's docstring
+    from torch_geometric.data import Data
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +79,7 @@ def edge_index_for(k: int, manual_symmetric: bool = True, knn_axes: Sequence[str
 
 
 # -- dataset ----------------------------------------------------------------------------------
-class TactileGraphs(Dataset):
+class TactileGraphs:
     """Tactile graphs of one split and one k, all sharing a single topology.
 
     Indexing gives PyG ``Data`` with ``x`` [24, 3] (raw readings; column 0 ff, 1 mf, 2 th),
@@ -86,7 +90,6 @@ class TactileGraphs(Dataset):
 
     def __init__(self, payload: dict[str, Any]):
         self._payload = payload
-        super().__init__(root=None)
 
     @property
     def readings(self) -> torch.Tensor:
@@ -122,10 +125,20 @@ class TactileGraphs(Dataset):
     def meta(self) -> dict[str, Any]:
         return self._payload["meta"]
 
-    def len(self) -> int:
+    def __len__(self) -> int:
         return int(self._payload["y"].numel())
 
+    def __getitem__(self, idx: int) -> Data:
+        if isinstance(idx, bool) or not isinstance(idx, int | np.integer):
+            raise TypeError(f"graphs are indexed by an integer, got {type(idx).__name__}")
+        n = len(self)
+        if not -n <= idx < n:
+            raise IndexError(f"graph {idx} of {n}")
+        return self.get(int(idx) % n)
+
     def get(self, idx: int) -> Data:
+        from torch_geometric.data import Data  # lazy: see the module's docstring
+
         p = self._payload
         return Data(
             x=p["x"][idx],

@@ -12,7 +12,6 @@ from collections.abc import Callable, Sequence
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torch_geometric.nn import GCNConv
 
 from tactilegcn.config.views import HEAD_ACTIVATIONS
 
@@ -138,6 +137,10 @@ class TactileGCN(torch.nn.Module):
         self.num_classes = int(num_classes)
         self.head_activation = head_activation
         self._act = head_activation_fn(head_activation)
+
+        # lazy: PyG (about 3 s to import) only for this reference network, never on the
+        # stacked path that train.py runs
+        from torch_geometric.nn import GCNConv
 
         dims = (self.in_channels, *self.widths)
         self.convs = torch.nn.ModuleList(
