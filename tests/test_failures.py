@@ -153,7 +153,8 @@ def test_an_interrupted_sweep_ends_killed(repo_root, graph_root, tmp_path, signu
         f"stderr: {proc.stderr.read()[-3000:]}"
     )
     assert runs[run.info.run_name].info.status == "KILLED"
-    assert runs["sweep"].info.status == "KILLED"
+    # the parent, named after the sweep's own overrides (hydra.* and tracking.* are no part)
+    assert runs["train=ci epochs=400 depth=1,2 k=0"].info.status == "KILLED"
     assert "depth2-k0" not in runs  # the sweep stopped at its first configuration
 
 
