@@ -19,7 +19,8 @@
 # Environment: PYTHON (default .venv/bin/python, else python), GRAPH_ROOT (data/graphs; build the
 # caches first with `dvc repro graphs`), EPOCHS (paper-profile epochs, 16; --quick: 1), STACK_KS
 # (step 3's k values: the connectivity sweep's 13; --quick: 0,3 on the ci profile),
-# PROTOCOL_EPOCHS (step 4's epochs, 8; --quick: 1 and one round for paper_protocol_ours).
+# PROTOCOL_EPOCHS (step 4's epochs, 8; --quick: 1, one round for paper_protocol_ours and only the
+# authors' code setting of paper_protocol_authors).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -54,6 +55,7 @@ if [ "$quick" = 1 ]; then
   stack_profile=(train=ci train.epochs=1)
   protocol_epochs="${PROTOCOL_EPOCHS:-1}"
   ours_extra=(train.rounds=1)
+  authors_extra=(+authors_setting=code)  # one of the two settings (their composition: tests)
 else
   bench=(--rounds 3)
   epochs="${EPOCHS:-16}"
@@ -61,6 +63,7 @@ else
   stack_profile=(train=authors train.epochs=1)
   protocol_epochs="${PROTOCOL_EPOCHS:-8}"
   ours_extra=()
+  authors_extra=()
 fi
 
 work="$(mktemp -d)"
@@ -100,7 +103,7 @@ done
 for sweep in ours authors; do
   echo "# 4/4 +experiment=paper_protocol_$sweep, $protocol_epochs epochs, on $device" >&2
   extra=()
-  if [ "$sweep" = ours ]; then extra=("${ours_extra[@]}"); fi
+  if [ "$sweep" = ours ]; then extra=("${ours_extra[@]}"); else extra=("${authors_extra[@]}"); fi
   t0=$(date +%s.%N)
   CI=true "$py" train.py -m +experiment="paper_protocol_$sweep" train.epochs="$protocol_epochs" \
     "${extra[@]}" train.device="$device" train.checkpoint_every=0 graph.root="$graph_root" \

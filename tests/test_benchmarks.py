@@ -88,11 +88,8 @@ def test_gpu_script_runs_on_the_cpu(repo_root, graph_root):
     protocol = out["paper_protocol"]  # the frozen paper_protocol stage's two sweeps, 1 epoch
     (ours,) = protocol["ours"]["runs"]
     assert (ours["members"], ours["epochs"], ours["status"]) == (5, 1, "FINISHED")  # --quick
-    authors = protocol["authors"]["runs"]
-    assert [(r["lr"], r["scaling"], r["members"]) for r in authors] == [
-        (0.01, "minmax", 5),
-        (1e-4, "none", 5),
-    ]
+    authors = protocol["authors"]["runs"]  # --quick: the code setting alone, at batch size 1
+    assert [(r["lr"], r["scaling"], r["members"]) for r in authors] == [(1e-4, "none", 5)]
     assert all(r["extrapolated_512_epochs_s"] == r["seconds_per_epoch"] * 512 for r in authors)
 
 

@@ -39,8 +39,24 @@ def sweep_runs(tmp_path):
 
 
 @pytest.mark.slow
-def test_smoke_multirun_with_inclusive_range(repo_root, graph_root, tmp_path):
-    run_train(repo_root, tmp_path, graph_root, "-m", "model.depth=1..2", "graph.k=0,3")
+def test_smoke_multirun_with_inclusive_range_through_joblib_workers(
+    repo_root, graph_root, tmp_path
+):
+    # the sweep syntax and the joblib launcher's parallel workers (2, one torch thread each, as
+    # the pipeline's sweeps run) in one sweep: each worker's runs nest under the one parent
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    out = run_train(
+        repo_root,
+        tmp_path,
+        graph_root,
+        "-m",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "train.threads=1",
+        "model.depth=1..2",
+        "graph.k=0,3",
+    )
+    assert "Joblib.Parallel(n_jobs=2" in out
     parent, children = sweep_runs(tmp_path)
     assert len(children) == 4
     assert {r.data.tags["mlflow.parentRunId"] for r in children} == {parent.info.run_id}
@@ -61,30 +77,15 @@ def test_smoke_multirun_with_inclusive_range(repo_root, graph_root, tmp_path):
 
 
 @pytest.mark.slow
-def test_joblib_launcher_parallel_workers(repo_root, graph_root, tmp_path):
-    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
-    run_train(
-        repo_root,
-        tmp_path,
-        graph_root,
-        "-m",
-        "hydra/launcher=joblib",
-        "hydra.launcher.n_jobs=2",
-        "train.threads=1",
-        "model.depth=1,2",
-    )
-    parent, children = sweep_runs(tmp_path)
-    assert len(children) == 2
-    assert {r.data.tags["mlflow.parentRunId"] for r in children} == {parent.info.run_id}
-    assert {int(r.data.metrics["model.depth"]) for r in children} == {1, 2}
-
-
-@pytest.mark.slow
-def test_single_run_has_no_parent(repo_root, graph_root, tmp_path):
-    run_train(repo_root, tmp_path, graph_root, "model.depth=1")
+def test_single_run_has_no_parent_and_logs_grouped_cv(repo_root, graph_root, tmp_path):
+    # `python train.py train.cv=grouped train=ci`: one run, no parent, the protocol logged
+    run_train(repo_root, tmp_path, graph_root, "train.cv=grouped", "model.depth=1")
     mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
-    runs = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
-    assert len(runs) == 1 and "mlflow.parentRunId" not in runs[0].data.tags
+    (run,) = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
+    assert "mlflow.parentRunId" not in run.data.tags
+    assert run.data.params["train.cv"] == "grouped"
+    assert run.data.tags["tactilegcn.cv"] == "grouped"
+    assert run.data.metrics["val/members"] == 5
 
 
 @pytest.mark.slow
@@ -109,15 +110,4 @@ def test_authors_profile_one_epoch_records_batch_size_one(repo_root, graph_root,
         "none",
     )
     assert (p["train.lr"], p["train.epochs"], p["train.rounds"]) == ("0.01", "1", "1")
-    assert run.data.metrics["val/members"] == 5
-
-
-@pytest.mark.slow
-def test_grouped_cv_runs_and_is_logged(repo_root, graph_root, tmp_path):
-    # the check: `python train.py train.cv=grouped train=ci` runs and logs the protocol
-    run_train(repo_root, tmp_path, graph_root, "train.cv=grouped", "model.depth=1")
-    mlflow.set_tracking_uri(f"sqlite:///{tmp_path}/mlflow.db")
-    (run,) = mlflow.search_runs(experiment_names=["tactilegcn"], output_format="list")
-    assert run.data.params["train.cv"] == "grouped"
-    assert run.data.tags["tactilegcn.cv"] == "grouped"
     assert run.data.metrics["val/members"] == 5
