@@ -224,15 +224,18 @@ again=$(dvc repro 2>&1)
 if grep -q "Running stage" <<<"$again"; then echo "$again" >&2; exit 1; fi
 dvc status | grep -qi "up to date" || { dvc status >&2; exit 1; }
 
-step "changing only the k list: only sweep_connectivity stale; it trains k = 3 and reuses 0 and 1; then only report stale"
+step "changing only the k list, as a DVC experiment: only sweep_connectivity stale; it trains k = 3 and reuses 0 and 1; then only report stale; dvc exp show lists it"
 # only connectivity_sweep's ks (gin_connectivity_sweep has a `ks` of its own). The report is not
 # rendered again here (~45 s): the first dvc repro above rendered it, and that DVC now finds it
-# stale, and it alone, is what this step checks of it
+# stale, and it alone, is what this step checks of it. `dvc exp run` runs the changed workspace
+# as a named experiment (one stage: the whole pipeline again would double CI's time)
+export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
+export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_COMMITTER_EMAIL:-ci@localhost}
 sed -i '/^  connectivity_sweep:/,/^  [a-z]/ s/^    ks: .*/    ks: 0,1,3/' params.yaml
 stale() { dvc status --json 2>/dev/null | python -c 'import json, sys; print(*sorted(json.load(sys.stdin)))'; }
 now=$(stale)
 [[ "$now" == "sweep_connectivity" ]] || { echo "ci-pipeline: stale [$now], expected [sweep_connectivity]" >&2; exit 1; }
-changed=$(dvc repro sweep_connectivity 2>&1)
+changed=$(dvc exp run sweep_connectivity -n ci-k013 2>&1)
 ran=$(grep -o "Running stage '[a-z_]*'" <<<"$changed" | sort | tr '\n' ' ')
 reused=$(grep -c "reused FINISHED run" <<<"$changed" || true)
 trained=$(grep -o "depth5-k[0-9]*: val/acc_best_epoch" <<<"$changed" | tr '\n' ' ')
@@ -244,17 +247,8 @@ trained=$(grep -o "depth5-k[0-9]*: val/acc_best_epoch" <<<"$changed" | tr '\n' '
 }
 now=$(stale)
 [[ "$now" == "report" ]] || { echo "ci-pipeline: stale [$now], expected [report]" >&2; exit 1; }
-git checkout -- params.yaml
-tactilegcn export-params "${profile[@]}"
-
-step "a DVC experiment with another train.epochs (one stage), listed by dvc exp show"
-export GIT_AUTHOR_NAME=${GIT_AUTHOR_NAME:-ci} GIT_AUTHOR_EMAIL=${GIT_AUTHOR_EMAIL:-ci@localhost}
-export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_COMMITTER_EMAIL:-ci@localhost}
-# one stage, one configuration, is enough to show the mechanism (the whole pipeline again would
-# double CI's time)
-dvc exp run sweep_depth -S train.epochs=2 -S pipeline.depth_sweep.depths=5 -n ci-epochs2
 shown=$(dvc exp show --no-pager --csv)
-grep -q "ci-epochs2" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
+grep -q "ci-k013" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
   || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
 git checkout -- params.yaml
 step "ok"
