@@ -102,6 +102,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -185,6 +186,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -272,6 +274,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -352,6 +355,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -437,6 +441,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -549,6 +554,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/predict.py
       - src/tactilegcn/tracking/provenance.py
@@ -621,6 +627,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -703,6 +710,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -784,6 +792,7 @@ stages:
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/curves.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -874,6 +883,7 @@ stages:
       - src/tactilegcn/runner.py
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py

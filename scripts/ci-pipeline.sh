@@ -72,14 +72,14 @@ for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.c
          tables/test_epoch_selection.md figures/test_epoch_selection.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
-# DVC's metrics views: the six headline files, one row each, a readable header
+# DVC's metrics views: the six headline files, one row each, every line within 200 characters
 dvc metrics show > /tmp/tactilegcn-metrics-show.txt
 python - /tmp/tactilegcn-metrics-show.txt <<'PY'
 import sys
-lines = [line for line in open(sys.argv[1]) if line.strip()]
-header = lines[0].split()
-if header[0] != "Path" or len(header) > 60 or len(lines) != 7:
-    sys.exit(f"ci-pipeline: dvc metrics show: {len(header)} columns, {len(lines) - 1} rows")
+lines = [line.rstrip("\n") for line in open(sys.argv[1]) if line.strip()]
+width = max(len(line) for line in lines)
+if lines[0].split()[0] != "Path" or width > 200 or len(lines) != 7:
+    sys.exit(f"ci-pipeline: dvc metrics show: {width} characters wide, {len(lines)} lines")
 PY
 python - <<'PY'
 import json, sys
@@ -254,7 +254,7 @@ export GIT_COMMITTER_NAME=${GIT_COMMITTER_NAME:-ci} GIT_COMMITTER_EMAIL=${GIT_CO
 # double CI's time)
 dvc exp run sweep_depth -S train.epochs=2 -S pipeline.depth_sweep.depths=5 -n ci-epochs2
 shown=$(dvc exp show --no-pager --csv)
-grep -q "ci-epochs2" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
+grep -q "ci-epochs2" <<<"$shown" && grep -qE "results/sweep_depth/headline\.json:val(,|$)" <<<"$shown" \
   || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
 git checkout -- params.yaml
 step "ok"

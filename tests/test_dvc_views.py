@@ -188,11 +188,8 @@ def readme_exp_show(readme: str) -> list[str]:
 
 
 def lowered(tree: dict) -> dict:
-    """Every float of a headline, nested or not, one hundredth lower."""
-    return {
-        k: lowered(v) if isinstance(v, dict) else v - 0.01 if isinstance(v, float) else v
-        for k, v in tree.items()
-    }
+    """Every float of a headline one hundredth lower."""
+    return {k: v - 0.01 if isinstance(v, float) else v for k, v in tree.items()}
 
 
 def md_rows(table: str) -> list[list[str]]:
@@ -225,12 +222,12 @@ def test_readme_exp_show_fits_200_columns(repo_root, tmp_path):
     assert header == [
         "Experiment",
         "Created",
-        "champion.test_all",
-        "reproduction.test_all",
+        "results/generalization/headline.json:test",
+        "results/generalization/headline.json:repro",
         "train.epochs",
     ], table
-    gen = json.loads((repo_root / "results/generalization/headline.json").read_text())
-    want = [gen["champion"]["test_all"], gen["reproduction"]["test_all"]]
+    gen = json.loads((repo_root / "results/generalization/metrics.json").read_text())
+    want = [gen[m]["test"]["all"]["ensemble"]["acc"] for m in ("champion", "reproduction")]
     assert [float(v) for v in workspace[2:4]] == pytest.approx([w - 0.01 for w in want], abs=1e-5)
     assert [float(v) for v in commit[2:4]] == pytest.approx(want, abs=1e-5)
     assert (workspace[0], workspace[4], commit[4]) == ("workspace", "16", epochs[1])

@@ -67,10 +67,11 @@ from tactilegcn.evaluation.classical import CLASSICAL, GRIDS, run_classical
 from tactilegcn.evaluation.gcn_baselines import GCN_GRAPHS, run_gcn, run_network
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.archive import FILENAME, export_runs
+from tactilegcn.tracking.headlines import rebuild
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets, source_tags
 from tactilegcn.tracking.runs import PARENT_TAG, log_metric_series
 from tactilegcn.tracking.store import setup_experiment
-from tactilegcn.tracking.summaries import write_headline, write_json
+from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.members import check_model
 from tactilegcn.training.runtime import resolve_device
 
@@ -296,7 +297,7 @@ def baselines_stage(params: Mapping[str, Any]) -> dict[str, Any]:
         client.set_terminated(pid)
     out_dir = Path(cfg["pipeline"]["results_dir"]) / "baselines"
     write_json(out_dir / "metrics.json", summary_metrics(results))
-    write_headline(out_dir, {"test_all": {m: r["test"]["all"]["acc"] for m, r in results.items()}})
+    rebuild(out_dir, "baselines")  # headline.json, from metrics.json alone
     with atomic_path(out_dir / PREDICTIONS) as tmp:
         predictions_frame(data, results).to_csv(tmp, index=False)
     with atomic_path(out_dir / GROUPED_PREDICTIONS) as tmp:

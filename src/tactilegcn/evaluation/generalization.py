@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from tactilegcn.config.views import TEST_GROUPS, data_config, resolve
+from tactilegcn.config.views import data_config, resolve
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.evaluation.champion import (
     Candidate,
@@ -43,12 +43,13 @@ from tactilegcn.experiments.configuration import prepare
 from tactilegcn.experiments.identity import run_params, run_tags
 from tactilegcn.files import atomic_path, progress_enabled
 from tactilegcn.tracking.archive import FILENAME, export_runs
+from tactilegcn.tracking.headlines import rebuild
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets
 from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
-from tactilegcn.tracking.summaries import write_headline, write_json
+from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.cv import FittedMembers, fit_members
 from tactilegcn.training.members import model_widths
 from tactilegcn.training.runtime import resolve_device
@@ -243,7 +244,7 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         "reproduction": entries["reproduction"],
     }
     write_json(out_dir / "metrics.json", payload)
-    write_headline(out_dir, generalization_headline(payload))
+    rebuild(out_dir, "generalization")  # headline.json, from metrics.json alone
     run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
@@ -272,30 +273,6 @@ def _log_scores(role: str, results: Mapping[str, Any], seeds: int) -> None:
             results[group]["acc_std"],
             seeds,
         )
-
-
-def generalization_headline(payload: Mapping[str, Any]) -> dict[str, Any]:
-    """The stage's DVC metrics: each model's ensemble test accuracy per test file and over all,
-    and the champion's session-CV score, graph k and epochs (its recipe's strings stay in
-    ``metrics.json``)."""
-
-    def tests(entry: Mapping[str, Any]) -> dict[str, float]:
-        return {f"test_{g}": entry["test"][g]["ensemble"]["acc"] for g in TEST_GROUPS}
-
-    champion = payload["champion"]
-    winner = payload["selection"]["winner"]
-    chosen = [
-        c for c in payload["selection"]["candidates"] if all(c[k] == v for k, v in winner.items())
-    ]
-    return {
-        "champion": {
-            **tests(champion),
-            "cv_session": chosen[0]["cv_session"],
-            "k": champion["k"],
-            "epochs": champion["epochs"],
-        },
-        "reproduction": tests(payload["reproduction"]),
-    }
 
 
 def _write_csv(path: Path, rows: Any, columns: tuple[str, ...]) -> None:

@@ -4,7 +4,7 @@
 run missing from MLflow stops it before anything is written), renders the sections in order
 (:mod:`tactilegcn.report.sections`), then writes the README (summary, reproduction, beyond the
 paper, appendix), ``metrics.json`` (every section's numbers, the commits) and ``headline.json``
-(DVC's metrics: numbers only).
+(DVC's metrics, derived from ``metrics.json``: :mod:`tactilegcn.tracking.headlines`).
 """
 
 from __future__ import annotations
@@ -17,28 +17,13 @@ from tactilegcn.files import atomic_path
 from tactilegcn.report.inputs import ReportInputs, load_inputs
 from tactilegcn.report.section import Section
 from tactilegcn.report.sections import APPENDIX, BEYOND, REPRODUCTION, summary
-from tactilegcn.tracking.summaries import write_headline, write_json
+from tactilegcn.tracking.headlines import rebuild
+from tactilegcn.tracking.summaries import write_json
 
 log = logging.getLogger(__name__)
 
 PARTS = (("Reproduction", REPRODUCTION), ("Beyond the paper", BEYOND))
 BODY_END = "## Appendix"  # everything above it is the body (tests/test_report.py counts it)
-HEADLINE_KEYS = (  # what `dvc metrics show` shows of the report (at most 16 numbers)
-    "clean",
-    "dataset_matches_paper",
-    "paper",
-    "headline_best_epoch",
-    "headline_final",
-    "depth_friedman_p_laptop",
-    "depth_friedman_p_paper_budget",
-    "k1_minus_k0_laptop",
-    "k1_minus_k0_p_laptop",
-    "reproduction_test_palm_down_ensemble",
-    "reproduction_test_palm_45_ensemble",
-    "reproduction_test_palm_side_ensemble",
-    "reproduction_test_all_ensemble",
-    "champion_test_all_ensemble",
-)
 
 
 def render_readme(inp: ReportInputs) -> tuple[str, list[Section]]:
@@ -74,11 +59,6 @@ def report_metrics(inp: ReportInputs, sections: Sequence[Section]) -> dict[str, 
     return out
 
 
-def headline_numbers(metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """The :data:`HEADLINE_KEYS` of :func:`report_metrics` that this report has."""
-    return {k: metrics[k] for k in HEADLINE_KEYS if k in metrics}
-
-
 def report_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     """Render every table, figure and the README into ``pipeline.report_dir``."""
     inp = load_inputs(params)
@@ -90,7 +70,7 @@ def report_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     text, sections = render_readme(inp)
     metrics = report_metrics(inp, sections)
     write_json(inp.out / "metrics.json", metrics)
-    write_headline(inp.out, headline_numbers(metrics))
+    rebuild(inp.out, "report")  # headline.json, from metrics.json alone
     with atomic_path(inp.out / "README.md") as tmp:
         tmp.write_text(text)
     body = text.split(BODY_END)[0].count("\n")

@@ -3,9 +3,10 @@
 A training stage writes ``{results_dir}/{stage}/metrics.json`` naming the MLflow run(s) it
 logged; the report resolves those names in MLflow, so it never mixes runs of other pipeline runs
 or profiles, and fails loudly when the store lacks one. Beside it, ``headline.json`` holds the
-stage's headline numbers only (:func:`write_headline`): that is the stage's DVC ``metrics:`` file,
-so ``dvc metrics show`` fits a terminal and ``dvc metrics diff`` shows what changed at a glance;
-``metrics.json`` (every detail, run ids, strings) is a plain output.
+stage's headline numbers only, derived from ``metrics.json`` (:mod:`tactilegcn.tracking.headlines`):
+that is the stage's DVC ``metrics:`` file, so ``dvc metrics show`` fits a terminal and
+``dvc metrics diff`` shows what changed at a glance; ``metrics.json`` (every detail, run ids,
+strings) is a plain output.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pandas as pd
 
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
+from tactilegcn.tracking.headlines import rebuild
 
 SUMMARY = {  # metric key in MLflow -> column in the points tables
     "val/acc_best_epoch": "acc_best_epoch",
@@ -30,8 +32,6 @@ SUMMARY = {  # metric key in MLflow -> column in the points tables
     "val/members": "members",
 }
 COUNTS = ("collapsed", "members")  # columns that hold whole numbers
-HEADLINE = "headline.json"
-MAX_HEADLINE = 16  # numbers per headline file: DVC prints one column per distinct key
 
 
 class MissingRunError(ProjectError, LookupError):
@@ -52,39 +52,6 @@ def missing_run(
 def write_json(path: str | Path, payload: Mapping[str, Any]) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(payload, indent=2, sort_keys=False) + "\n")
-
-
-def write_headline(out_dir: str | Path, values: Mapping[str, Any]) -> dict[str, Any]:
-    """Write ``{out_dir}/headline.json``: at most :data:`MAX_HEADLINE` finite numbers (or
-    booleans), nested at most one level, the only values DVC's metrics views should show."""
-    leaves: list[tuple[str, Any]] = []
-    for key, value in values.items():
-        if isinstance(value, Mapping):
-            leaves.extend((f"{key}.{k}", v) for k, v in value.items())
-        else:
-            leaves.append((key, value))
-    for name, value in leaves:
-        number = isinstance(value, bool | int | float) and not (
-            isinstance(value, float) and not math.isfinite(value)
-        )
-        if not number:
-            raise ValueError(f"{HEADLINE}: {name} = {value!r} is not a finite number")
-    if len(leaves) > MAX_HEADLINE:
-        raise ValueError(f"{HEADLINE}: {len(leaves)} values, at most {MAX_HEADLINE}")
-    payload = dict(values)
-    write_json(Path(out_dir) / HEADLINE, payload)
-    return payload
-
-
-def sweep_headline(payload: Mapping[str, Any]) -> dict[str, Any]:
-    """A sweep summary's headline: how many configurations, how many fold-models collapsed, and
-    the configuration with the best final validation accuracy (the same keys for every sweep)."""
-    points = payload["points"].values()
-    return {
-        "runs": int(payload["runs"]),
-        "collapsed": int(sum(p["collapsed"] for p in points)),
-        "best": dict(payload["best_final"]),
-    }
 
 
 def read_json(path: str | Path, stage: str) -> dict[str, Any]:
@@ -179,7 +146,7 @@ def write_sweep_summary(
         },
     }
     write_json(out_dir / "metrics.json", payload)
-    write_headline(out_dir, sweep_headline(payload))
+    rebuild(out_dir, "sweep")
     frame = pd.DataFrame(points).drop(columns=["run_id"])
     with atomic_path(out_dir / "points.csv") as tmp:
         frame.to_csv(tmp, index=False)
