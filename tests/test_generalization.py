@@ -130,6 +130,16 @@ def test_generalize_scores_each_test_set(first_run):
         part = frame[frame.orientation == group]
         acc = (part.pred == part.slipped).mean()
         assert acc == pytest.approx(written["champion"]["test"][group]["ensemble"]["acc"])
+    # DVC's metrics: the champion's recipe, its session CV and both models' test accuracy
+    repro = (frame["pred:reproduction"] == frame.slipped).mean()
+    assert json.loads((out / "headline.json").read_text()) == {
+        "runs": 32,
+        "depth": written["depth"],
+        "k": best["k"],
+        "val": best["cv_session"],
+        "test": pytest.approx((frame.pred == frame.slipped).mean(), abs=1e-12),
+        "repro": pytest.approx(repro, abs=1e-12),
+    }
     curve = pd.read_csv(out / "calibration_size.csv", dtype={"n": str})
     if written["champion"]["scaling"].startswith("per_session"):
         assert len(curve) == 3 * (2 + 1)  # per file: 2 draws of 10 grasps, then all grasps

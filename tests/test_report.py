@@ -301,7 +301,7 @@ def test_report_links_the_runs_it_cites_to_the_mlflow_ui(built):
 def test_report_numbers_come_from_the_store_and_the_right_tests(built):
     from scipy import stats as st
 
-    _, _, metrics, readme = built
+    params, out, metrics, readme = built
     claims = {c["claim"]: c for c in metrics["claims"]}
     # depth: Friedman over the made-up fold-models (5 per depth, shared), scipy's value
     folds = [fold_accuracies(d, 0, ACC[d]) for d in (1, 2, 5)]
@@ -329,6 +329,22 @@ def test_report_numbers_come_from_the_store_and_the_right_tests(built):
     head = claims["92.7 % validation accuracy at depth 5, k = 0"]
     assert head["ours"].startswith("0.950")
     assert metrics["headline_best_epoch"] == pytest.approx(0.95)
+    # DVC's metrics: the report's and a sweep's headline.json, under the shared short keys
+    head = json.loads((out / "headline.json").read_text())
+    # no `test`: the champion's section waits for the baselines stage (pending, below)
+    assert set(head) == {"val", "val_best", "repro", "paper", "clean", "dataset_ok", "depth_p",
+                         "k1_k0", "k1_k0_p"}  # fmt: skip
+    assert (head["val_best"], head["paper"], head["clean"]) == (pytest.approx(0.95), 0.927, True)
+    assert (head["depth_p"], head["k1_k0"], head["k1_k0_p"]) == pytest.approx(
+        (friedman.pvalue, -0.1, p)
+    )
+    # the ensemble over all test grasps: made-up acc + 0.03 (the fourth group) + 0.01
+    assert head["repro"] == pytest.approx(0.74)
+    sweep = Path(params["pipeline"]["results_dir"]) / "sweep_depth" / "headline.json"
+    assert json.loads(sweep.read_text()) == {
+        **{"runs": 3, "collapsed": 1, "depth": 5, "k": 0},
+        **{"val": 0.86, "val_best": pytest.approx(0.88)},  # ACC[5], + 0.02 at the best epoch
+    }
     # sections that need the baselines stage say so
     assert readme.count("*Pending:* the baselines stage has not run") == 2
     assert "Not run" not in readme
