@@ -72,14 +72,14 @@ for f in README.md metrics.json headline.json tables/dataset.md tables/dataset.c
          tables/test_epoch_selection.md figures/test_epoch_selection.png; do
   [[ -s reports/$f ]] || { echo "ci-pipeline: reports/$f missing or empty" >&2; exit 1; }
 done
-# DVC's metrics views: the six headline files, one row each, a readable header
+# DVC's metrics views: the six headline files, one row each, every line within 200 characters
 dvc metrics show > /tmp/tactilegcn-metrics-show.txt
 python - /tmp/tactilegcn-metrics-show.txt <<'PY'
 import sys
-lines = [line for line in open(sys.argv[1]) if line.strip()]
-header = lines[0].split()
-if header[0] != "Path" or len(header) > 60 or len(lines) != 7:
-    sys.exit(f"ci-pipeline: dvc metrics show: {len(header)} columns, {len(lines) - 1} rows")
+lines = [line.rstrip("\n") for line in open(sys.argv[1]) if line.strip()]
+width = max(len(line) for line in lines)
+if lines[0].split()[0] != "Path" or width > 200 or len(lines) != 7:
+    sys.exit(f"ci-pipeline: dvc metrics show: {width} characters wide, {len(lines)} lines")
 PY
 python - <<'PY'
 import json, sys
@@ -248,7 +248,7 @@ trained=$(grep -o "depth5-k[0-9]*: val/acc_best_epoch" <<<"$changed" | tr '\n' '
 now=$(stale)
 [[ "$now" == "report" ]] || { echo "ci-pipeline: stale [$now], expected [report]" >&2; exit 1; }
 shown=$(dvc exp show --no-pager --csv)
-grep -q "ci-k013" <<<"$shown" && grep -q "best.acc_final" <<<"$shown" \
+grep -q "ci-k013" <<<"$shown" && grep -qE "results/sweep_connectivity/headline\.json:val(,|$)" <<<"$shown" \
   || { echo "$shown" >&2; echo "ci-pipeline: dvc exp show lacks the experiment" >&2; exit 1; }
 git checkout -- params.yaml
 step "ok"
