@@ -127,23 +127,9 @@ body = report.split("## Appendix")[0]
 assert body.count("\n") <= 250, body.count("\n")
 assert " tie " not in report and "(within noise)" not in report
 PY
-step "the registered model predicts what its run logged"
-tactilegcn predict --model models:/tactilegcn-stability@champion \
-  --calibrate data/raw/bts3v2_palm_45_test.csv data/raw/bts3v2_palm_45_test.csv \
-  -o /tmp/tactilegcn-ci-predictions.csv
-python - <<'PY'
-import json, os, mlflow, pandas as pd
-client = mlflow.MlflowClient(os.environ.get("MLFLOW_TRACKING_URI", "sqlite:///mlflow.db"))
-champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
-gen = json.load(open("results/generalization/metrics.json"))["champion"]
-assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
-logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble"]
-pred = pd.read_csv("/tmp/tactilegcn-ci-predictions.csv")
-acc = (pred["label"] == pred["slipped"]).mean()
-assert abs(acc - logged) <= 0.005, (acc, logged)
-print("ci-pipeline: predict", acc, "vs logged", logged)
-PY
 step "the ci profile's runs restored into an empty store equal the originals"
+# and the restored champion predicts what its run logged (check_restored): with the runs and
+# their files equal to the originals, that is also the registered model's own check
 # a copy of the clone's params and of the results the ci profile wrote (the unfrozen stages':
 # the frozen stages' committed runs were restored and checked above, by scripts/repro.sh) in a
 # folder with no store (the data linked)
