@@ -106,6 +106,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -190,6 +191,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -278,6 +280,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -359,6 +362,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -445,6 +449,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -559,6 +564,7 @@ stages:
       - src/tactilegcn/tracking/predict.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -631,6 +637,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -714,6 +721,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
@@ -796,6 +804,7 @@ stages:
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py

@@ -25,13 +25,8 @@ from mlflow.exceptions import MlflowException
 from tactilegcn.config.views import load_params, tracking_config
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
-from tactilegcn.tracking.serving import (
-    COLUMNS,
-    InputError,
-    calibration_params,
-    column_numbers,
-    readings_from_frame,
-)
+from tactilegcn.tracking.readings import COLUMNS, InputError, column_numbers, readings_from_frame
+from tactilegcn.tracking.serving import calibration_params
 from tactilegcn.tracking.store import tracking_uri
 
 STORE_SCHEMES = ("models:", "runs:")  # model URIs resolved through a tracking store

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from tactilegcn.config.views import TEST_GROUPS
-from tactilegcn.tracking.serving import COLUMNS, READING_MAX
+from tactilegcn.tracking.readings import COLUMNS, READING_MAX
 
 INPUT = (
     f"a table with the {len(COLUMNS)} integer reading columns {COLUMNS[0]} .. {COLUMNS[23]}, "
