@@ -94,3 +94,13 @@ def test_predict_help_names_the_store_the_columns_and_the_calibration_rule(capsy
         f"--calibrate SESSION.csv gives them, else the input is taken as one session and must "
         f"hold at least {MIN_SESSION_GRASPS} rows" in text
     )
+
+
+def test_calibrate_help_says_what_it_writes_for_what(capsys, repo_root):
+    scaling = (repo_root / "src" / "tactilegcn" / "training" / "scaling.py").read_text()
+    (MIN_SESSION_GRASPS,) = map(int, re.findall(r"^MIN_SESSION_GRASPS = (\d+) ", scaling, re.M))
+    text = help_text(capsys, "calibrate", "--help")
+    assert text.startswith("usage: tactilegcn calibrate [-h] [--params PARAMS] [-v] [-o OUTPUT]")
+    assert 'the JSON object {"session_mean": [...], "session_std": [...]}, 72 values each' in text
+    assert "ready to be the params of an MLflow serving request" in text
+    assert f"unlabeled grasps (at least {MIN_SESSION_GRASPS} rows;" in text

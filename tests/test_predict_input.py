@@ -28,6 +28,8 @@ from tactilegcn.tracking.serving import (  # noqa: E402
     COLUMNS,
     InputError,
     _python_model_class,
+    calibration_params,
+    missing_calibration,
     readings_from_frame,
     signature,
 )
@@ -152,13 +154,11 @@ def test_the_pyfunc_model_answers_every_frame(served, case):
         assert str(err.value).startswith(f"input: {error}")
 
 
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory) -> Path:
-    """The untrained stack saved as the project's pyfunc model (a model path: no store)."""
+def saved_model(root: Path, scaling: str) -> Path:
+    """An untrained stack of ``scaling`` saved as the project's pyfunc model under ``root``."""
     import torch
 
-    root = tmp_path_factory.mktemp("model")
-    torch.save(random_payload("zscore"), root / BUNDLE)
+    torch.save(random_payload(scaling), root / BUNDLE)
     path = root / "model"
     mlflow.pyfunc.save_model(
         str(path),
@@ -168,6 +168,18 @@ def model_dir(tmp_path_factory) -> Path:
         pip_requirements=[],  # not inferred (that imports the model in a subprocess: seconds)
     )
     return path
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory) -> Path:
+    """The untrained stack saved as the project's pyfunc model (a model path: no store)."""
+    return saved_model(tmp_path_factory.mktemp("model"), "zscore")
+
+
+@pytest.fixture(scope="module")
+def session_model_dir(tmp_path_factory) -> Path:
+    """As :func:`model_dir`, of a per-session scaling (the champion's)."""
+    return saved_model(tmp_path_factory.mktemp("session_model"), "per_session_grasp")
 
 
 @pytest.fixture(scope="module")
@@ -277,3 +289,177 @@ def test_predict_from_a_model_path_writes_only_its_output(empty_cwd, model_dir, 
     assert code == 0 and os.listdir(empty_cwd) == ["p.csv"]
     assert len(pd.read_csv("p.csv")) == 2
     assert f"predict: {model_dir}: 2 rows to p.csv" in caplog.text
+
+
+@pytest.fixture(scope="module")
+def session_loaded(session_model_dir):
+    return mlflow.pyfunc.load_model(str(session_model_dir))
+
+
+@pytest.fixture(scope="module")
+def session(raw_dir):
+    """A recording session (the palm_45 test file) and its params, as calibrate writes them."""
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv")
+    return frame, json.loads(json.dumps(calibration_params(readings_from_frame(frame))))
+
+
+def test_a_session_model_answers_one_grasp_with_params_and_refuses_one_without(
+    session_loaded, loaded, session
+):
+    frame, params = session
+    whole = session_loaded.predict(frame[list(COLUMNS)], params=params)["p_slip"].to_numpy()
+    one = frame[list(COLUMNS)].iloc[[17]]
+    got = session_loaded.predict(one, params=params)
+    assert list(got.index) == [17] and got["p_slip"].iloc[0] == pytest.approx(whole[17], abs=1e-12)
+    for rows in (one, frame.head(12), frame):  # the request's own rows never calibrate it
+        with pytest.raises(InputError) as err:
+            session_loaded.predict(rows)
+        assert isinstance(err.value, MlflowException)
+        assert err.value.error_code == "INVALID_PARAMETER_VALUE"  # 400 through serving
+        assert str(err.value) == missing_calibration("per_session_grasp")
+    python_model = session_loaded.unwrap_python_model()
+    assert python_model.needs_calibration and not loaded.unwrap_python_model().needs_calibration
+    with pytest.raises(InputError, match="pass the params session_mean and session_std"):
+        python_model.predict_readings({c: int(one[c].iloc[0]) for c in COLUMNS})
+    assert loaded.predict(one)["p_slip"].between(0, 1).all()  # another scaling: no params
+
+
+def test_serving_answers_a_one_grasp_request_and_refuses_one_without_params(
+    session_loaded, session
+):
+    """`mlflow models serve`'s handler: one grasp as dataframe_split and as dataframe_records."""
+    from mlflow.pyfunc.scoring_server import invocations
+
+    frame, params = session
+    one = frame[list(COLUMNS)].head(1)
+    want = session_loaded.predict(one, params=params)["p_slip"].iloc[0]
+    split = {"columns": list(COLUMNS), "data": one.to_numpy().tolist()}
+    records = one.to_dict(orient="records")
+
+    class PassingWrapper:  # a wrapper as logged before it caught errors: predict only delegates
+        _predictor = session_loaded.unwrap_python_model()._predictor
+        metadata = session_loaded.metadata  # the served model's signature (its params)
+
+        def predict(self, data, params=None):
+            return self._predictor.predict_frame(data, params=params)
+
+    for model in (session_loaded, PassingWrapper()):
+        for body in ({"dataframe_split": split}, {"dataframe_records": records}):
+            answer = invocations(json.dumps({**body, "params": params}), "application/json",
+                                 model, None)  # fmt: skip
+            assert answer.status == 200, answer.response
+            assert json.loads(answer.response)["predictions"] == [
+                {"p_slip": want, "label": int(want > 0.5)}
+            ]
+            with pytest.raises(MlflowException) as err:  # not "an unexpected error ... Verify"
+                invocations(json.dumps(body), "application/json", model, None)
+            assert err.value.get_http_status_code() == 400
+            assert err.value.message.endswith(f"Error: {missing_calibration('per_session_grasp')}")
+        bad = {"dataframe_split": {**split, "data": [[7] * 71 + [None]]}, "params": params}
+        with pytest.raises(MlflowException) as err:
+            invocations(json.dumps(bad), "application/json", model, None)
+        assert "row 1, column th_biotac_24: None is not an integer reading" in err.value.message
+
+
+def readme_serving_block(repo_root: Path) -> str:
+    """The README's serving example (the bash block with `tactilegcn calibrate`)."""
+    text = (repo_root / "README.md").read_text()
+    serving = text[text.index("### Serving") :]
+    return serving[serving.index("```bash\n") + 8 : serving.index("\n```\n")]
+
+
+def test_the_readme_serving_example_builds_a_request_the_model_answers(
+    repo_root, raw_dir, session_loaded, session, tmp_path, monkeypatch, capsys
+):
+    """The README's commands but the server's: calibrate, then its python builds request.json,
+    which the model answers as it answers the grasp in-process; and its refusal message."""
+    import shlex
+    import subprocess
+    import sys
+
+    from mlflow.pyfunc.scoring_server import invocations
+
+    block = readme_serving_block(repo_root)
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "raw").symlink_to(raw_dir)
+    monkeypatch.chdir(tmp_path)
+    (calibrate,) = [line for line in block.splitlines() if line.startswith("tactilegcn calib")]
+    assert main(shlex.split(calibrate)[1:]) == 0
+    frame, params = session
+    assert json.loads((tmp_path / "params.json").read_text()) == params
+    start = block.index("python - ")
+    script = block[start : block.index("\nEOF\n", start) + 4]
+    assert "mlflow models serve -m models:/tactilegcn-stability@champion" in block
+    proc = subprocess.run(["bash", "-c", sys.executable + script[len("python") :]],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    request = (tmp_path / "request.json").read_text()
+    assert "-d @request.json" in block and "http://127.0.0.1:5000/invocations" in block
+    answer = invocations(request, "application/json", session_loaded, None)
+    want = session_loaded.predict(frame[list(COLUMNS)].head(1), params=params)["p_slip"].iloc[0]
+    assert json.loads(answer.response)["predictions"][0]["p_slip"] == want
+    readme = " ".join((repo_root / "README.md").read_text().split())
+    assert missing_calibration("per_session_grasp") in readme
+
+
+def test_calibrate_writes_a_sessions_params_as_json(session, raw_dir, tmp_path, capsys):
+    frame, params = session
+    out = tmp_path / "params.json"
+    assert main(["calibrate", str(raw_dir / "bts3v2_palm_45_test.csv"), "-o", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert list(written) == ["session_mean", "session_std"]
+    assert [len(v) for v in written.values()] == [72, 72]
+    # column order: ff_biotac_1 first, th_biotac_24 last; the population SD
+    assert written["session_mean"][0] == frame["ff_biotac_1"].mean()
+    assert written["session_std"][71] == pytest.approx(frame["th_biotac_24"].std(ddof=0), rel=1e-12)
+    assert written == params
+    # stdout without -o
+    capsys.readouterr()
+    assert main(["calibrate", str(raw_dir / "bts3v2_palm_45_test.csv")]) == 0
+    assert json.loads(capsys.readouterr().out) == params
+    # fewer than 10 grasps, a bad cell: refused by name, nothing written
+    frame.head(9).to_csv(tmp_path / "nine.csv", index=False)
+    assert main(["calibrate", str(tmp_path / "nine.csv"), "-o", str(tmp_path / "n.json")]) == 1
+    err = capsys.readouterr().err
+    assert (
+        f"{tmp_path / 'nine.csv'}: a session's calibration needs at least 10 grasps, got 9" in err
+    )
+    assert (
+        main(["calibrate", str(bad_csv(tmp_path / "g.csv")), "-o", str(tmp_path / "n.json")]) == 1
+    )
+    assert "g.csv: row 2, column ff_biotac_6: '12a4' is not an integer reading" in (
+        capsys.readouterr().err
+    )
+    assert not (tmp_path / "n.json").exists()
+
+
+def test_predict_passes_a_session_model_its_inputs_own_calibration(
+    session_model_dir, session_loaded, session, raw_dir, tmp_path, monkeypatch, caplog, capsys
+):
+    monkeypatch.setattr(predict, "load_model", lambda uri, store: session_loaded)
+    side = str(raw_dir / "bts3v2_palm_45_test.csv")
+    model = str(session_model_dir)
+    with caplog.at_level("INFO", logger="tactilegcn"):
+        assert main(["predict", "--model", model, side, "-o", str(tmp_path / "self.csv")]) == 0
+    assert f"no --calibrate: the 511 rows of {side} calibrate themselves" in caplog.text
+    caplog.clear()
+    with caplog.at_level("INFO", logger="tactilegcn"):
+        code = main(
+            ["predict", "--model", model, "--calibrate", side, side, "-o", str(tmp_path / "c.csv")]
+        )  # noqa: E501
+    assert code == 0 and "calibrate themselves" not in caplog.text
+    assert (tmp_path / "self.csv").read_bytes() == (tmp_path / "c.csv").read_bytes()
+    frame, params = session
+    want = session_loaded.predict(frame[list(COLUMNS)], params=params)["p_slip"]
+    np.testing.assert_array_equal(pd.read_csv(tmp_path / "c.csv")["p_slip"], want)
+    # nine rows and no --calibrate: refused, saying how to calibrate; nothing written
+    frame.head(9).to_csv(tmp_path / "nine.csv", index=False)
+    assert (
+        main(
+            ["predict", "--model", model, str(tmp_path / "nine.csv"), "-o", str(tmp_path / "o.csv")]
+        )
+        == 1
+    )  # noqa: E501
+    err = capsys.readouterr().err
+    assert "needs at least 10 grasps, got 9" in err and "--calibrate SESSION.csv" in err
+    assert not (tmp_path / "o.csv").exists()

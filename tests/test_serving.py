@@ -20,6 +20,7 @@ from tactilegcn.tracking.serving import (
     InputError,
     Predictor,
     calibration_params,
+    missing_calibration,
     readings_from_frame,
     readings_from_values,
 )
@@ -140,10 +141,43 @@ def test_fast_python_path_names_bad_input(values, message):
     assert message in str(err.value)
 
 
-def test_fast_python_path_of_a_session_model_needs_its_calibration():
+def test_a_session_model_refuses_readings_without_calibration_however_many(raw_dir):
     predictor = random_predictor("per_session")
-    with pytest.raises(InputError, match="at least 10 grasps"):
-        predictor.predict_readings({c: 100 for c in COLUMNS})
+    frame = pd.read_csv(raw_dir / "bts3v2_palm_45_test.csv").head(12)
+    message = missing_calibration("per_session")
+    for values in ({c: 100 for c in COLUMNS}, frame[list(COLUMNS)].to_numpy()):
+        with pytest.raises(InputError) as err:
+            predictor.predict_readings(values)
+        assert str(err.value) == message
+    with pytest.raises(InputError) as err:
+        predictor.predict_frame(frame)
+    assert str(err.value) == message
+    for part in ("params session_mean and session_std, 72 values each in column order",
+                 "at least 10 grasps", "tactilegcn calibrate SESSION.csv -o params.json",
+                 "the README's section Serving"):  # fmt: skip
+        assert part in message
+    # a model of another scaling needs none
+    assert random_predictor("per_grasp").predict_readings({c: 100 for c in COLUMNS}).shape == (1,)
+
+
+@pytest.mark.parametrize("orientation", ["palm_down", "palm_45", "palm_side"])
+def test_explicit_calibration_answers_what_self_calibration_answered(raw_dir, orientation):
+    """A test file's params, as `tactilegcn calibrate` writes them and a request carries them
+    (JSON), answer bit for bit what the file calibrating itself answered (the removed path:
+    ``session_stats`` of the readings given)."""
+    import json
+
+    import torch
+
+    from tactilegcn.training.scaling import session_stats
+
+    frame = pd.read_csv(raw_dir / f"bts3v2_{orientation}_test.csv")
+    predictor = random_predictor("per_session_grasp")
+    readings = readings_from_frame(frame)
+    itself = predictor.p_slip(readings, session_stats(torch.as_tensor(readings)))
+    params = json.loads(json.dumps(calibration_params(readings)))
+    np.testing.assert_array_equal(predictor.predict_frame(frame, params=params)["p_slip"], itself)
+    assert len(np.unique(itself)) > len(itself) // 2  # answers that differ from grasp to grasp
 
 
 def predict(repo_root, store, *args):
@@ -383,6 +417,14 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
             except OSError:
                 time.sleep(0.5)
         assert answer is not None, server.stdout.read().decode()[-3000:] if server.poll() else ""
+
+        def invocation(payload: dict) -> urllib.request.Request:
+            return urllib.request.Request(
+                f"http://127.0.0.1:{port}/invocations",
+                data=json.dumps(payload).encode(),
+                headers={"Content-Type": "application/json"},
+            )
+
         # a CSV with a text cell: 400 and the row and column, as from predict
         text = rows[list(COLUMNS)].head(3).to_csv(index=False).splitlines()
         text[2] = ",".join(["12a4", *text[2].split(",")[1:]])
@@ -395,6 +437,19 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
             urllib.request.urlopen(req, timeout=10)
         assert err.value.code == 400
         assert "row 2, column ff_biotac_1: '12a4' is not an integer" in err.value.read().decode()
+        # one grasp with the session's params answers (as dataframe_split and _records); a
+        # request without params is refused, however many rows, saying how to pass them
+        one = rows[list(COLUMNS)].head(1)
+        split = {"columns": list(COLUMNS), "data": one.values.tolist()}
+        ones = []
+        for frame in ({"dataframe_split": split}, {"dataframe_records": one.to_dict("records")}):
+            with urllib.request.urlopen(invocation({**frame, "params": params}), timeout=10) as r:
+                ones.append(json.loads(r.read())["predictions"])
+        for frame in ({"dataframe_split": split}, json.loads(body) | {"params": {}}):
+            with pytest.raises(urllib.error.HTTPError) as err:
+                urllib.request.urlopen(invocation(frame), timeout=10)
+            assert err.value.code == 400
+            assert missing_calibration("per_session") in json.loads(err.value.read())["message"]
     finally:
         server.terminate()
         server.wait(timeout=30)
@@ -416,6 +471,10 @@ def test_mlflow_models_serve_answers_like_predict(champion, repo_root, raw_dir, 
     expected = pd.read_csv(tmp_path / "p.csv")
     np.testing.assert_allclose(served["p_slip"], expected["p_slip"], rtol=0, atol=1e-6)
     assert (served["label"] == expected["label"]).all()
+    for (got,) in ones:  # the first of the 20 rows, alone
+        assert got["p_slip"] == pytest.approx(served["p_slip"][0], abs=1e-6)  # float32 batches
+        assert got["label"] == expected["label"][0]
+    assert len(ones) == 2
 
 
 def test_a_model_version_states_its_test_numbers_input_and_calibration():
@@ -449,7 +508,8 @@ def test_a_model_version_states_its_test_numbers_input_and_calibration():
     _, tags = version_record({}, {"train.scaling": "per_session_grasp"})
     assert tags["calibration"] == (
         "per session (per_session_grasp): give the unlabeled grasps of the input's recording "
-        "session as the params session_mean and session_std (72 values each, in column order; "
-        "`tactilegcn predict --calibrate SESSION.csv`), or the input is taken as one session and "
-        "needs at least 10 rows"
+        "session as the params session_mean and session_std (72 values each, in column order, "
+        "from at least 10 grasps: `tactilegcn calibrate SESSION.csv`); a request without them is "
+        "refused (`tactilegcn predict` takes --calibrate SESSION.csv, else its input as one "
+        "session)"
     )

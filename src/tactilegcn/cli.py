@@ -44,6 +44,13 @@ def _predict(args: argparse.Namespace) -> None:
     log.info("predict: %s: %d rows to %s%s", model, result["rows"], where, accuracy)
 
 
+def _calibrate(args: argparse.Namespace) -> None:
+    from tactilegcn.tracking.predict import calibrate_csv  # lazy: pandas, torch only to calibrate
+
+    rows = calibrate_csv(args.session, args.output)
+    log.info("calibrate: %s: %d grasps to %s", args.session, rows, args.output or "stdout")
+
+
 def _restore_runs(args: argparse.Namespace) -> None:
     from tactilegcn.tracking.archive import restore_results  # lazy: mlflow only to restore
 
@@ -81,6 +88,12 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], None], str, tuple[str, 
         "score a CSV of readings with an MLflow model (p_slip, label per row)",
         (),
     ),
+    "calibrate": (
+        _calibrate,
+        "a recording session's calibration (session_mean, session_std) as a serving request's "
+        "params, from its unlabeled grasps",
+        (),
+    ),
     "export-params": (
         _export_params,
         "compose conf/ (with overrides) and write params.yaml",
@@ -107,7 +120,19 @@ PREDICT_DESCRIPTION = (
     "Calibration: a model trained with a per-session scaling (per_session, per_session_grasp) "
     "standardises each recording session by the statistics of at least 10 unlabeled grasps of "
     "that session: --calibrate SESSION.csv gives them, else the input is taken as one session "
-    "and must hold at least 10 rows. Models of the other scalings ignore --calibrate.",
+    "and must hold at least 10 rows. Models of the other scalings ignore --calibrate. "
+    "tactilegcn calibrate SESSION.csv writes a session's calibration as the params of a "
+    "serving request (mlflow models serve refuses a per-session model's request without them).",
+)
+
+CALIBRATE_DESCRIPTION = (
+    "Write a recording session's calibration for a per-session model (scaling per_session, "
+    'per_session_grasp): the JSON object {"session_mean": [...], "session_std": [...]}, '
+    "72 values each in the reading columns' order, ready to be the params of an MLflow serving "
+    "request (mlflow models serve: POST /invocations with dataframe_split and params).",
+    "Reads the 72 reading columns of the session's unlabeled grasps (at least 10 rows; a bad "
+    "cell stops it with its row and column, before anything is written); other columns "
+    "(object, slipped, ...) are ignored.",
 )
 
 
@@ -163,6 +188,14 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
             "statistics (default: by the input's own rows)",
         )
         p.add_argument("-o", "--output", help="output CSV (default: stdout)")
+    if name == "calibrate":
+        p.add_argument(
+            "session",
+            metavar="SESSION.csv",
+            help="unlabeled grasps of one recording session (the 72 reading columns), or - for "
+            "stdin",
+        )
+        p.add_argument("-o", "--output", help="output JSON (default: stdout)")
     if name == "restore-runs":
         p.add_argument("--results", help="results folder (default: pipeline.results_dir)")
     if name == "recipe-winner":
@@ -186,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
             description = _stage_description(stages[name])
         elif name == "predict":
             description = _description(PREDICT_DESCRIPTION)
+        elif name == "calibrate":
+            description = _description(CALIBRATE_DESCRIPTION)
         else:
             description = _description((f"{help_text[0].upper()}{help_text[1:]}.",))
         p = sub.add_parser(

@@ -1,4 +1,5 @@
-"""``tactilegcn predict``: score a CSV of readings with an MLflow model, from a named store.
+"""``tactilegcn predict``: score a CSV of readings with an MLflow model, from a named store;
+``tactilegcn calibrate``: a session's calibration as the params of a serving request.
 
 A ``models:/`` or ``runs:/`` URI is looked up in one MLflow store: ``MLFLOW_TRACKING_URI``, else
 ``tracking.uri`` of the params file (``params.yaml``: the project's ``sqlite:///mlflow.db``).
@@ -9,6 +10,8 @@ model path (or any other artifact URI) needs no store.
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 import sys
 import tempfile
@@ -26,10 +29,12 @@ from tactilegcn.config.views import load_params, tracking_config
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.readings import COLUMNS, InputError, column_numbers, readings_from_frame
-from tactilegcn.tracking.serving import calibration_params
+from tactilegcn.tracking.serving import calibration_params, needs_calibration
 from tactilegcn.tracking.store import tracking_uri
 
 STORE_SCHEMES = ("models:", "runs:")  # model URIs resolved through a tracking store
+
+log = logging.getLogger(__name__)
 
 
 class StoreError(ProjectError, LookupError):
@@ -127,8 +132,9 @@ def predict_csv(
     stdout when None). Returns the row count, the store read (None for a model path) and, when
     the input has ``slipped``, the accuracy. ``calibrate``: a CSV of unlabeled grasps of the
     input's recording session (at least ``MIN_SESSION_GRASPS`` rows), whose statistics
-    calibrate a per-session model; without it such a model calibrates on the input itself.
-    Every input is checked before anything is loaded or written.
+    calibrate a per-session model; without it the params of such a model are computed from the
+    input itself, taken as one session (and logged as such). Every input is checked before
+    anything is written.
     """
     frame, source = _read_csv(input_path)
     readings = readings_from_frame(frame, source)  # clear errors before loading or writing
@@ -139,6 +145,8 @@ def predict_csv(
     truth = _labels(frame, source)
     store = predict_store(params_path) if model_uri.startswith(STORE_SCHEMES) else None
     model = load_model(model_uri, store)
+    if params is None and needs_calibration(model):
+        params = _self_calibration(readings, source)
     table = readings.transpose(0, 2, 1).reshape(len(frame), len(COLUMNS))  # COLUMNS order
     pred = model.predict(pd.DataFrame(table, columns=list(COLUMNS)), params=params)
     out = frame.copy()
@@ -153,3 +161,42 @@ def predict_csv(
     if truth is not None:
         result["accuracy"] = float((out["label"].to_numpy() == truth).mean())
     return result
+
+
+def _self_calibration(readings: np.ndarray, source: str) -> dict[str, list]:
+    """A per-session model's params from the input itself, taken as one recording session."""
+    try:
+        params = calibration_params(readings, source)
+    except InputError as exc:
+        raise InputError(
+            f"{exc} (the model calibrates by the input's recording session: give its unlabeled "
+            "grasps with --calibrate SESSION.csv, or an input of that many rows)"
+        ) from None
+    log.info(
+        "predict: a per-session model and no --calibrate: the %d rows of %s calibrate "
+        "themselves, as one recording session",
+        len(readings),
+        source,
+    )
+    return params
+
+
+def calibrate_csv(input_path: str, output_path: str | None) -> int:
+    """Write a session's calibration, ``{"session_mean": [...], "session_std": [...]}`` (72
+    values each, column order: the params of an MLflow serving request), from a CSV (``-`` for
+    stdin) of its unlabeled grasps to ``output_path`` (atomically; stdout when None). Returns
+    the number of grasps.
+
+    Raises:
+        InputError: a bad cell (named by row and column), or fewer than ``MIN_SESSION_GRASPS``
+            grasps.
+    """
+    frame, source = _read_csv(input_path)
+    readings = readings_from_frame(frame, source)
+    text = json.dumps(calibration_params(readings, source)) + "\n"  # floats exact (repr)
+    if output_path is None:
+        sys.stdout.write(text)
+    else:
+        with atomic_path(Path(output_path)) as tmp:
+            tmp.write_text(text)
+    return len(readings)

@@ -44,9 +44,10 @@ def calibration_rule(scaling: str) -> str:
         return f"none: the {scaling} scaling reads no statistics of the input's session"
     return (
         f"per session ({scaling}): give the unlabeled grasps of the input's recording session as "
-        f"the params session_mean and session_std ({len(COLUMNS)} values each, in column order; "
-        "`tactilegcn predict --calibrate SESSION.csv`), or the input is taken as one session "
-        f"and needs at least {MIN_SESSION_GRASPS} rows"
+        f"the params session_mean and session_std ({len(COLUMNS)} values each, in column order, "
+        f"from at least {MIN_SESSION_GRASPS} grasps: `tactilegcn calibrate SESSION.csv`); a "
+        "request without them is refused (`tactilegcn predict` takes --calibrate SESSION.csv, "
+        "else its input as one session)"
     )
 
 

@@ -15,10 +15,11 @@ serve``. Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 =
 A model trained with a per-session scaling (``per_session``, ``per_session_grasp``) standardises
 the readings of a recording session by statistics of that session's own unlabeled grasps
 (:func:`tactilegcn.training.scaling.session_stats`, at least
-:data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS` grasps). Give them as the MLflow
+:data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS` grasps). They are required: the MLflow
 params ``session_mean`` and ``session_std`` (72 values each, in column order:
-:func:`calibration_params`); without them the input table itself is taken as one session and
-calibrates itself, so it needs at least that many rows. Models of other scalings ignore both.
+:func:`calibration_params`, ``tactilegcn calibrate``). A request without them is refused
+(:func:`missing_calibration`) rather than calibrated on its own rows, which would make one
+grasp's answer depend on what else the request holds. Models of other scalings ignore both.
 """
 
 from __future__ import annotations
@@ -50,9 +51,12 @@ BUNDLE = "tactilegcn_model.pt"
 
 
 class ServedInputError(InputError, MlflowException):
-    """:class:`InputError` as the pyfunc model raises it: also an ``MlflowException`` (invalid
-    parameter value), so ``mlflow models serve`` answers 400 with its message; any other
-    exception it reports as "an unexpected error", without the message."""
+    """:class:`InputError` as :class:`Predictor`'s ``predict_*`` raise it (and so the pyfunc
+    model): also an ``MlflowException`` (invalid parameter value), so ``mlflow models serve``
+    answers 400 with its message; any other exception it reports as "an unexpected error ...
+    Verify that the serialized input Dataframe is compatible", without the message. Raised by
+    the Predictor, which a logged model's pickled wrapper calls by reference, so a model logged
+    with an older wrapper (one that passed InputError on) answers the same way."""
 
     def __init__(self, message: str):
         MlflowException.__init__(self, message, error_code=INVALID_PARAMETER_VALUE)
@@ -131,41 +135,51 @@ class Predictor:
 
         return cls(torch.load(path, map_location="cpu", weights_only=True))
 
+    @property
+    def needs_calibration(self) -> bool:
+        """Whether the model standardises by a session's statistics (the per-session scalings)."""
+        return self.method.needs_sessions
+
     def p_slip(
         self, readings: np.ndarray, calibration: tuple[Any, Any] | None = None
     ) -> np.ndarray:
         """Ensemble slip probability for raw readings [N, 24, 3].
 
-        ``calibration``: a session's (mean, std) [24, 3] for the per-session scalings; None
-        takes ``readings`` as one session calibrating itself.
+        ``calibration``: a session's (mean, std) [24, 3], required by the per-session scalings.
+
+        Raises:
+            InputError: a per-session model without ``calibration`` (:func:`missing_calibration`).
         """
         torch = self._torch
-        from tactilegcn.training.scaling import session_stats  # lazy: as in __init__
-
+        if self.needs_calibration and calibration is None:
+            raise InputError(missing_calibration(self.scaling))
         with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
-            readings = torch.as_tensor(readings)
-            if self.method.needs_sessions and calibration is None:
-                try:
-                    calibration = session_stats(readings)
-                except ValueError as exc:
-                    raise InputError(
-                        f"this model calibrates each recording session on its own grasps: {exc} "
-                        "(give a calibration set of the session: tactilegcn predict --calibrate)"
-                    ) from None
-            feats = self.method.features(readings, calibration=calibration)
+            feats = self.method.features(torch.as_tensor(readings), calibration=calibration)
             x = self.scaler.transform(feats.unsqueeze(0))
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
 
     def predict_readings(self, values: Any, params: Mapping[str, Any] | None = None) -> np.ndarray:
         """Slip probabilities [N] of readings as :func:`readings_from_values` takes them (named
-        columns or column order), ``params`` as the pyfunc model's: the fast Python path."""
-        return self.p_slip(readings_from_values(values), calibration_from_params(params))
+        columns or column order), ``params`` as the pyfunc model's: the fast Python path.
+
+        Raises:
+            ServedInputError: bad readings or params, or a per-session model without params.
+        """
+        try:
+            return self.p_slip(readings_from_values(values), calibration_from_params(params))
+        except InputError as exc:
+            raise ServedInputError(str(exc)) from None
 
     def predict_frame(
         self, frame: Any, source: str = "input", params: Mapping[str, Any] | None = None
     ) -> Any:
-        p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
+        """``p_slip`` and ``label`` of a table's rows (pyfunc ``predict``; raises as
+        :meth:`predict_readings`)."""
+        try:
+            p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
+        except InputError as exc:
+            raise ServedInputError(str(exc)) from None
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
 
 
@@ -184,15 +198,41 @@ def _python_model_class():
         # the hint MLflow asks for (a pd.DataFrame hint adds no validation and no inferred
         # signature: the model checks its 72 columns itself); without one it warns at every log
         def predict(self, context, model_input: pd.DataFrame, params=None):
-            try:
-                return self._predictor.predict_frame(model_input, params=params)
-            except InputError as exc:
-                raise ServedInputError(str(exc)) from None
+            return self._predictor.predict_frame(model_input, params=params)  # ServedInputError
 
         def predict_readings(self, values, params=None):
             return self._predictor.predict_readings(values, params)
 
+        @property
+        def needs_calibration(self) -> bool:
+            return self._predictor.needs_calibration
+
     return StabilityModel
+
+
+def missing_calibration(scaling: str) -> str:
+    """Why a per-session model refuses a request without calibration, and how to give one."""
+    from tactilegcn.training.scaling import MIN_SESSION_GRASPS  # lazy: torch, loaded anyway
+
+    return (
+        f"this model ({scaling} scaling) standardises each recording session by statistics of "
+        "that session's unlabeled grasps, and the request has none: pass the params "
+        f"session_mean and session_std, {len(COLUMNS)} values each in column order "
+        f"({COLUMNS[0]} .. {COLUMNS[-1]}), from at least {MIN_SESSION_GRASPS} grasps of the "
+        "input's session: tactilegcn calibrate SESSION.csv -o params.json writes them as a "
+        "request's params (in Python: tactilegcn.tracking.serving.calibration_params); see "
+        "the README's section Serving"
+    )
+
+
+def needs_calibration(model: Any) -> bool:
+    """Whether a loaded pyfunc model is one of this project's per-session models (False for
+    any other model)."""
+    try:
+        predictor = model.unwrap_python_model()._predictor
+    except (AttributeError, MlflowException):
+        return False
+    return bool(getattr(predictor, "needs_calibration", False))
 
 
 def calibration_params(readings: np.ndarray, source: str = "calibration") -> dict[str, list]:
