@@ -337,7 +337,9 @@ stages:
       - src/tactilegcn/data/sensor.py
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
+      - src/tactilegcn/evaluation/adaptation.py
       - src/tactilegcn/evaluation/champion.py
+      - src/tactilegcn/evaluation/comparison.py
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
@@ -369,6 +371,7 @@ stages:
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/adaptation.py
       - src/tactilegcn/training/augment.py
       - src/tactilegcn/training/batches.py
       - src/tactilegcn/training/checkpoints.py

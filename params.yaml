@@ -3,8 +3,7 @@
 data:
   base_url: https://raw.githubusercontent.com/3dperceptionlab/biotacsp-stability-set-v2/50245a427e522bbe476039b203a408767195e065
   raw_dir: data/raw
-  mirrors:
-  - ../shared/biotacsp-stability-set-v2
+  mirrors: [../shared/biotacsp-stability-set-v2]
   retries: 4
   backoff_s: 1.0
   timeout_s: 60
@@ -121,6 +120,17 @@ pipeline:
     calibration_sizes: [10, 25, 50, 100, all]
     calibration_draws: 10
     register_model: true
+    adaptation:
+      families: [gcn, gin]
+      methods: [none, coral, dann, adabn, tent]
+      scalings: [per_grasp, per_session_grasp]
+      k: 1
+      epochs_share: 0.25
+      seeds: 1
+      coral_weight: 1.0
+      dann_weight: 1.0
+      tent_epochs: 1
+      tent_lr: 0.001
   reuse: true
   results_dir: results
   report_dir: reports

@@ -39,6 +39,9 @@ def gen_config(repo_root, graph_root, root):
             "pipeline.generalization.calibration_sizes=[10,all]",
             "pipeline.generalization.calibration_draws=2",
             "pipeline.generalization.bootstrap=200",
+            "pipeline.generalization.adaptation.k=3",  # a graph the test caches hold
+            "pipeline.generalization.adaptation.families=[gin]",  # as the ci pipeline's
+            "pipeline.generalization.adaptation.scalings=[per_session_grasp]",
             f"graph.root={graph_root}",
             f"tracking.uri={store(root)}",
             f"tracking.artifact_root={root}/mlruns",
@@ -152,6 +155,37 @@ def test_generalize_scores_each_test_set(first_run):
         assert curve.empty
 
 
+def test_adaptation_candidates_are_scored_on_the_sessions_they_were_trained_for(first_run):
+    root, payload = first_run
+    out = root / "results" / "generalization"
+    study = json.loads((out / "metrics.json").read_text())["adaptation"]
+    # the ci profile: gin (it has batch norm, so every method runs) under per_session_grasp
+    table = [(c["scaling"], c["family"], c["method"]) for c in study["candidates"]]
+    methods = ("none", "coral", "dann", "adabn", "tent")
+    assert table == [("per_session_grasp", "gin", m) for m in methods]
+    assert study["k"] == 3 and study["epochs"] == 1 and study["not_applicable"] == {}
+    frame = pd.read_csv(out / "test_predictions.csv")
+    sizes = {"palm_down": 316, "palm_side": 322, "palm_45": 511}
+    for c in study["candidates"]:
+        assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]
+        assert c["cv_session"] == pytest.approx(np.mean(c["cv_session_folds"]))
+        pred = frame[f"pred:adapt/per_session_grasp/gin/{c['method']}"]
+        for group, n in sizes.items():  # each test file scored from its own predictions
+            part = frame.orientation == group
+            assert part.sum() == n
+            want = (pred[part] == frame.slipped[part]).mean()
+            assert c["test"][group]["acc"] == pytest.approx(want)
+        if c["method"] != "none":
+            diff = c["test"]["all"]["acc"] - study["candidates"][0]["test"]["all"]["acc"]
+            assert c["vs_none"]["test"]["diff"] == pytest.approx(diff)
+            assert 0 <= c["vs_none"]["test"]["p"] <= c["vs_none"]["test"]["p_holm"] <= 1
+            folds = np.subtract(c["cv_session_folds"], study["candidates"][0]["cv_session_folds"])
+            assert c["vs_none"]["cv_session_diff_folds"] == pytest.approx(folds)
+    # adabn and tent adapt none's members at prediction: the same training, other predictions
+    # on the new session only where the batch-norm statistics moved
+    assert "test_pred" not in json.dumps(study)
+
+
 @pytest.mark.slow
 def test_test_data_does_not_influence_training(
     first_run, repo_root, graph_root, tmp_path, monkeypatch
@@ -169,6 +203,9 @@ def test_test_data_does_not_influence_training(
     monkeypatch.setattr(generalization, "load_graphs", scrambled)
     second = run_stage(gen_config(repo_root, graph_root, tmp_path), tmp_path)
     assert first["selection"] == second["selection"]  # the choice never sees the test sets
+    # adaptation: leave-one-session-out never sees a test file
+    cv = [(c["method"], c["cv_session_folds"]) for c in first["adaptation"]["candidates"]]
+    assert cv == [(c["method"], c["cv_session_folds"]) for c in second["adaptation"]["candidates"]]
     for role in ("reproduction", "champion"):
         again = loss_curve(tmp_path, second[role]["run_id"])
         assert loss_curve(root, first[role]["run_id"]) == again

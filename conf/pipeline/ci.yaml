@@ -29,6 +29,9 @@ generalization:
     epochs_share: [1.0]
   calibration_sizes: [10, all]
   calibration_draws: 2
+  adaptation:
+    families: [gin]        # has batch norm: every method runs
+    scalings: [per_session_grasp]
 baselines:
   scalings: [zscore, per_session]
   family_scalings: [per_session]

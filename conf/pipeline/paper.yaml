@@ -26,6 +26,20 @@ generalization:          # trained on all training grasps, scored on the three t
   calibration_sizes: [10, 25, 50, 100, all]   # unlabeled grasps calibrating a test session
   calibration_draws: 10  # random draws per size
   register_model: true   # log the champion's ensemble as an MLflow model, tactilegcn-stability@champion
+  # Unsupervised domain adaptation to a new session (tactilegcn.evaluation.adaptation): every
+  # scaling x family x method, validated leave-one-session-out (the held-out training file's
+  # readings unlabeled as the target) and scored on each test file with its readings as the target
+  adaptation:
+    families: [gcn, gin]   # gcn: `model` at generalization.depth; others: models.<name>
+    methods: [none, coral, dann, adabn, tent]   # adabn, tent: families with batch norm only
+    scalings: [per_grasp, per_session_grasp]    # without and with per-session calibration
+    k: 1                   # the graph: the champion candidates' best k under session CV
+    epochs_share: 0.25     # of train.epochs (laptop: 16), rounded, at least 1
+    seeds: 1               # members per candidate and new session (their mean slip probability)
+    coral_weight: 1.0      # Deep CORAL's loss weight (the paper's choice of 1)
+    dann_weight: 1.0       # DANN's largest gradient-reversal coefficient (the paper's schedule to 1)
+    tent_epochs: 1         # TENT's passes over the new session's readings
+    tent_lr: 0.001         # TENT's Adam learning rate (the paper's 1e-3)
 # Sweep stages copy configurations that already FINISHED with the same config, code and data
 # (sweep.reuse) instead of training them again; `dvc exp run -S pipeline.reuse=false` retrains.
 reuse: true

@@ -124,5 +124,12 @@ LR_SCHEDULES = Choices("train.lr_schedule", ("constant", "cosine"), "tactilegcn.
 # glorot: PyG's GCNConv default, the authors'; kaiming: He uniform, variance 2 / fan_in (the heads
 # always use torch.nn.Linear's default)
 INITS = Choices("train.init", ("glorot", "kaiming"), "tactilegcn.models.stacked_gcn")
+# unsupervised domain adaptation to a new session (its unlabeled readings): none, Deep CORAL,
+# DANN, AdaBN and TENT (the last two for families with batch norm)
+ADAPTATIONS = Choices(
+    "pipeline.generalization.adaptation.methods",
+    ("none", "coral", "dann", "adabn", "tent"),
+    "tactilegcn.training.adaptation",
+)
 #: Every registry, by the configuration key it checks.
-CHOICES = {c.field: c for c in (SCALINGS, AUGMENTS, CV_METHODS, LR_SCHEDULES, INITS)}
+CHOICES = {c.field: c for c in (SCALINGS, AUGMENTS, CV_METHODS, LR_SCHEDULES, INITS, ADAPTATIONS)}

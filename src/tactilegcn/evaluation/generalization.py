@@ -32,6 +32,7 @@ import torch
 
 from tactilegcn.config.views import data_config, resolve
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
+from tactilegcn.evaluation.adaptation import adaptation_study, check_spec, families_of
 from tactilegcn.evaluation.champion import (
     Candidate,
     calibration_curve,
@@ -182,6 +183,7 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     gen = conf["pipeline"]["generalization"]
     conf["model"] = {**conf["model"], "depth": int(gen["depth"])}
     seeds, n_boot = int(gen["seeds"]), int(gen["bootstrap"])
+    check_spec(gen["adaptation"], conf)  # before any training
     candidates = candidates_of(gen["candidates"], int(conf["train"]["epochs"]))
     reproduction = Candidate(
         str(conf["train"]["scaling"]),
@@ -191,7 +193,7 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     )
     setup = prepare({**conf, "graph": {**conf["graph"], "k": reproduction.k}})
     device = resolve_device(setup.train.device)
-    ks = sorted({c.k for c in candidates} | {reproduction.k})
+    ks = sorted({c.k for c in candidates} | {reproduction.k, int(gen["adaptation"]["k"])})
     train_sets = {k: load_graphs(k, "train", setup.graph.root) for k in ks}
     test_sets = {k: load_graphs(k, "test", setup.graph.root) for k in ks}
     log.info("champion: session CV of %d candidate recipes", len(candidates))
@@ -224,7 +226,6 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         )  # fmt: skip
         _log_scores(role, results, seeds)
     test = test_sets[champion.k]
-    _write_predictions(out_dir / PREDICTIONS, test, frames)
     rows = calibration_curve(
         fits[champion],
         test,
@@ -233,6 +234,8 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         setup.train.seed,
     )
     _write_csv(out_dir / CALIBRATION, rows, ("n", "draw", "orientation", "acc"))
+    adaptation = _adaptation(conf, setup, train_sets, test_sets, frames, n_boot)
+    _write_predictions(out_dir / PREDICTIONS, test, frames)
     payload = {
         "profile": setup.train.profile,
         "seeds": seeds,
@@ -242,12 +245,32 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         "selection": selection,
         "champion": entries["champion"],
         "reproduction": entries["reproduction"],
+        "adaptation": adaptation,
     }
     write_json(out_dir / "metrics.json", payload)
     rebuild(out_dir, "generalization")  # headline.json, from metrics.json alone
     run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def _adaptation(conf, setup, train_sets, test_sets, frames, n_boot) -> dict[str, Any]:
+    """:func:`~tactilegcn.evaluation.adaptation.adaptation_study` of
+    ``pipeline.generalization.adaptation``; each candidate's test predictions go to ``frames``
+    (``pred:adapt/<scaling>/<family>/<method>`` columns of the predictions file), not to the
+    metrics."""
+    gen = conf["pipeline"]["generalization"]
+    spec = gen["adaptation"]
+    families = families_of(conf, [str(f) for f in spec["families"]], int(gen["depth"]))
+    k = int(spec["k"])
+    log.info(
+        "adaptation: %s x %s x %s, leave-one-session-out and on each test file",
+        list(spec["scalings"]), list(families), list(spec["methods"]),
+    )  # fmt: skip
+    study = adaptation_study(train_sets[k], test_sets[k], families, spec, setup.train, n_boot)
+    for c in study["candidates"]:
+        frames[f"adapt/{c['scaling']}/{c['family']}/{c['method']}"] = c.pop("test_pred")
+    return study
 
 
 def _run_conf(conf: Mapping[str, Any], cand: Candidate) -> dict[str, Any]:
@@ -291,5 +314,6 @@ def _write_predictions(path: Path, test: TactileGraphs, frames: dict[str, Any]) 
         "pred": frames["champion"][1],
         "p:reproduction": frames["reproduction"][0],
         "pred:reproduction": frames["reproduction"][1],
+        **{f"pred:{name}": pred for name, pred in frames.items() if name.startswith("adapt/")},
     }
     _write_csv(path, columns, tuple(columns))

@@ -6,6 +6,10 @@ and ``num_classes``. A member maps a mini-batch of grasps to log-probabilities::
 
     forward(x: [B, num_nodes, in_channels], op: [num_nodes, num_nodes]) -> [B, num_classes]
 
+A member that also splits ``forward`` into ``embed(x, op) -> [B, hidden]`` and
+``classify(hidden) -> [B, num_classes]`` (every family here does) can be trained with the
+unsupervised domain-adaptation methods of :mod:`tactilegcn.training.adaptation`.
+
 ``op`` is the family's dense graph operator, built once per graph by the class's
 ``graph_operator(edge_index, num_nodes)`` (every grasp of a connectivity shares the topology), so
 a member never sees ``edge_index`` and many members train at once under ``torch.func.vmap``
@@ -96,12 +100,20 @@ class DenseGraphNet(torch.nn.Module):
         self.lin1.reset_parameters()
         self.lin2.reset_parameters()
 
-    def forward(self, x: Tensor, op: Tensor) -> Tensor:
+    def embed(self, x: Tensor, op: Tensor) -> Tensor:
+        """The head's hidden features [B, hidden_channels]: what :meth:`classify` reads, and
+        where domain adaptation (:mod:`tactilegcn.training.adaptation`) aligns sessions."""
         for layer in self.layers:
             x = F.relu(layer(x, op))
         x = x.reshape(x.shape[0], self.num_nodes * self.widths[-1])  # node-major, as the GCN
-        x = self._act(self.lin1(x))
-        return F.log_softmax(self.lin2(x), dim=-1)
+        return self._act(self.lin1(x))
+
+    def classify(self, h: Tensor) -> Tensor:
+        """Log-probabilities [B, num_classes] of hidden features ``h`` (:meth:`embed`)."""
+        return F.log_softmax(self.lin2(h), dim=-1)
+
+    def forward(self, x: Tensor, op: Tensor) -> Tensor:
+        return self.classify(self.embed(x, op))
 
 
 class NodeLinear(torch.nn.Module):

@@ -169,11 +169,18 @@ class TactileCNN(torch.nn.Module):
             images = rotate(images, (2 * u - 1) * math.radians(self.rotate_deg))
         return images
 
-    def forward(self, x: Tensor, op: Tensor | None = None) -> Tensor:
+    def embed(self, x: Tensor, op: Tensor | None = None) -> Tensor:
+        """The head's hidden features [B, hidden_channels] (the member contract's ``embed``)."""
         h = self.images(x)
         if self.training:
             h = self.augment(h)
         for conv, norm in zip(self.convs, self.norms, strict=True):
             h = F.relu(norm(conv(h)))
-        h = self._act(self.lin1(h.flatten(1)))
+        return self._act(self.lin1(h.flatten(1)))
+
+    def classify(self, h: Tensor) -> Tensor:
+        """Log-probabilities [B, num_classes] of hidden features ``h`` (:meth:`embed`)."""
         return F.log_softmax(self.lin2(h), dim=-1)
+
+    def forward(self, x: Tensor, op: Tensor | None = None) -> Tensor:
+        return self.classify(self.embed(x, op))
