@@ -110,10 +110,20 @@ def _qualified(impl: Any) -> str:
 
 
 # per_grasp: each grasp per finger over its 24 electrodes; per_session: each recording session
-# by its own unlabeled grasps; then a z-score (minmax: the authors' per-finger min-max)
+# by its own unlabeled grasps (_robust: by their median and MAD, not mean and SD); then a z-score
+# (minmax: the authors' per-finger min-max)
 SCALINGS = Choices(
     "train.scaling",
-    ("minmax", "zscore", "none", "per_grasp", "per_session", "per_session_grasp"),
+    (
+        "minmax",
+        "zscore",
+        "none",
+        "per_grasp",
+        "per_session",
+        "per_session_grasp",
+        "per_session_robust",
+        "per_session_grasp_robust",
+    ),
     "tactilegcn.training.scaling",
 )
 # none | noise: the authors' augmentation, uniform integer noise on the raw readings, each batch

@@ -25,7 +25,7 @@ import torch
 from tactilegcn.config.views import AUGMENTS, SCALINGS, ConfigError, ModelConfig, TrainConfig
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.training.cv import FittedMembers, cross_validate_group
-from tactilegcn.training.scaling import needs_sessions, session_stats
+from tactilegcn.training.scaling import scaling_method
 
 log = logging.getLogger(__name__)
 
@@ -153,10 +153,12 @@ def calibration_curve(
 ) -> list[dict[str, Any]]:
     """Ensemble accuracy on each test file calibrated by ``n`` random grasps of that file.
 
-    ``sizes``: numbers of calibration grasps, or ``"all"`` (the whole file, one draw). Rows
+    ``sizes``: numbers of calibration grasps, or ``"all"`` (the whole file, one draw), each
+    calibration by the model's own statistic (``calibration_stats``). Rows
     ``{n, draw, orientation, acc}``; empty when the model's scaling is not per-session.
     """
-    if not needs_sessions(fitted.scaling):
+    method = scaling_method(fitted.scaling)
+    if not method.needs_sessions:
         return []
     rng = np.random.default_rng(seed)
     sessions = np.asarray(test.sessions)
@@ -171,7 +173,7 @@ def calibration_curve(
             else:
                 picks = [rng.choice(len(idx), int(n), replace=False) for _ in range(draws)]
             for draw, pick in enumerate(picks):
-                cal = session_stats(readings if pick is None else readings[pick])
+                cal = method.calibration_stats(readings if pick is None else readings[pick])
                 proba = fitted.log_proba(readings, calibration=cal).exp().mean(0)
                 acc = float((proba.argmax(-1).numpy() == labels[idx]).mean())
                 rows.append({"n": str(n), "draw": draw, "orientation": name, "acc": acc})

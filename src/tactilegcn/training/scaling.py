@@ -26,7 +26,13 @@ The fitting-free parts:
   the training files, with electrode baselines outside the training range; each session
   calibrated on itself removes that shift. A new session needs at least
   :data:`MIN_SESSION_GRASPS` unlabeled grasps for its statistics (:func:`session_stats`);
-* ``per_session_grasp``: ``per_session``, then ``per_grasp``'s per-grasp standardisation.
+* ``per_session_grasp``: ``per_session``, then ``per_grasp``'s per-grasp standardisation;
+* ``per_session_robust`` and ``per_session_grasp_robust``: the same with each session's
+  per-electrode median and MAD-based scale (``1.4826 * MAD``, floored as the SD is:
+  :func:`robust_session_stats`) in place of its mean and SD, statistics that a calibration set
+  with an unusual share of slips moves less. A method's own statistic
+  (:meth:`ScalingMethod.calibration_stats`) serves its training sessions and its calibrations
+  alike.
 
 Then ``zscore``, ``per_grasp``, ``per_session`` and ``per_session_grasp`` z-score the features
 per finger with statistics of the training part; ``minmax`` is the authors' per-finger min-max.
@@ -48,6 +54,8 @@ from torch import Tensor
 from tactilegcn.config.choices import SCALINGS
 
 MIN_SESSION_GRASPS = 10  # fewest unlabeled grasps a session's statistics are computed from
+# (by default: a served model carries its own minimum, derived by the calibration study)
+MAD_TO_SD = 1.4826  # 1 / Phi^-1(3/4): the MAD of a normal sample times this estimates its SD
 _COUNT_FLOOR = 1.0  # standard deviations of raw readings (counts) are floored at 1 count
 _UNIT_FLOOR = 1e-3  # ... and of standardised values at 1e-3
 
@@ -95,6 +103,12 @@ class ScalingMethod:
         """Per-finger ``(shift, factor)`` [C] of training features ``flat`` [M, C] (float64)."""
         raise NotImplementedError(f"{type(self).__name__} must define fit_flat")
 
+    def calibration_stats(self, readings: Tensor, minimum: int = MIN_SESSION_GRASPS) -> Stats:
+        """One session's statistics [24, 3] from its raw ``readings`` (float64): the location
+        and scale this method standardises by, :func:`session_stats` (mean and SD) unless a
+        subclass says otherwise; at least ``minimum`` grasps (ValueError)."""
+        return session_stats(readings, minimum)
+
     def session_stats_of(
         self, readings: Tensor, sessions: Sessions = None, calibration: Stats | None = None
     ) -> Stats | None:
@@ -124,7 +138,7 @@ class ScalingMethod:
         mean, std = torch.empty_like(x), torch.empty_like(x)
         for name in np.unique(names):
             rows = torch.from_numpy(names == name)
-            mean[rows], std[rows] = session_stats(x[rows])
+            mean[rows], std[rows] = self.calibration_stats(x[rows])
         return mean, std
 
     def features(
@@ -217,26 +231,62 @@ class PerSessionGrasp(PerSession):
         return _per_grasp(super().sample(x, stats), _UNIT_FLOOR)
 
 
+class _RobustStats:
+    """Mixin: the session statistics are :func:`robust_session_stats` (median, MAD scale)."""
+
+    def calibration_stats(self, readings: Tensor, minimum: int = MIN_SESSION_GRASPS) -> Stats:
+        return robust_session_stats(readings, minimum)
+
+
+@SCALINGS.register("per_session_robust")
+class PerSessionRobust(_RobustStats, PerSession):
+    """:class:`PerSession` by each session's median and MAD scale (:func:`robust_session_stats`)."""
+
+
+@SCALINGS.register("per_session_grasp_robust")
+class PerSessionGraspRobust(_RobustStats, PerSessionGrasp):
+    """:class:`PerSessionGrasp` by each session's median and MAD scale."""
+
+
 def needs_sessions(method: str) -> bool:
     """Whether ``method`` standardises each recording session by its own grasps."""
     return scaling_method(method).needs_sessions
 
 
-def session_stats(readings: Tensor) -> Stats:
+def _session_readings(readings: Tensor, minimum: int) -> Tensor:
+    if len(readings) < minimum:
+        raise ValueError(
+            f"a session's calibration needs at least {minimum} grasps, got {len(readings)}"
+        )
+    return torch.as_tensor(readings).double()
+
+
+def session_stats(readings: Tensor, minimum: int = MIN_SESSION_GRASPS) -> Stats:
     """Per-electrode mean and standard deviation [24, 3] of one session's raw ``readings``.
 
     Population standard deviation, floored at 1 count (an electrode that never moves).
 
     Raises:
-        ValueError: fewer than :data:`MIN_SESSION_GRASPS` grasps.
+        ValueError: fewer than ``minimum`` grasps (default :data:`MIN_SESSION_GRASPS`).
     """
-    if len(readings) < MIN_SESSION_GRASPS:
-        raise ValueError(
-            f"a session's calibration needs at least {MIN_SESSION_GRASPS} grasps, "
-            f"got {len(readings)}"
-        )
-    x = torch.as_tensor(readings).double()
+    x = _session_readings(readings, minimum)
     return x.mean(0), x.std(0, correction=0).clamp_min(_COUNT_FLOOR)
+
+
+def robust_session_stats(readings: Tensor, minimum: int = MIN_SESSION_GRASPS) -> Stats:
+    """Per-electrode median and MAD-based scale [24, 3] of one session's raw ``readings``.
+
+    The median averages the two middle values of an even count; the scale is
+    :data:`MAD_TO_SD` times the median absolute deviation from it (an SD for normal readings),
+    floored at 1 count as :func:`session_stats` floors the SD.
+
+    Raises:
+        ValueError: fewer than ``minimum`` grasps (default :data:`MIN_SESSION_GRASPS`).
+    """
+    x = _session_readings(readings, minimum)
+    median = x.quantile(0.5, dim=0)
+    mad = (x - median).abs().quantile(0.5, dim=0)
+    return median, (MAD_TO_SD * mad).clamp_min(_COUNT_FLOOR)
 
 
 # Shorthands by name, for callers that hold a method's name only.
