@@ -25,7 +25,7 @@ from tactilegcn.config.views import ConfigError, TrainConfig
 from tactilegcn.evaluation.baseline_data import Data, cross_splits, folds_of
 from tactilegcn.evaluation.scoring import test_scores
 from tactilegcn.training.folds import Fold
-from tactilegcn.training.scaling import scaling_method
+from tactilegcn.training.scaling import Scaler, scaling_method
 
 CLASSICAL = ("logreg", "svm_rbf", "random_forest", "hist_gb", "mlp")
 # Small hyper-parameter grids (each point also crossed with every baselines.scalings entry).
@@ -88,11 +88,13 @@ def flat_features(
     ``none``, ``zscore`` and ``minmax``).
     """
     scaler = scaling_method(scaling).fit(train_features)
+    return flat_scaled(scaler, train_features), flat_scaled(scaler, eval_features)
 
-    def flat(x: torch.Tensor) -> np.ndarray:
-        return scaler.transform(x).permute(0, 2, 1).reshape(len(x), -1).double().numpy()
 
-    return flat(train_features), flat(eval_features)
+def flat_scaled(scaler: Scaler, features: torch.Tensor) -> np.ndarray:
+    """``features`` [N, 24, 3] scaled by a fitted ``scaler``, as [N, 72] (ff 1..24, mf, th)."""
+    x = scaler.transform(features)
+    return x.permute(0, 2, 1).reshape(len(features), -1).double().numpy()
 
 
 def fit_predict(
