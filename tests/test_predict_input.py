@@ -407,8 +407,9 @@ def test_calibrate_writes_a_sessions_params_as_json(session, raw_dir, tmp_path, 
     out = tmp_path / "params.json"
     assert main(["calibrate", str(raw_dir / "bts3v2_palm_45_test.csv"), "-o", str(out)]) == 0
     written = json.loads(out.read_text())
-    assert list(written) == ["session_mean", "session_std"]
-    assert [len(v) for v in written.values()] == [72, 72]
+    assert list(written) == ["session_mean", "session_std", "session_grasps"]
+    assert [len(written[k]) for k in ("session_mean", "session_std")] == [72, 72]
+    assert written["session_grasps"] == len(frame) == 511
     # column order: ff_biotac_1 first, th_biotac_24 last; the population SD
     assert written["session_mean"][0] == frame["ff_biotac_1"].mean()
     assert written["session_std"][71] == pytest.approx(frame["th_biotac_24"].std(ddof=0), rel=1e-12)

@@ -47,7 +47,7 @@ def _predict(args: argparse.Namespace) -> None:
 def _calibrate(args: argparse.Namespace) -> None:
     from tactilegcn.tracking.predict import calibrate_csv  # lazy: pandas, torch only to calibrate
 
-    rows = calibrate_csv(args.session, args.output)
+    rows = calibrate_csv(args.session, args.output, args.model, args.params)
     log.info("calibrate: %s: %d grasps to %s", args.session, rows, args.output or "stdout")
 
 
@@ -120,7 +120,9 @@ PREDICT_DESCRIPTION = (
     "Calibration: a model trained with a per-session scaling (per_session, per_session_grasp) "
     "standardises each recording session by the statistics of at least 10 unlabeled grasps of "
     "that session: --calibrate SESSION.csv gives them, else the input is taken as one session "
-    "and must hold at least 10 rows. Models of the other scalings ignore --calibrate. "
+    "and must hold at least 10 rows (10: the default; a model registered with its own minimum "
+    "number of calibration grasps enforces that one). Models of the other scalings ignore "
+    "--calibrate. "
     "tactilegcn calibrate SESSION.csv writes a session's calibration as the params of a "
     "serving request (mlflow models serve refuses a per-session model's request without them).",
 )
@@ -128,11 +130,14 @@ PREDICT_DESCRIPTION = (
 CALIBRATE_DESCRIPTION = (
     "Write a recording session's calibration for a per-session model (scaling per_session, "
     'per_session_grasp): the JSON object {"session_mean": [...], "session_std": [...]}, '
-    "72 values each in the reading columns' order, ready to be the params of an MLflow serving "
-    "request (mlflow models serve: POST /invocations with dataframe_split and params).",
+    '72 values each in the reading columns\' order, and "session_grasps" (their number of '
+    "grasps, which the model checks against its minimum), ready to be the params of an MLflow "
+    "serving request (mlflow models serve: POST /invocations with dataframe_split and params).",
     "Reads the 72 reading columns of the session's unlabeled grasps (at least 10 rows; a bad "
     "cell stops it with its row and column, before anything is written); other columns "
-    "(object, slipped, ...) are ignored.",
+    "(object, slipped, ...) are ignored. With --model URI: that model's statistic (mean and "
+    "SD, or median and MAD scale for the _robust scalings) and its own minimum number of "
+    "grasps.",
 )
 
 
@@ -196,6 +201,13 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
             "stdin",
         )
         p.add_argument("-o", "--output", help="output JSON (default: stdout)")
+        p.add_argument(
+            "--model",
+            metavar="URI",
+            help="the per-session MLflow model the calibration is for (read as predict reads "
+            "it): its statistic and its minimum number of grasps (default: mean and SD, at "
+            "least 10 grasps)",
+        )
     if name == "restore-runs":
         p.add_argument("--results", help="results folder (default: pipeline.results_dir)")
     if name == "recipe-winner":

@@ -29,7 +29,7 @@ from tactilegcn.config.views import load_params, tracking_config
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.readings import COLUMNS, InputError, column_numbers, readings_from_frame
-from tactilegcn.tracking.serving import calibration_params, needs_calibration
+from tactilegcn.tracking.serving import calibration_params, session_predictor
 from tactilegcn.tracking.store import tracking_uri
 
 STORE_SCHEMES = ("models:", "runs:")  # model URIs resolved through a tracking store
@@ -131,22 +131,27 @@ def predict_csv(
     Writes the input's columns plus ``p_slip`` and ``label`` to ``output_path`` (atomically;
     stdout when None). Returns the row count, the store read (None for a model path) and, when
     the input has ``slipped``, the accuracy. ``calibrate``: a CSV of unlabeled grasps of the
-    input's recording session (at least ``MIN_SESSION_GRASPS`` rows), whose statistics
+    input's recording session (at least the model's ``min_calibration`` rows), whose statistics
     calibrate a per-session model; without it the params of such a model are computed from the
     input itself, taken as one session (and logged as such). Every input is checked before
     anything is written.
     """
     frame, source = _read_csv(input_path)
     readings = readings_from_frame(frame, source)  # clear errors before loading or writing
-    params = None
+    cal_readings, cal_source = None, ""
     if calibrate is not None:
         cal_frame, cal_source = _read_csv(calibrate)
-        params = calibration_params(readings_from_frame(cal_frame, cal_source), cal_source)
+        cal_readings = readings_from_frame(cal_frame, cal_source)
     truth = _labels(frame, source)
     store = predict_store(params_path) if model_uri.startswith(STORE_SCHEMES) else None
     model = load_model(model_uri, store)
-    if params is None and needs_calibration(model):
-        params = _self_calibration(readings, source)
+    predictor, params = session_predictor(model), None
+    if predictor is not None and cal_readings is not None:  # the model's statistic and minimum
+        params = predictor.calibration_params(cal_readings, cal_source)
+    elif cal_readings is not None:  # ignored by the model, checked all the same
+        params = calibration_params(cal_readings, cal_source)
+    elif predictor is not None:
+        params = _self_calibration(predictor, readings, source)
     table = readings.transpose(0, 2, 1).reshape(len(frame), len(COLUMNS))  # COLUMNS order
     pred = model.predict(pd.DataFrame(table, columns=list(COLUMNS)), params=params)
     out = frame.copy()
@@ -163,10 +168,10 @@ def predict_csv(
     return result
 
 
-def _self_calibration(readings: np.ndarray, source: str) -> dict[str, list]:
+def _self_calibration(predictor: Any, readings: np.ndarray, source: str) -> dict[str, Any]:
     """A per-session model's params from the input itself, taken as one recording session."""
     try:
-        params = calibration_params(readings, source)
+        params = predictor.calibration_params(readings, source)
     except InputError as exc:
         raise InputError(
             f"{exc} (the model calibrates by the input's recording session: give its unlabeled "
@@ -181,19 +186,38 @@ def _self_calibration(readings: np.ndarray, source: str) -> dict[str, list]:
     return params
 
 
-def calibrate_csv(input_path: str, output_path: str | None) -> int:
-    """Write a session's calibration, ``{"session_mean": [...], "session_std": [...]}`` (72
-    values each, column order: the params of an MLflow serving request), from a CSV (``-`` for
-    stdin) of its unlabeled grasps to ``output_path`` (atomically; stdout when None). Returns
-    the number of grasps.
+def calibrate_csv(
+    input_path: str,
+    output_path: str | None,
+    model_uri: str | None = None,
+    params_path: str | Path = "params.yaml",
+) -> int:
+    """Write a session's calibration, ``{"session_mean": [...], "session_std": [...],
+    "session_grasps": N}`` (72 values each, column order, and their number of grasps: the
+    params of an MLflow serving request), from a CSV (``-`` for stdin) of its unlabeled grasps
+    to ``output_path`` (atomically; stdout when None). Returns the number of grasps.
+
+    ``model_uri``: the per-session model the calibration is for (read as :func:`predict_csv`
+    reads it): its statistic (mean and SD, or median and MAD scale) and its
+    ``min_calibration``; None: mean and SD, at least ``MIN_SESSION_GRASPS`` grasps.
 
     Raises:
-        InputError: a bad cell (named by row and column), or fewer than ``MIN_SESSION_GRASPS``
-            grasps.
+        InputError: a bad cell (named by row and column), fewer grasps than the minimum, or a
+            model that takes no calibration.
     """
     frame, source = _read_csv(input_path)
     readings = readings_from_frame(frame, source)
-    text = json.dumps(calibration_params(readings, source)) + "\n"  # floats exact (repr)
+    if model_uri is None:
+        params = calibration_params(readings, source)
+    else:
+        store = predict_store(params_path) if model_uri.startswith(STORE_SCHEMES) else None
+        predictor = session_predictor(load_model(model_uri, store))
+        if predictor is None:
+            raise InputError(
+                f"{model_uri}: not a per-session model of this project: it takes no calibration"
+            )
+        params = predictor.calibration_params(readings, source)
+    text = json.dumps(params) + "\n"  # floats exact (repr)
     if output_path is None:
         sys.stdout.write(text)
     else:

@@ -12,14 +12,19 @@ are ignored), checked by the model itself (:mod:`tactilegcn.tracking.readings`),
 named by row and column whether it comes from ``predict``, pyfunc ``predict`` or ``mlflow models
 serve``. Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
 
-A model trained with a per-session scaling (``per_session``, ``per_session_grasp``) standardises
-the readings of a recording session by statistics of that session's own unlabeled grasps
-(:func:`tactilegcn.training.scaling.session_stats`, at least
-:data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS` grasps). They are required: the MLflow
-params ``session_mean`` and ``session_std`` (72 values each, in column order:
-:func:`calibration_params`, ``tactilegcn calibrate``). A request without them is refused
+A model trained with a per-session scaling (``per_session``, ``per_session_grasp`` and their
+``_robust`` twins) standardises the readings of a recording session by statistics of that
+session's own unlabeled grasps (the scaling's
+:meth:`~tactilegcn.training.scaling.ScalingMethod.calibration_stats`). They are required: the
+MLflow params ``session_mean`` and ``session_std`` (72 values each, in column order) and
+``session_grasps`` (how many grasps they come from), as :func:`calibration_params` and
+``tactilegcn calibrate`` write them. A request without them is refused
 (:func:`missing_calibration`) rather than calibrated on its own rows, which would make one
-grasp's answer depend on what else the request holds. Models of other scalings ignore both.
+grasp's answer depend on what else the request holds; so is a calibration of fewer grasps than
+the model's ``min_calibration`` (saved in its payload by :func:`bundle_payload`; a payload
+saved before it existed falls back to :data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS`
+and, its signature having no ``session_grasps``, does not require the count). Models of other
+scalings ignore all three.
 """
 
 from __future__ import annotations
@@ -62,8 +67,29 @@ class ServedInputError(InputError, MlflowException):
         MlflowException.__init__(self, message, error_code=INVALID_PARAMETER_VALUE)
 
 
-def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
-    """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack."""
+def _default_minimum() -> int:
+    from tactilegcn.training.scaling import MIN_SESSION_GRASPS  # lazy: torch, loaded anyway
+
+    return MIN_SESSION_GRASPS
+
+
+def bundle_payload(
+    fitted: Any, model_cfg: ModelConfig, min_calibration: int | None = None
+) -> dict[str, Any]:
+    """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack.
+
+    ``min_calibration``: the fewest grasps a session's calibration may have for this model
+    (e.g. :func:`tactilegcn.evaluation.calibration.minimum_calibration`'s); None:
+    :data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS`.
+
+    Raises:
+        ValueError: a ``min_calibration`` that is not an integer >= 2.
+    """
+    minimum = _default_minimum() if min_calibration is None else min_calibration
+    if isinstance(minimum, bool) or not isinstance(minimum, int | np.integer) or minimum < 2:
+        raise ValueError(
+            f"min_calibration: expected an integer >= 2 (grasps), got {min_calibration!r}"
+        )
     model = fitted.model
     shift, factor = fitted.scale  # [S, 1, 1, 3] each
     from tactilegcn.models.stacked_gcn import StackedDenseGCN  # lazy: torch only when saving
@@ -92,6 +118,7 @@ def bundle_payload(fitted: Any, model_cfg: ModelConfig) -> dict[str, Any]:
         "factor": factor.detach().cpu(),
         "scaling": fitted.scaling,
         "depth": model_cfg.depth,
+        "min_calibration": int(minimum),
     }
 
 
@@ -127,6 +154,9 @@ class Predictor:
         self.scaler = Scaler(payload["shift"], payload["factor"])
         self.scaling = str(payload["scaling"])
         self.method = scaling_method(self.scaling)
+        # older payloads: the default minimum, and no session_grasps in their signature
+        self.min_calibration = int(payload.get("min_calibration", _default_minimum()))
+        self.requires_count = "min_calibration" in payload
         self._torch = torch
 
     @classmethod
@@ -152,12 +182,48 @@ class Predictor:
         """
         torch = self._torch
         if self.needs_calibration and calibration is None:
-            raise InputError(missing_calibration(self.scaling))
+            raise InputError(missing_calibration(self.scaling, self.min_calibration))
         with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
             feats = self.method.features(torch.as_tensor(readings), calibration=calibration)
             x = self.scaler.transform(feats.unsqueeze(0))
             proba = self.model(x, self.adj).exp()  # [S, N, 2]
         return proba.mean(0)[:, 1].double().numpy()
+
+    def calibration_params(self, readings: np.ndarray, source: str = "calibration") -> dict:
+        """:func:`calibration_params` of a session's raw readings [N, 24, 3] with this model's
+        statistic and minimum (raises InputError as it does)."""
+        return calibration_params(
+            readings, source, scaling=self.scaling, minimum=self.min_calibration
+        )
+
+    def calibration(self, params: Mapping[str, Any] | None) -> tuple[Any, Any] | None:
+        """:func:`calibration_from_params`, and a calibration's size checked against the model's
+        ``min_calibration`` (``session_grasps``, required unless the payload predates it).
+
+        Raises:
+            InputError: bad params, or too few (or uncounted) calibration grasps.
+        """
+        calibration = calibration_from_params(params)
+        if calibration is None or not self.needs_calibration:
+            return calibration
+        count = (params or {}).get("session_grasps") or 0  # the signature's default: 0
+        if not count and not self.requires_count:
+            return calibration
+        number = isinstance(count, int | float | np.number) and not isinstance(count, bool)
+        if not number or not float(count).is_integer() or count < 0:
+            raise InputError(f"params session_grasps: expected a number of grasps, got {count!r}")
+        if not count:
+            raise InputError(
+                "params session_grasps: missing (how many grasps session_mean and session_std "
+                f"come from; this model needs at least {self.min_calibration}): tactilegcn "
+                "calibrate SESSION.csv -o params.json writes all three"
+            )
+        if count < self.min_calibration:
+            raise InputError(
+                f"params session_grasps: a session's calibration needs at least "
+                f"{self.min_calibration} grasps for this model, got {int(count)}"
+            )
+        return calibration
 
     def predict_readings(self, values: Any, params: Mapping[str, Any] | None = None) -> np.ndarray:
         """Slip probabilities [N] of readings as :func:`readings_from_values` takes them (named
@@ -167,7 +233,7 @@ class Predictor:
             ServedInputError: bad readings or params, or a per-session model without params.
         """
         try:
-            return self.p_slip(readings_from_values(values), calibration_from_params(params))
+            return self.p_slip(readings_from_values(values), self.calibration(params))
         except InputError as exc:
             raise ServedInputError(str(exc)) from None
 
@@ -177,7 +243,7 @@ class Predictor:
         """``p_slip`` and ``label`` of a table's rows (pyfunc ``predict``; raises as
         :meth:`predict_readings`)."""
         try:
-            p = self.p_slip(readings_from_frame(frame, source), calibration_from_params(params))
+            p = self.p_slip(readings_from_frame(frame, source), self.calibration(params))
         except InputError as exc:
             raise ServedInputError(str(exc)) from None
         return pd.DataFrame({"p_slip": p, "label": (p > 0.5).astype(np.int64)}, index=frame.index)
@@ -210,46 +276,65 @@ def _python_model_class():
     return StabilityModel
 
 
-def missing_calibration(scaling: str) -> str:
-    """Why a per-session model refuses a request without calibration, and how to give one."""
-    from tactilegcn.training.scaling import MIN_SESSION_GRASPS  # lazy: torch, loaded anyway
-
+def missing_calibration(scaling: str, minimum: int | None = None) -> str:
+    """Why a per-session model refuses a request without calibration, and how to give one;
+    ``minimum``: the model's ``min_calibration`` (None: the default minimum)."""
+    minimum = _default_minimum() if minimum is None else minimum
     return (
         f"this model ({scaling} scaling) standardises each recording session by statistics of "
         "that session's unlabeled grasps, and the request has none: pass the params "
         f"session_mean and session_std, {len(COLUMNS)} values each in column order "
-        f"({COLUMNS[0]} .. {COLUMNS[-1]}), from at least {MIN_SESSION_GRASPS} grasps of the "
-        "input's session: tactilegcn calibrate SESSION.csv -o params.json writes them as a "
-        "request's params (in Python: tactilegcn.tracking.serving.calibration_params); see "
-        "the README's section Serving"
+        f"({COLUMNS[0]} .. {COLUMNS[-1]}), from at least {minimum} grasps of the "
+        "input's session, and their number as session_grasps: tactilegcn calibrate "
+        "SESSION.csv -o params.json writes them as a request's params (with --model URI, by "
+        "that model's statistic and minimum; in Python: "
+        "tactilegcn.tracking.serving.calibration_params); see the README's section Serving"
     )
+
+
+def session_predictor(model: Any) -> Predictor | None:
+    """The :class:`Predictor` of a loaded pyfunc model when it is one of this project's
+    per-session models, else None (another scaling, or any other model)."""
+    try:
+        predictor = model.unwrap_python_model()._predictor
+    except (AttributeError, MlflowException):
+        return None
+    return predictor if getattr(predictor, "needs_calibration", False) else None
 
 
 def needs_calibration(model: Any) -> bool:
     """Whether a loaded pyfunc model is one of this project's per-session models (False for
     any other model)."""
-    try:
-        predictor = model.unwrap_python_model()._predictor
-    except (AttributeError, MlflowException):
-        return False
-    return bool(getattr(predictor, "needs_calibration", False))
+    return session_predictor(model) is not None
 
 
-def calibration_params(readings: np.ndarray, source: str = "calibration") -> dict[str, list]:
-    """The MLflow params ``session_mean`` / ``session_std`` of a session's raw readings [N, 24, 3].
+def calibration_params(
+    readings: np.ndarray,
+    source: str = "calibration",
+    *,
+    scaling: str = "per_session",
+    minimum: int | None = None,
+) -> dict[str, Any]:
+    """The MLflow params of a session's raw readings [N, 24, 3]: ``session_mean`` /
+    ``session_std`` (72 values each, column order), the statistics of ``scaling``
+    (:meth:`~tactilegcn.training.scaling.ScalingMethod.calibration_stats`: mean and SD, or
+    median and MAD scale for the ``_robust`` scalings), and ``session_grasps``, their count.
 
     Raises:
-        InputError: fewer than ``MIN_SESSION_GRASPS`` grasps (names ``source``).
+        InputError: fewer than ``minimum`` grasps (None: ``MIN_SESSION_GRASPS``; names
+            ``source``).
     """
-    from tactilegcn.training.scaling import session_stats  # lazy: torch only when calibrating
+    from tactilegcn.training.scaling import scaling_method  # lazy: torch only when calibrating
 
+    minimum = _default_minimum() if minimum is None else minimum
     try:
-        mean, std = session_stats(readings)
+        mean, std = scaling_method(scaling).calibration_stats(readings, minimum)
     except ValueError as exc:
         raise InputError(f"{source}: {exc}") from None
     return {  # column order: ff 1..24, mf 1..24, th 1..24
         "session_mean": mean.T.reshape(-1).tolist(),
         "session_std": std.T.reshape(-1).tolist(),
+        "session_grasps": len(readings),
     }
 
 
@@ -283,6 +368,7 @@ def signature():
         outputs=Schema([ColSpec("double", "p_slip"), ColSpec("long", "label")]),
         params=ParamSchema(
             [ParamSpec(name, "double", [], (-1,)) for name in ("session_mean", "session_std")]
+            + [ParamSpec("session_grasps", "long", 0)]  # 0: not given
         ),
     )
 
@@ -311,16 +397,21 @@ def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
 
 
 def log_and_register(
-    fitted: Any, model_cfg: ModelConfig, tmp_dir: str | Path, name: str = MODEL_NAME
+    fitted: Any,
+    model_cfg: ModelConfig,
+    tmp_dir: str | Path,
+    name: str = MODEL_NAME,
+    min_calibration: int | None = None,
 ) -> dict[str, Any]:
-    """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``.
+    """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``;
+    ``min_calibration`` as :func:`bundle_payload` takes it.
 
     Returns the model URI of the run's model, the registered version and its alias URI.
     """
     import torch  # lazy: as in log_bundle
 
     path = Path(tmp_dir) / BUNDLE
-    torch.save(bundle_payload(fitted, model_cfg), path)
+    torch.save(bundle_payload(fitted, model_cfg, min_calibration), path)
     info = log_bundle(path, name)
     version = str(info.registered_model_version)
     client = mlflow.MlflowClient()
