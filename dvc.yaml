@@ -338,7 +338,10 @@ stages:
       - src/tactilegcn/errors.py
       - src/tactilegcn/evaluation/__init__.py
       - src/tactilegcn/evaluation/adaptation.py
+      - src/tactilegcn/evaluation/baseline_data.py
+      - src/tactilegcn/evaluation/calibration.py
       - src/tactilegcn/evaluation/champion.py
+      - src/tactilegcn/evaluation/classical.py
       - src/tactilegcn/evaluation/comparison.py
       - src/tactilegcn/evaluation/generalization.py
       - src/tactilegcn/evaluation/scoring.py
@@ -403,6 +406,9 @@ stages:
           cache: false
       # test accuracy against the number of unlabeled grasps calibrating a session
       - ${pipeline.results_dir}/generalization/calibration_size.csv:
+          cache: false
+      # the same on held-out training files (leave-one-session-out): size and class mix
+      - ${pipeline.results_dir}/generalization/calibration_loso.csv:
           cache: false
 
   # Classical models, the GCN and two graph ablations on the same folds, under every scaling;

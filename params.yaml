@@ -119,6 +119,18 @@ pipeline:
     selection_rounds: 1
     calibration_sizes: [10, 25, 50, 100, all]
     calibration_draws: 10
+    calibration_study:
+      sizes: [5, 10, 15, 20, 30, 50, 100, all]
+      draws: 10
+      mix_size: 50
+      mix_fractions: [0.1, 0.3, 0.5, 0.7, 0.9]
+      tolerance: 0.01
+      classical:
+        method: hist_gb
+        params:
+          max_leaf_nodes: 31
+        scaling: per_session_grasp
+        trees: 200
     register_model: true
     adaptation:
       families: [gcn, gin]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import mlflow
 import numpy as np
@@ -42,6 +43,12 @@ def gen_config(repo_root, graph_root, root):
             "pipeline.generalization.adaptation.k=3",  # a graph the test caches hold
             "pipeline.generalization.adaptation.families=[gin]",  # as the ci pipeline's
             "pipeline.generalization.adaptation.scalings=[per_session_grasp]",
+            "pipeline.generalization.calibration_study.sizes=[5,all]",
+            "pipeline.generalization.calibration_study.draws=2",
+            "pipeline.generalization.calibration_study.mix_size=20",
+            "pipeline.generalization.calibration_study.mix_fractions=[0.1,0.9]",
+            "pipeline.generalization.calibration_study.tolerance=1.0",
+            "pipeline.generalization.calibration_study.classical.trees=10",
             f"graph.root={graph_root}",
             f"tracking.uri={store(root)}",
             f"tracking.artifact_root={root}/mlruns",
@@ -184,6 +191,45 @@ def test_adaptation_candidates_are_scored_on_the_sessions_they_were_trained_for(
     # adabn and tent adapt none's members at prediction: the same training, other predictions
     # on the new session only where the batch-norm statistics moved
     assert "test_pred" not in json.dumps(study)
+
+
+def test_the_calibration_study_sets_the_registered_models_minimum(first_run):
+    root, payload = first_run
+    out = root / "results" / "generalization"
+    written = json.loads((out / "metrics.json").read_text())
+    cal, champion = written["calibration"], written["champion"]
+    if cal is None:  # a champion without per-session scaling takes no calibration
+        assert not champion["scaling"].startswith("per_session")
+        pytest.skip("this champion's scaling is not per-session: no calibration to study")
+    winner = written["selection"]["winner"]["scaling"]
+    assert cal["scaling"] in (winner, f"{winner}_robust") and champion["scaling"] == cal["scaling"]
+    models = ["champion", "champion_robust", "hist_gb"]
+    assert list(cal["by_model"]) == models and cal["sessions"] == [
+        "palm_down",
+        "palm_side",
+        "palm_45",
+    ]
+    rows = pd.read_csv(out / "calibration_loso.csv", dtype={"n": str})
+    size, mix = rows[rows.study == "size"], rows[rows.study == "mix"]
+    assert len(size) == 3 * 3 * (2 + 1)  # models x held-out files x (2 draws of 5, all)
+    assert len(mix) == 3 * 3 * 2 * 2  # models x files x 2 slip shares x 2 draws
+    assert (mix.n == "20").all() and set(mix.slip_target) == {0.1, 0.9}
+    for m in models:  # "full": the whole-file calibration's mean over the held-out files
+        whole = size[(size.model == m) & (size.n == "all")].acc
+        assert cal["by_model"][m]["full"] == pytest.approx(whole.mean())
+        assert cal["mix_mean"][m] == pytest.approx(mix[mix.model == m].acc.mean())
+    chosen = "champion_robust" if cal["statistic"] == "median_mad" else "champion"
+    assert (cal["mix_mean"]["champion_robust"] > cal["mix_mean"]["champion"]) == (
+        chosen == "champion_robust"
+    )
+    assert cal["minimum"] == cal["by_model"][chosen]["minimum"] == 5  # tolerance 1: the smallest
+    # the registered model carries that minimum
+    from tactilegcn.tracking.serving import Predictor
+
+    client = mlflow.MlflowClient(store(root))
+    local = client.download_artifacts(champion["run_id"], "model", str(root / "dl"))
+    bundles = list(Path(local).rglob("*.pt"))
+    assert len(bundles) == 1 and Predictor.load(bundles[0]).min_calibration == 5
 
 
 @pytest.mark.slow

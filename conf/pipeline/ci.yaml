@@ -29,6 +29,13 @@ generalization:
     epochs_share: [1.0]
   calibration_sizes: [10, all]
   calibration_draws: 2
+  calibration_study:
+    sizes: [5, 20, all]
+    draws: 2
+    mix_size: 20
+    mix_fractions: [0.1, 0.9]
+    tolerance: 1.0       # mechanics only: 1-epoch models need not reach the whole file's accuracy
+    classical: {trees: 10}   # hist_gb's boosting iterations
   adaptation:
     families: [gin]        # has batch norm: every method runs
     scalings: [per_session_grasp]

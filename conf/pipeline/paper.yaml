@@ -25,6 +25,20 @@ generalization:          # trained on all training grasps, scored on the three t
   selection_rounds: 1    # repeats of the 3 session folds (models differ by initialisation only)
   calibration_sizes: [10, 25, 50, 100, all]   # unlabeled grasps calibrating a test session
   calibration_draws: 10  # random draws per size
+  # How a new session's calibration holds up, measured on the training files alone (each held
+  # out in turn as the new session; tactilegcn.evaluation.calibration): accuracy against the
+  # number of calibration grasps and against their share of slips, for the champion's recipe, its
+  # median/MAD twin and a classical model. It sets the registered model's minimum calibration
+  # and whether it calibrates by mean/SD or median/MAD.
+  calibration_study:
+    sizes: [5, 10, 15, 20, 30, 50, 100, all]
+    draws: 10
+    mix_size: 50
+    mix_fractions: [0.1, 0.3, 0.5, 0.7, 0.9]
+    tolerance: 0.01      # the minimum: the smallest size from which on accuracy is within this of all
+    # the classical model with the best leave-one-session-out accuracy in the baselines stage
+    # (hist_gb, per_session_grasp; max_leaf_nodes at scikit-learn's default)
+    classical: {method: hist_gb, params: {max_leaf_nodes: 31}, scaling: per_session_grasp, trees: 200}
   register_model: true   # log the champion's ensemble as an MLflow model, tactilegcn-stability@champion
   # Unsupervised domain adaptation to a new session (tactilegcn.evaluation.adaptation): every
   # scaling x family x method, validated leave-one-session-out (the held-out training file's

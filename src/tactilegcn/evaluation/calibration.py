@@ -29,16 +29,19 @@ acc}``; :func:`mix_summary` and :func:`minimum_calibration` summarise them.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import Any
 
 import numpy as np
 import torch
 
+from tactilegcn.config.choices import SCALINGS
+from tactilegcn.config.views import ModelConfig, TrainConfig
+from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.evaluation.classical import flat_scaled, make_estimator
-from tactilegcn.training.cv import FittedMembers
-from tactilegcn.training.folds import Fold
+from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.folds import Fold, cv_folds
 from tactilegcn.training.scaling import Scaler, Stats, scaling_method
 
 #: ``predict(readings [N, 24, 3] raw, calibration (location, scale) [24, 3]) -> labels [N]``
@@ -332,3 +335,89 @@ def mix_summary(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         }
         for (model, target), group in groups.items()
     ]
+
+
+STATISTIC_RULE = (
+    "the champion's scaling keeps mean and SD unless its median/MAD twin (`_robust`) has the "
+    "higher mean accuracy over every class-mix calibration (all slip shares, held-out sessions "
+    "and draws); ties to mean and SD"
+)
+
+
+def robust_twin(scaling: str) -> str | None:
+    """The median/MAD twin of a per-session scaling (``per_session`` -> ``per_session_robust``),
+    None where there is none (or ``scaling`` is robust already)."""
+    twin = f"{scaling}_robust"
+    return twin if twin in SCALINGS else None
+
+
+def calibration_study(
+    train: TactileGraphs,
+    recipe: Mapping[str, Any],
+    spec: Mapping[str, Any],
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
+    device: torch.device,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The calibration study of ``pipeline.generalization.calibration_study`` on the training
+    files, for the champion's recipe (``recipe``: scaling, augment, epochs), its robust twin and
+    the classical model the spec names: each model's leave-one-session-out fold-models, their
+    size and class-mix rows, each model's minimum, and the statistic the champion keeps.
+
+    Returns ``({"rule", "statistic_rule", "statistic", "scaling", "minimum", "sizes",
+    "by_model", "mix"}, rows)``; rows carry a ``study`` column (``size`` or ``mix``).
+    """
+    labels, sessions = train.labels.numpy(), np.asarray(train.sessions)
+    folds = cv_folds(labels, 1, train_cfg.folds, train_cfg.seed, "session", sessions=sessions)
+    idx = [torch.from_numpy(np.asarray(f.train_idx)) for f in folds]
+    val = [torch.from_numpy(np.asarray(f.val_idx)) for f in folds]
+    scalings = {"champion": str(recipe["scaling"])}
+    twin = robust_twin(scalings["champion"])
+    if twin is not None:
+        scalings["champion_robust"] = twin
+    held: dict[str, list[HeldOutSession]] = {}
+    for name, scaling in scalings.items():
+        cfg = replace(
+            train_cfg, scaling=scaling, epochs=int(recipe["epochs"]), augment=str(recipe["augment"])
+        )
+        fitted = fit_members(train, idx, val, model_cfg, cfg, device)
+        held[name] = gcn_held_out(fitted, train.readings, labels, sessions, folds)
+    classical = spec["classical"]
+    held[str(classical["method"])] = classical_held_out(
+        str(classical["method"]), dict(classical["params"]), str(classical["scaling"]),
+        train_cfg.seed, train.readings, labels, sessions, folds, trees=int(classical["trees"]),
+    )  # fmt: skip
+    draws, seed = int(spec["draws"]), train_cfg.seed
+    rows = []
+    for name, sessions_of in held.items():
+        size = size_rows(name, sessions_of, list(spec["sizes"]), draws, seed)
+        mix = mix_rows(
+            name, sessions_of, int(spec["mix_size"]), list(spec["mix_fractions"]), draws, seed
+        )
+        rows += [{"study": "size", **r} for r in size] + [{"study": "mix", **r} for r in mix]
+    minimum = minimum_calibration(
+        [r for r in rows if r["study"] == "size"], float(spec["tolerance"])
+    )
+    mix = mix_summary([r for r in rows if r["study"] == "mix"])
+    mix_mean = {
+        m: float(np.mean([r["acc"] for r in rows if r["study"] == "mix" and r["model"] == m]))
+        for m in held
+    }
+    robust = twin is not None and mix_mean["champion_robust"] > mix_mean["champion"]
+    chosen = "champion_robust" if robust else "champion"
+    summary = {
+        "rule": minimum["rule"],
+        "tolerance": minimum["tolerance"],
+        "statistic_rule": STATISTIC_RULE,
+        "statistic": "median_mad" if robust else "mean_sd",
+        "scaling": scalings[chosen],
+        "minimum": minimum["by_model"][chosen]["minimum"],
+        "minimum_all_models": minimum["minimum"],
+        "sessions": [h.name for h in held["champion"]],
+        "models": {m: {"scaling": s} for m, s in scalings.items()}
+        | {str(classical["method"]): {"scaling": str(classical["scaling"])}},
+        "by_model": minimum["by_model"],
+        "mix_mean": mix_mean,
+        "mix": mix,
+    }
+    return summary, rows

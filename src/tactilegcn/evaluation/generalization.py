@@ -9,7 +9,12 @@ probability); nothing about the test sets influences training, the recipe or the
 * the **champion**: the recipe (scaling x augmentation x graph x epochs) chosen among
   ``pipeline.generalization.candidates`` by leave-one-session-out validation on the training files
   (:mod:`tactilegcn.evaluation.champion`); it is the registered model
-  ``models:/tactilegcn-stability@champion``.
+  ``models:/tactilegcn-stability@champion``. Where its scaling is per-session, the calibration
+  study on held-out training files (:mod:`tactilegcn.evaluation.calibration`) sets its minimum
+  calibration and whether it calibrates by mean/SD or median/MAD, before it is trained.
+
+Then the domain-adaptation candidates (:mod:`tactilegcn.evaluation.adaptation`) are validated
+leave-one-session-out and scored on each test file; they change nothing of the two models.
 
 Each test orientation is scored with accuracy, precision, recall and F1 (slip, label 1, is the
 positive class) and a confusion matrix: mean and std over the seeds, each seed, and the
@@ -33,6 +38,7 @@ import torch
 from tactilegcn.config.views import data_config, resolve
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
 from tactilegcn.evaluation.adaptation import adaptation_study, check_spec, families_of
+from tactilegcn.evaluation.calibration import calibration_study
 from tactilegcn.evaluation.champion import (
     Candidate,
     calibration_curve,
@@ -54,11 +60,16 @@ from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.cv import FittedMembers, fit_members
 from tactilegcn.training.members import model_widths
 from tactilegcn.training.runtime import resolve_device
+from tactilegcn.training.scaling import needs_sessions
 
 log = logging.getLogger(__name__)
 
 PREDICTIONS = "test_predictions.csv"
 CALIBRATION = "calibration_size.csv"
+CALIBRATION_LOSO = "calibration_loso.csv"
+CALIBRATION_LOSO_COLUMNS = (
+    "study", "model", "session", "n", "slip_target", "slip_fraction", "draw", "acc",
+)  # fmt: skip
 
 
 def score_members(
@@ -138,7 +149,9 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
         model = None
         if extra.get("register"):
             with tempfile.TemporaryDirectory() as tmp:
-                model = log_and_register(fitted, setup.model, tmp)
+                model = log_and_register(
+                    fitted, setup.model, tmp, min_calibration=extra.get("min_calibration")
+                )
             logged = client.get_run(run.info.run_id).data  # the numbers the version states
             describe_version(
                 client, model["registered_model"], model["version"], logged.metrics, logged.params
@@ -173,10 +186,13 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
 
 
 def generalization_stage(cfg: Any) -> dict[str, Any]:
-    """Select the champion, train it and the reproduction GCN, score them, log two MLflow runs.
+    """Select the champion and study its calibration, train it and the reproduction GCN, score
+    them, log two MLflow runs; then the domain-adaptation study.
 
     Writes ``{results_dir}/generalization/``: ``metrics.json`` (both models; the champion's
-    selection), ``test_predictions.csv`` (per test grasp) and ``calibration_size.csv``.
+    selection and calibration study; the adaptation candidates), ``test_predictions.csv`` (per
+    test grasp, the adaptation candidates' predictions too), ``calibration_size.csv`` (on the test
+    files) and ``calibration_loso.csv`` (on held-out training files).
     """
 
     conf = resolve(cfg)
@@ -196,12 +212,9 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     ks = sorted({c.k for c in candidates} | {reproduction.k, int(gen["adaptation"]["k"])})
     train_sets = {k: load_graphs(k, "train", setup.graph.root) for k in ks}
     test_sets = {k: load_graphs(k, "test", setup.graph.root) for k in ks}
-    log.info("champion: session CV of %d candidate recipes", len(candidates))
-    selection = select_recipe(
-        train_sets, candidates, setup.model, setup.train, device, int(gen["selection_rounds"])
+    selection, champion, calibration, calibration_rows = _choose(
+        gen, setup, train_sets, candidates, device
     )
-    champion = Candidate(**selection["winner"])
-    log.info("champion: %s (%s)", champion.name, selection["protocol"])
     experiment_id = setup_experiment(setup.tracking)
     client = mlflow.MlflowClient()
     out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
@@ -216,6 +229,8 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         extra: dict[str, Any] = {"role": role}
         if role == "champion":
             extra |= {"selection": selection, "register": bool(gen["register_model"])}
+            if calibration is not None:
+                extra["min_calibration"] = calibration["minimum"]
         noise = "-noise" if cand.augment != "none" else ""
         name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
         kind = "generalization" if role == "reproduction" else "champion"
@@ -226,14 +241,7 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         )  # fmt: skip
         _log_scores(role, results, seeds)
     test = test_sets[champion.k]
-    rows = calibration_curve(
-        fits[champion],
-        test,
-        list(gen["calibration_sizes"]),
-        int(gen["calibration_draws"]),
-        setup.train.seed,
-    )
-    _write_csv(out_dir / CALIBRATION, rows, ("n", "draw", "orientation", "acc"))
+    _write_calibration(out_dir, gen, fits[champion], test, setup.train.seed, calibration_rows)
     adaptation = _adaptation(conf, setup, train_sets, test_sets, frames, n_boot)
     _write_predictions(out_dir / PREDICTIONS, test, frames)
     payload = {
@@ -246,12 +254,45 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         "champion": entries["champion"],
         "reproduction": entries["reproduction"],
         "adaptation": adaptation,
+        "calibration": calibration,
     }
     write_json(out_dir / "metrics.json", payload)
     rebuild(out_dir, "generalization")  # headline.json, from metrics.json alone
     run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def _write_calibration(out_dir, gen, fitted, test, seed, loso_rows) -> None:
+    """The test files' calibration curve (descriptive: nothing is chosen by it) and the study's
+    rows on held-out training files."""
+    sizes, draws = list(gen["calibration_sizes"]), int(gen["calibration_draws"])
+    rows = calibration_curve(fitted, test, sizes, draws, seed)
+    _write_csv(out_dir / CALIBRATION, rows, ("n", "draw", "orientation", "acc"))
+    _write_csv(out_dir / CALIBRATION_LOSO, loso_rows, CALIBRATION_LOSO_COLUMNS)
+
+
+def _choose(gen, setup, train_sets, candidates, device) -> tuple[Any, Candidate, Any, list]:
+    """The champion's recipe by session CV, then (a per-session scaling) how it calibrates a new
+    session, on the training files alone: the selection, the champion (its scaling's statistic
+    as the study chose it), the study's summary and its rows (None and [] without one)."""
+    log.info("champion: session CV of %d candidate recipes", len(candidates))
+    selection = select_recipe(
+        train_sets, candidates, setup.model, setup.train, device, int(gen["selection_rounds"])
+    )
+    champion = Candidate(**selection["winner"])
+    log.info("champion: %s (%s)", champion.name, selection["protocol"])
+    if not needs_sessions(champion.scaling):
+        return selection, champion, None, []
+    calibration, rows = calibration_study(
+        train_sets[champion.k], champion.record(), gen["calibration_study"], setup.model,
+        setup.train, device,
+    )  # fmt: skip
+    log.info(
+        "champion: calibrated by %s, at least %d grasps (leave-one-session-out)",
+        calibration["statistic"], calibration["minimum"],
+    )  # fmt: skip
+    return selection, replace(champion, scaling=calibration["scaling"]), calibration, rows
 
 
 def _adaptation(conf, setup, train_sets, test_sets, frames, n_boot) -> dict[str, Any]:
