@@ -868,6 +868,7 @@ stages:
       - src/tactilegcn/report/build.py
       - src/tactilegcn/report/collect.py
       - src/tactilegcn/report/figures_baselines.py
+      - src/tactilegcn/report/figures_calibration.py
       - src/tactilegcn/report/figures_common.py
       - src/tactilegcn/report/figures_curves.py
       - src/tactilegcn/report/figures_graphs.py
@@ -888,6 +889,7 @@ stages:
       - src/tactilegcn/report/sections/epoch_selection.py
       - src/tactilegcn/report/sections/glossary.py
       - src/tactilegcn/report/sections/models.py
+      - src/tactilegcn/report/sections/new_session.py
       - src/tactilegcn/report/sections/protocol.py
       - src/tactilegcn/report/sections/recipe.py
       - src/tactilegcn/report/sections/session.py
@@ -915,6 +917,7 @@ stages:
       - ${pipeline.results_dir}/generalization/metrics.json
       - ${pipeline.results_dir}/generalization/test_predictions.csv
       - ${pipeline.results_dir}/generalization/calibration_size.csv
+      - ${pipeline.results_dir}/generalization/calibration_loso.csv
       - ${pipeline.results_dir}/baselines/runs.json
       - ${pipeline.results_dir}/baselines/test_predictions.csv
       - ${pipeline.results_dir}/baselines/cv_grouped_predictions.csv

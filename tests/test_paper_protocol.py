@@ -28,6 +28,7 @@ from tactilegcn.evaluation.paper_protocol import (
 from tactilegcn.evaluation.selection_stats import matches_generalization, selection_summary
 from tactilegcn.experiments.configuration import prepare
 from tactilegcn.training.cv import fit_members
+from tests.overrides import SMALL_GENERALIZATION
 
 REQUIRED = (
     "rounds",
@@ -337,6 +338,7 @@ def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_p
             "pipeline.generalization.calibration_draws=1",
             "pipeline.generalization.bootstrap=50",
             "pipeline.generalization.register_model=false",
+            *SMALL_GENERALIZATION,
             f"graph.root={graph_root}",
             f"tracking.uri=sqlite:///{tmp_path}/mlflow.db",
             f"tracking.artifact_root={tmp_path}/mlruns",

@@ -345,3 +345,77 @@ def test_run_links_open_the_machine_learning_view():
     assert run_link("a" * 32, "http://127.0.0.1:5000/") == (
         f"[`aaaaaaaa`](http://127.0.0.1:5000/#/runs/{'a' * 32}?workflowType=machine_learning)"
     )
+
+
+def calibration_rows():
+    """Two models, two held-out files: size rows (n = 5 twice, all once) and mix rows."""
+    rows = []
+    for model, shift in (("champion", 0.0), ("hist_gb", -0.1)):
+        for session, s_shift in (("a", 0.0), ("b", 0.02)):
+            for draw, acc in enumerate((0.70, 0.74)):
+                rows.append(("size", model, session, "5", np.nan, draw, acc + shift + s_shift))
+            rows.append(("size", model, session, "all", np.nan, 0, 0.80 + shift + s_shift))
+            for target, acc in ((0.1, 0.60), (0.9, 0.64)):
+                rows.append(("mix", model, session, "20", target, 0, acc + shift + s_shift))
+    columns = ["study", "model", "session", "n", "slip_target", "draw", "acc"]
+    frame = pd.DataFrame(rows, columns=columns)
+    frame["slip_fraction"] = frame["slip_target"]
+    return frame
+
+
+def test_calibration_summaries_by_hand():
+    from tactilegcn.report.figures_calibration import mix_summary_frame, size_summary
+
+    size = size_summary(calibration_rows())
+    champ = size[size.model == "champion"].set_index("n")
+    # n = 5: file a (0.70 + 0.74) / 2 = 0.72, file b 0.74; mean 0.73, range 0.72..0.74
+    assert champ.loc["5", "acc"] == pytest.approx(0.73)
+    assert (champ.loc["5", "low"], champ.loc["5", "high"]) == pytest.approx((0.72, 0.74))
+    assert champ.loc["all", "acc"] == pytest.approx(0.81) and list(champ.index) == ["5", "all"]
+    mix = mix_summary_frame(calibration_rows()).set_index(["model", "slip_target"])
+    assert mix.loc[("hist_gb", 0.9), "acc"] == pytest.approx(0.64 - 0.1 + 0.01)
+
+
+def test_calibration_figure_draws_every_model(tmp_path):
+    from tactilegcn.report.figures_calibration import plot_calibration_study
+
+    path = tmp_path / "cal.png"
+    assert plot_calibration_study(calibration_rows(), path) == ["champion", "hist_gb"]
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="plot_calibration_study: row 0 lacks the key 'acc'"):
+        plot_calibration_study(calibration_rows().drop(columns=["acc"]), path)
+
+
+def test_adaptation_comparisons_pair_each_method_with_its_none():
+    from types import SimpleNamespace
+
+    from tactilegcn.evaluation.stats import paired_object_bootstrap
+    from tactilegcn.report.sections.new_session import adaptation_table, comparisons
+
+    rng = np.random.default_rng(0)
+    n = 200
+    slipped = rng.integers(0, 2, n)
+    objects = np.repeat(np.arange(10), n // 10)
+    none = np.where(rng.random(n) < 0.7, slipped, 1 - slipped)
+    good = np.where(rng.random(n) < 0.95, slipped, 1 - slipped)
+    gen = pd.DataFrame({"slipped": slipped, "object": objects})
+    cands = []
+    for method, pred in (("none", none), ("coral", good), ("dann", none)):
+        gen[f"pred:adapt/per_grasp/gin/{method}"] = pred
+        acc = float((pred == slipped).mean())
+        cands.append(
+            {"scaling": "per_grasp", "family": "gin", "method": method, "cv_session": 0.8,
+             "cv_session_folds": [0.8, 0.8, 0.8], "test": {"all": {"acc": acc, "ci95": [0, 1]}}}
+        )  # fmt: skip
+    settings = SimpleNamespace(n_boot=500, seed=0, margin=0.02)
+    comps = comparisons(SimpleNamespace(gen_predictions=gen, settings=settings), cands)
+    assert list(comps) == ["pred:adapt/per_grasp/gin/coral", "pred:adapt/per_grasp/gin/dann"]
+    coral = comps["pred:adapt/per_grasp/gin/coral"]
+    want = paired_object_bootstrap(slipped, good, none, objects, 500, 0, margin=0.02)
+    assert coral.diff == pytest.approx(want["diff"]) and coral.p == want["p"]
+    assert coral.p_holm == pytest.approx(min(1.0, 2 * want["p"]))  # the smaller of two p's
+    assert coral.verdict == "higher"
+    assert comps["pred:adapt/per_grasp/gin/dann"].diff == 0.0  # the same predictions as none
+    table = adaptation_table(cands, comps)
+    assert list(table["verdict"]) == ["reference", "higher", comps[
+        "pred:adapt/per_grasp/gin/dann"].verdict]  # fmt: skip

@@ -24,6 +24,7 @@ from tactilegcn.tracking.serving import (
     readings_from_frame,
     readings_from_values,
 )
+from tests.overrides import SMALL_GENERALIZATION
 
 
 def test_readings_are_the_csv_columns_by_finger(raw_dir):
@@ -211,6 +212,7 @@ def champion(repo_root, graph_root, tmp_path_factory):
             "pipeline.generalization.candidates.k=[0,3]",
             "pipeline.generalization.candidates.scaling=[per_session]",
             "pipeline.generalization.calibration_draws=1",
+            *SMALL_GENERALIZATION,
             f"graph.root={graph_root}",
             f"tracking.uri={store}",
             f"tracking.artifact_root={root}/mlruns",

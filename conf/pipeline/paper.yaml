@@ -44,7 +44,7 @@ generalization:          # trained on all training grasps, scored on the three t
   # scaling x family x method, validated leave-one-session-out (the held-out training file's
   # readings unlabeled as the target) and scored on each test file with its readings as the target
   adaptation:
-    families: [gcn, gin]   # gcn: `model` at generalization.depth; others: models.<name>
+    families: [gcn, gin]   # gcn: `model` at generalization.depth; others: models.<name>; [] for none
     methods: [none, coral, dann, adabn, tent]   # adabn, tent: families with batch norm only
     scalings: [per_grasp, per_session_grasp]    # without and with per-session calibration
     k: 1                   # the graph: the champion candidates' best k under session CV

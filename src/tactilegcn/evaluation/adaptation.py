@@ -133,7 +133,9 @@ def check_spec(spec: Mapping[str, Any], conf: Mapping[str, Any]) -> None:
     missing = [key for key in KEYS if key not in spec]
     if missing:
         raise ConfigError(f"{WHERE}: missing {', '.join(missing)}")
-    for key in ("families", "methods", "scalings"):
+    if not isinstance(spec["families"], list | tuple):
+        raise ConfigError(f"{WHERE}.families: expected a list, got {spec['families']!r}")
+    for key in ("methods", "scalings"):
         if not isinstance(spec[key], list | tuple) or not spec[key]:
             raise ConfigError(f"{WHERE}.{key}: expected a non-empty list, got {spec[key]!r}")
     for s in spec["scalings"]:

@@ -209,7 +209,8 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     )
     setup = prepare({**conf, "graph": {**conf["graph"], "k": reproduction.k}})
     device = resolve_device(setup.train.device)
-    ks = sorted({c.k for c in candidates} | {reproduction.k, int(gen["adaptation"]["k"])})
+    adapt_k = {int(gen["adaptation"]["k"])} if gen["adaptation"]["families"] else set()
+    ks = sorted({c.k for c in candidates} | {reproduction.k} | adapt_k)
     train_sets = {k: load_graphs(k, "train", setup.graph.root) for k in ks}
     test_sets = {k: load_graphs(k, "test", setup.graph.root) for k in ks}
     selection, champion, calibration, calibration_rows = _choose(
@@ -295,13 +296,15 @@ def _choose(gen, setup, train_sets, candidates, device) -> tuple[Any, Candidate,
     return selection, replace(champion, scaling=calibration["scaling"]), calibration, rows
 
 
-def _adaptation(conf, setup, train_sets, test_sets, frames, n_boot) -> dict[str, Any]:
+def _adaptation(conf, setup, train_sets, test_sets, frames, n_boot) -> dict[str, Any] | None:
     """:func:`~tactilegcn.evaluation.adaptation.adaptation_study` of
-    ``pipeline.generalization.adaptation``; each candidate's test predictions go to ``frames``
-    (``pred:adapt/<scaling>/<family>/<method>`` columns of the predictions file), not to the
-    metrics."""
+    ``pipeline.generalization.adaptation`` (None where it names no family); each candidate's
+    test predictions go to ``frames`` (``pred:adapt/<scaling>/<family>/<method>`` columns of the
+    predictions file), not to the metrics."""
     gen = conf["pipeline"]["generalization"]
     spec = gen["adaptation"]
+    if not spec["families"]:  # no family to adapt: no study
+        return None
     families = families_of(conf, [str(f) for f in spec["families"]], int(gen["depth"]))
     k = int(spec["k"])
     log.info(

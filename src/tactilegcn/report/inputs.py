@@ -56,6 +56,7 @@ class ReportInputs:
     gen_metrics: dict[str, Any]  # results/generalization/metrics.json
     gen_predictions: pd.DataFrame | None  # results/generalization/test_predictions.csv
     calibration_size: pd.DataFrame | None
+    calibration_loso: pd.DataFrame | None  # results/generalization/calibration_loso.csv
     baselines: BaselineResults | None
     base_predictions: pd.DataFrame | None  # results/baselines/test_predictions.csv
     grouped_predictions: pd.DataFrame | None  # results/baselines/cv_grouped_predictions.csv
@@ -122,6 +123,9 @@ def load_inputs(params: Mapping[str, Any]) -> ReportInputs:
         gen_predictions=_csv(results / "generalization" / "test_predictions.csv"),
         calibration_size=_csv(
             results / "generalization" / "calibration_size.csv", dtype={"n": str}
+        ),
+        calibration_loso=_csv(
+            results / "generalization" / "calibration_loso.csv", dtype={"n": str}
         ),
         baselines=collect_baselines(params),
         base_predictions=_csv(results / "baselines" / "test_predictions.csv"),

@@ -14,6 +14,7 @@ from tactilegcn.report.sections import (
     epoch_selection,
     glossary,
     models,
+    new_session,
     protocol,
     recipe,
     session,
@@ -26,7 +27,7 @@ from tactilegcn.report.sections import (
 #: "Reproduction": what the paper did, as it did it, and where we differ
 REPRODUCTION = (data, depth, connectivity, protocol, test_table, epoch_selection, differences)
 #: "Beyond the paper": what a referee would ask next
-BEYOND = (validation, session, models, champion, test_use)
+BEYOND = (validation, session, new_session, models, champion, test_use)
 #: sections with appendix parts only
 APPENDIX = (recipe, glossary)
 

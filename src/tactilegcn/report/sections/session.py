@@ -112,8 +112,8 @@ def render(inp: ReportInputs) -> Section:
     ]
     finding = _share_finding(gen, by, comps)
     lines += [
-        "*Pending:* established domain-adaptation methods (DANN, AdaBN or TENT, Deep CORAL) "
-        "chosen by leave-one-session-out validation, beside these calibrations.",
+        "Established domain-adaptation methods beside these calibrations: "
+        "[A new recording session](#a-new-recording-session).",
         "",
     ]
     return Section(TITLE, lines, findings=[finding])

@@ -51,10 +51,14 @@ def render(inp: ReportInputs) -> Section:
         "test file by all of its own readings (the champion, the baselines' methods and "
         "families with `per_session*`); the calibration-size study calibrates on subsets of "
         "them. Every number with these scalings assumes the new session's readings are at hand "
-        "and hold the usual mix of stable and slip grasps.",
+        "and hold the usual mix of stable and slip grasps. The domain-adaptation candidates "
+        "train (CORAL, DANN) or adapt their batch norm (AdaBN, TENT) with each test file's "
+        "readings as the unlabeled new session.",
         "- **Test labels**: the final scoring of every model; the test-epoch diagnostic "
-        "(scored at every epoch, chooses nothing); the calibration-size study (scores each "
-        "calibration). No recipe, epoch, scaling or hyper-parameter is chosen on them: choices "
+        "(scored at every epoch, chooses nothing); the calibration-size study on the test "
+        "files (scores each calibration; the minimum calibration and its statistic come from "
+        "the held-out training files instead); the domain-adaptation candidates (scored, none "
+        "chosen). No recipe, epoch, scaling or hyper-parameter is chosen on them: choices "
         "are made by cross-validation on the training files, with candidates and rules fixed in "
         "`conf/` before the test is scored.",
         "- **Sessions are orientations**: each training file is one orientation recorded in one "

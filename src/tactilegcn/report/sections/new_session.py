@@ -1,0 +1,210 @@
+"""Section "A new recording session": domain adaptation chosen by leave-one-session-out, and a
+calibration measured on held-out training files.
+
+Both parts treat a recording session the robot has not seen: its readings are at hand before any
+grasp is labeled. The adaptation candidates (results ``adaptation``; their test predictions in
+the ``pred:adapt/...`` columns) are each compared with training without adaptation (``none``) by
+a paired bootstrap over the 10 test objects, Holm-corrected over one scaling and family's
+methods; the calibration study (results ``calibration`` and ``calibration_loso.csv``) reads no
+test file at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import pandas as pd
+
+from tactilegcn.evaluation.comparison import Comparison, from_bootstrap, holm
+from tactilegcn.evaluation.stats import paired_object_bootstrap
+from tactilegcn.report.figures_calibration import mix_summary_frame, plot_calibration_study
+from tactilegcn.report.inputs import ReportInputs
+from tactilegcn.report.section import Finding, Section, heading, pending
+from tactilegcn.report.tables import to_markdown
+
+TITLE = "A new recording session"
+FIGURE = "calibration_loso.png"
+
+
+def _column(c: Mapping[str, Any]) -> str:
+    return f"pred:adapt/{c['scaling']}/{c['family']}/{c['method']}"
+
+
+def comparisons(inp: ReportInputs, candidates: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Every method against ``none`` of its scaling and family on the test grasps (paired object
+    bootstrap with the report's margin), Holm over each scaling and family's methods; keyed by
+    the method's prediction column."""
+    gen, s = inp.gen_predictions, inp.settings
+    y, objects = gen["slipped"].to_numpy(), gen["object"].to_numpy()
+    out: dict[str, Comparison] = {}
+    groups = dict.fromkeys((c["scaling"], c["family"]) for c in candidates)
+    for scaling, family in groups:
+        mine = [c for c in candidates if (c["scaling"], c["family"]) == (scaling, family)]
+        ref = _column({"scaling": scaling, "family": family, "method": "none"})
+        comps = [
+            from_bootstrap(
+                paired_object_bootstrap(
+                    y,
+                    gen[_column(c)].to_numpy(),
+                    gen[ref].to_numpy(),
+                    objects,
+                    s.n_boot,
+                    s.seed,
+                    margin=s.margin,
+                ),  # fmt: skip
+                f"{family} + {c['method']} ({scaling})",
+                f"{family} without adaptation",
+            )
+            for c in mine
+            if c["method"] != "none"
+        ]
+        family_name = f"adaptation methods of {family} under {scaling}"
+        for c, comp in zip(
+            [c for c in mine if c["method"] != "none"], holm(comps, family_name), strict=True
+        ):
+            out[_column(c)] = comp
+    return out
+
+
+def adaptation_table(candidates: Sequence[Mapping[str, Any]], comps: Mapping[str, Any]) -> Any:
+    rows = []
+    for c in candidates:
+        comp = comps.get(_column(c))
+        lo, hi = c["test"]["all"]["ci95"]
+        rows.append(
+            {
+                "scaling": c["scaling"],
+                "family": c["family"],
+                "method": c["method"],
+                "LOSO per file": " / ".join(f"{a:.3f}" for a in c["cv_session_folds"]),
+                "LOSO": c["cv_session"],
+                "test all [95 % CI]": f"{c['test']['all']['acc']:.3f} [{lo:.3f}, {hi:.3f}]",
+                "test Δ vs none": "–" if comp is None else f"{comp.diff:+.3f}",
+                "Holm p": "–" if comp is None else f"{comp.p_holm:.3f}",
+                "verdict": "reference" if comp is None else comp.verdict,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list[str], Finding]:
+    cands = study["candidates"]
+    comps = comparisons(inp, cands)
+    best = max(cands, key=lambda c: c["cv_session"])
+    better = [c for c in comps.values() if c.verdict == "higher"]
+    worse = [c for c in comps.values() if c.verdict == "lower"]
+    skipped = "; ".join(f"{f}: {', '.join(m)}" for f, m in study["not_applicable"].items())
+    lines = [
+        "Established unsupervised domain-adaptation methods, each as its paper defines it "
+        "(`tactilegcn.training.adaptation`): Deep CORAL (feature covariances of a source and a "
+        "target batch aligned), DANN (a session classifier through gradient reversal, the "
+        "training files and the new session as domains), AdaBN (batch-norm statistics "
+        "recomputed on the new session) and TENT (AdaBN, then the batch-norm affine parameters "
+        "minimise the prediction entropy on the new session). Every candidate — scaling x "
+        f"family x method, fixed in `conf/` — trains {study['epochs']} epochs at k = "
+        f"{study['k']}, {study['seeds']} member(s) per new session:",
+        "",
+        "- **validation (LOSO)**: each training file in turn is the new session: its readings "
+        "are the unlabeled target, its labels score the member trained on the other two files;",
+        "- **test**: each test file is the new session, its readings the unlabeled target "
+        "(transductive, as a user of a new session would have them), its labels only scored.",
+        "",
+        to_markdown(adaptation_table(cands, comps)),
+        "",
+        f"Not applicable (no batch norm): {skipped}." if skipped else "",
+        "",
+        f"The best leave-one-session-out candidate is {best['family']} + {best['method']} "
+        f"({best['scaling']}): {best['cv_session']:.3f}. Against training without adaptation "
+        f"on the test: {len(better)} of {len(comps)} methods significantly higher, "
+        f"{len(worse)} lower after Holm's correction; "
+        + "; ".join(f"{c.a}: {c.numbers()}" for c in comps.values())
+        + ".",
+        "",
+        "These candidates are not yet candidates of the champion: a CORAL or DANN member is "
+        "trained for one new session's readings, which the registered model does not take.",
+        "",
+    ]
+    finding = Finding(
+        f"Domain adaptation to a new session (Deep CORAL, DANN, AdaBN, TENT; chosen by "
+        f"leave-one-session-out): {len(better)} of {len(comps)} method-family-scaling "
+        f"combinations beat training without adaptation on the test after Holm, {len(worse)} "
+        f"fall below it; the best LOSO candidate ({best['family']} + {best['method']}, "
+        f"{best['scaling']}) scores {best['cv_session']:.3f} LOSO and "
+        f"{best['test']['all']['acc']:.3f} on the test.",
+        TITLE,
+    )
+    return lines, finding
+
+
+def _size_table(cal: Mapping[str, Any]) -> pd.DataFrame:
+    by = cal["by_model"]
+    sizes = list(next(iter(by.values()))["by_n"])
+    rows = [
+        {
+            "model": m,
+            "scaling": cal["models"][m]["scaling"],
+            **{f"n = {n}": v["by_n"][n] for n in sizes},
+            "all": v["full"],
+            "minimum": v["minimum"],
+        }
+        for m, v in by.items()
+    ]
+    return pd.DataFrame(rows)
+
+
+def _mix_table(rows: pd.DataFrame) -> pd.DataFrame:
+    mix = mix_summary_frame(rows)
+    wide = mix.pivot(index="model", columns="slip_target", values="acc")
+    wide.columns = [f"{t:.0%} slip" for t in wide.columns]
+    order = list(dict.fromkeys(rows["model"]))
+    return wide.loc[order].reset_index()
+
+
+def _calibration_lines(inp: ReportInputs, cal: Mapping[str, Any] | None) -> list[str]:
+    rows = inp.calibration_loso
+    if cal is None or rows is None or not len(rows):
+        return pending("the calibration study on held-out training files", "`dvc repro`")
+    plot_calibration_study(rows, inp.figures / FIGURE)
+    mix_n = rows.loc[rows["study"] == "mix", "n"].iloc[0]
+    statistic = {"mean_sd": "mean and SD", "median_mad": "median and MAD"}[cal["statistic"]]
+    return [
+        "### How a new session's calibration holds up",
+        "",
+        "A per-session model standardises a session by statistics of its own unlabeled grasps. "
+        "How many does a new session need, and what if they are mostly stable or mostly slips? "
+        "Measured on the training files only: each is held out in turn as the new session, "
+        "calibrated by grasps drawn from it, and scored whole. The champion's recipe, its "
+        "median/MAD twin and a classical model (mean accuracy over the held-out files and the "
+        "draws):",
+        "",
+        to_markdown(_size_table(cal)),
+        "",
+        f"**Minimum calibration: {cal['minimum']} grasps** ({cal['rule']}; tolerance "
+        f"{cal['tolerance']}). The registered model refuses a calibration of fewer grasps "
+        "(`tactilegcn calibrate`, `tactilegcn predict`, `mlflow models serve`).",
+        "",
+        f"Class mix ({mix_n} calibration grasps drawn with the share of slips given):",
+        "",
+        to_markdown(_mix_table(rows)),
+        "",
+        f"**Statistic: {statistic}** ({cal['statistic_rule']}): mean over the mix draws "
+        + ", ".join(f"{m} {v:.3f}" for m, v in cal["mix_mean"].items())
+        + f". The champion is trained with `{cal['scaling']}`.",
+        "",
+        f"![accuracy against calibration size and class mix](figures/{FIGURE})",
+        "",
+    ]
+
+
+def render(inp: ReportInputs) -> Section:
+    lines = heading(TITLE)
+    study = (inp.gen_metrics or {}).get("adaptation")
+    gen = inp.gen_predictions
+    if study is None or gen is None or not any(c.startswith("pred:adapt/") for c in gen):
+        return Section(
+            TITLE, lines + pending("the domain-adaptation study", "`dvc repro generalization`")
+        )
+    body, finding = _adaptation_lines(inp, study)
+    lines += body + _calibration_lines(inp, (inp.gen_metrics or {}).get("calibration"))
+    return Section(TITLE, lines, findings=[finding])
