@@ -94,6 +94,7 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
     best = max(cands, key=lambda c: c["cv_session"])
     better = [c for c in comps.values() if c.verdict == "higher"]
     worse = [c for c in comps.values() if c.verdict == "lower"]
+    same = [c for c in comps.values() if c.verdict == "equivalent"]
     skipped = "; ".join(f"{f}: {', '.join(m)}" for f, m in study["not_applicable"].items())
     lines = [
         "Established unsupervised domain-adaptation methods, each as its paper defines it "
@@ -116,13 +117,17 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
         "",
         f"The best leave-one-session-out candidate is {best['family']} + {best['method']} "
         f"({best['scaling']}): {best['cv_session']:.3f}. Against training without adaptation "
-        f"on the test: {len(better)} of {len(comps)} methods significantly higher, "
-        f"{len(worse)} lower after Holm's correction; "
-        + "; ".join(f"{c.a}: {c.numbers()}" for c in comps.values())
-        + ".",
+        f"on the test, after Holm's correction: {len(better)} of {len(comps)} significantly "
+        f"higher, {len(worse)} lower, {len(same)} equivalent within "
+        f"±{inp.settings.margin:g} (TOST), the rest without a significant difference.",
+        *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in (*better, *worse)],
         "",
-        "These candidates are not yet candidates of the champion: a CORAL or DANN member is "
-        "trained for one new session's readings, which the registered model does not take.",
+        f"With {study['seeds']} member(s) per candidate and new session, these differences "
+        "include the members' initialisation, which the bootstrap over test objects does not "
+        "see (README, *A new recording session*: one member's leave-one-session-out accuracy "
+        "for one recipe moved by more than 0.1 between trainings). The adaptation candidates "
+        "are not candidates of the champion: a CORAL or DANN member is trained for one new "
+        "session's readings, which the registered model does not take.",
         "",
     ]
     finding = Finding(
@@ -180,9 +185,12 @@ def _calibration_lines(inp: ReportInputs, cal: Mapping[str, Any] | None) -> list
         "",
         to_markdown(_size_table(cal)),
         "",
-        f"**Minimum calibration: {cal['minimum']} grasps** ({cal['rule']}; tolerance "
-        f"{cal['tolerance']}). The registered model refuses a calibration of fewer grasps "
-        "(`tactilegcn calibrate`, `tactilegcn predict`, `mlflow models serve`).",
+        f"**Minimum calibration: {cal['minimum']} grasps**, the champion's: the smallest size "
+        "from which on its mean accuracy stays within "
+        f"{cal['tolerance']:g} of the whole-file calibration's ("
+        + ", ".join(f"{m} {v['minimum']}" for m, v in cal["by_model"].items())
+        + "). The registered model refuses a calibration of fewer grasps (`tactilegcn "
+        "calibrate --model`, `tactilegcn predict`, `mlflow models serve`).",
         "",
         f"Class mix ({mix_n} calibration grasps drawn with the share of slips given):",
         "",
