@@ -419,3 +419,17 @@ def test_adaptation_comparisons_pair_each_method_with_its_none():
     table = adaptation_table(cands, comps)
     assert list(table["verdict"]) == ["reference", "higher", comps[
         "pred:adapt/per_grasp/gin/dann"].verdict]  # fmt: skip
+
+
+def test_calibration_finding_names_the_minimum_and_the_cost_of_a_lopsided_mix():
+    from tactilegcn.report.sections.new_session import calibration_finding
+
+    mix = [
+        {"model": "champion", "slip_target": 0.1, "acc": 0.78},
+        {"model": "champion", "slip_target": 0.5, "acc": 0.81},
+        {"model": "champion", "slip_target": 0.9, "acc": 0.75},
+        {"model": "hist_gb", "slip_target": 0.9, "acc": 0.10},  # another model's: ignored
+    ]
+    text = calibration_finding({"minimum": 50, "tolerance": 0.01, "mix": mix}).text
+    assert text.startswith("A new session needs 50 unlabeled grasps")
+    assert "calibrating with 90% slips instead of 50% costs 0.060 (0.750 against 0.810)" in text

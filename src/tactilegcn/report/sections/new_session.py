@@ -53,8 +53,8 @@ def comparisons(inp: ReportInputs, candidates: Sequence[Mapping[str, Any]]) -> d
                     s.seed,
                     margin=s.margin,
                 ),  # fmt: skip
-                f"{family} + {c['method']} ({scaling})",
-                f"{family} without adaptation",
+                f"`{family}` + `{c['method']}` (`{scaling}`)",
+                f"`{family}` without adaptation",
             )
             for c in mine
             if c["method"] != "none"
@@ -115,8 +115,8 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
         "",
         f"Not applicable (no batch norm): {skipped}." if skipped else "",
         "",
-        f"The best leave-one-session-out candidate is {best['family']} + {best['method']} "
-        f"({best['scaling']}): {best['cv_session']:.3f}. Against training without adaptation "
+        f"The best leave-one-session-out candidate is `{best['family']}` + `{best['method']}` "
+        f"(`{best['scaling']}`): {best['cv_session']:.3f}. Against training without adaptation "
         f"on the test, after Holm's correction: {len(better)} of {len(comps)} significantly "
         f"higher, {len(worse)} lower, {len(same)} equivalent within "
         f"±{inp.settings.margin:g} (TOST), the rest without a significant difference.",
@@ -134,7 +134,7 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
         f"Domain adaptation to a new session (Deep CORAL, DANN, AdaBN, TENT; chosen by "
         f"leave-one-session-out): {len(better)} of {len(comps)} method-family-scaling "
         f"combinations beat training without adaptation on the test after Holm, {len(worse)} "
-        f"fall below it; the best LOSO candidate ({best['family']} + {best['method']}, "
+        f"fall below it; the best LOSO candidate (`{best['family']}` + `{best['method']}`, "
         f"{best['scaling']}) scores {best['cv_session']:.3f} LOSO and "
         f"{best['test']['all']['acc']:.3f} on the test.",
         TITLE,
@@ -164,6 +164,21 @@ def _mix_table(rows: pd.DataFrame) -> pd.DataFrame:
     wide.columns = [f"{t:.0%} slip" for t in wide.columns]
     order = list(dict.fromkeys(rows["model"]))
     return wide.loc[order].reset_index()
+
+
+def calibration_finding(cal: Mapping[str, Any]) -> Finding:
+    """The minimum calibration and what a lopsided class mix costs the champion."""
+    mix = {r["slip_target"]: r["acc"] for r in cal["mix"] if r["model"] == "champion"}
+    best = max(mix, key=mix.get)
+    worst = min(mix, key=mix.get)
+    return Finding(
+        f"A new session needs {cal['minimum']} unlabeled grasps to calibrate the champion "
+        f"(the smallest size within {cal['tolerance']:g} of a whole-file calibration on held-out "
+        f"training files, now the registered model's minimum); calibrating with {worst:.0%} "
+        f"slips instead of {best:.0%} costs {mix[best] - mix[worst]:.3f} "
+        f"({mix[worst]:.3f} against {mix[best]:.3f}).",
+        TITLE,
+    )
 
 
 def _calibration_lines(inp: ReportInputs, cal: Mapping[str, Any] | None) -> list[str]:
@@ -214,5 +229,7 @@ def render(inp: ReportInputs) -> Section:
             TITLE, lines + pending("the domain-adaptation study", "`dvc repro generalization`")
         )
     body, finding = _adaptation_lines(inp, study)
-    lines += body + _calibration_lines(inp, (inp.gen_metrics or {}).get("calibration"))
-    return Section(TITLE, lines, findings=[finding])
+    cal = (inp.gen_metrics or {}).get("calibration")
+    lines += body + _calibration_lines(inp, cal)
+    findings = [finding] + ([calibration_finding(cal)] if cal is not None else [])
+    return Section(TITLE, lines, findings=findings)
