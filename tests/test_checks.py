@@ -21,7 +21,7 @@ BAD = [
     (
         "train.scaling=robust",
         "train.scaling=robust: expected one of minmax, zscore, none, per_grasp, "
-        "per_session, per_session_grasp",
+        "per_session, per_session_grasp, per_session_robust, per_session_grasp_robust",
     ),
     ("train.cv=loso", "train.cv=loso: expected one of random, grouped, session"),
     ("train.init=xavier", "train.init=xavier: expected one of glorot, kaiming"),

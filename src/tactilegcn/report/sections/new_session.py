@@ -88,7 +88,9 @@ def adaptation_table(candidates: Sequence[Mapping[str, Any]], comps: Mapping[str
     return pd.DataFrame(rows)
 
 
-def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list[str], Finding]:
+def _adaptation_lines(
+    inp: ReportInputs, study: Mapping[str, Any]
+) -> tuple[list[str], list[str], Finding]:
     cands = study["candidates"]
     comps = comparisons(inp, cands)
     best = max(cands, key=lambda c: c["cv_session"])
@@ -97,37 +99,40 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
     same = [c for c in comps.values() if c.verdict == "equivalent"]
     skipped = "; ".join(f"{f}: {', '.join(m)}" for f, m in study["not_applicable"].items())
     lines = [
-        "Established unsupervised domain-adaptation methods, each as its paper defines it "
-        "(`tactilegcn.training.adaptation`): Deep CORAL (feature covariances of a source and a "
-        "target batch aligned), DANN (a session classifier through gradient reversal, the "
-        "training files and the new session as domains), AdaBN (batch-norm statistics "
-        "recomputed on the new session) and TENT (AdaBN, then the batch-norm affine parameters "
-        "minimise the prediction entropy on the new session). Every candidate — scaling x "
-        f"family x method, fixed in `conf/` — trains {study['epochs']} epochs at k = "
-        f"{study['k']}, {study['seeds']} member(s) per new session:",
-        "",
-        "- **validation (LOSO)**: each training file in turn is the new session: its readings "
-        "are the unlabeled target, its labels score the member trained on the other two files;",
-        "- **test**: each test file is the new session, its readings the unlabeled target "
-        "(transductive, as a user of a new session would have them), its labels only scored.",
-        "",
-        to_markdown(adaptation_table(cands, comps)),
-        "",
-        f"Not applicable (no batch norm): {skipped}." if skipped else "",
+        "Deep CORAL, DANN, AdaBN and TENT (`tactilegcn.training.adaptation`, each as its paper "
+        "defines it), for every scaling x family x method fixed in `conf/` "
+        f"({len(cands)} candidates, {study['epochs']} epochs at k = {study['k']}, "
+        f"{study['seeds']} member(s) per new session). **Validation**: each training file in "
+        "turn is the new session, its readings the unlabeled target, its labels scoring the "
+        "member trained on the other two (LOSO). **Test**: each test file is the new session, "
+        "its readings the unlabeled target (transductive, as a user of a new session would "
+        "have them). Every candidate: appendix *Every adaptation candidate*.",
         "",
         f"The best leave-one-session-out candidate is `{best['family']}` + `{best['method']}` "
-        f"(`{best['scaling']}`): {best['cv_session']:.3f}. Against training without adaptation "
-        f"on the test, after Holm's correction: {len(better)} of {len(comps)} significantly "
-        f"higher, {len(worse)} lower, {len(same)} equivalent within "
-        f"±{inp.settings.margin:g} (TOST), the rest without a significant difference.",
+        f"(`{best['scaling']}`): {best['cv_session']:.3f} (test "
+        f"{best['test']['all']['acc']:.3f}). Against training without adaptation on the test, "
+        f"after Holm's correction: {len(better)} of {len(comps)} significantly higher, "
+        f"{len(worse)} lower, {len(same)} equivalent within ±{inp.settings.margin:g} (TOST), "
+        "the rest without a significant difference:",
+        "",
         *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in (*better, *worse)],
         "",
-        f"With {study['seeds']} member(s) per candidate and new session, these differences "
-        "include the members' initialisation, which the bootstrap over test objects does not "
-        "see (README, *A new recording session*: one member's leave-one-session-out accuracy "
-        "for one recipe moved by more than 0.1 between trainings). The adaptation candidates "
-        "are not candidates of the champion: a CORAL or DANN member is trained for one new "
-        "session's readings, which the registered model does not take.",
+        f"With {study['seeds']} member(s) per candidate, these differences include the members' "
+        "initialisation, which the bootstrap over test objects does not see (one member's LOSO "
+        "accuracy for one recipe moved by more than 0.1 between trainings: README, *A new "
+        "recording session*). No adaptation candidate is a candidate of the champion: a CORAL "
+        "or DANN member is trained for one session's readings, which the registered model does "
+        f"not take.{' Not applicable (no batch norm): ' + skipped + '.' if skipped else ''}",
+        "",
+    ]
+    appendix = [
+        "### Every adaptation candidate",
+        "",
+        "Leave-one-session-out accuracy per held-out training file and their mean; test "
+        "accuracy (95 % interval over the 10 test objects) and the paired comparison with the "
+        "same scaling and family without adaptation (Holm over that family's methods):",
+        "",
+        to_markdown(adaptation_table(cands, comps)),
         "",
     ]
     finding = Finding(
@@ -139,7 +144,7 @@ def _adaptation_lines(inp: ReportInputs, study: Mapping[str, Any]) -> tuple[list
         f"{best['test']['all']['acc']:.3f} on the test.",
         TITLE,
     )
-    return lines, finding
+    return lines, appendix, finding
 
 
 def _size_table(cal: Mapping[str, Any]) -> pd.DataFrame:
@@ -181,43 +186,54 @@ def calibration_finding(cal: Mapping[str, Any]) -> Finding:
     )
 
 
-def _calibration_lines(inp: ReportInputs, cal: Mapping[str, Any] | None) -> list[str]:
+def _calibration_lines(
+    inp: ReportInputs, cal: Mapping[str, Any] | None
+) -> tuple[list[str], list[str]]:
     rows = inp.calibration_loso
     if cal is None or rows is None or not len(rows):
-        return pending("the calibration study on held-out training files", "`dvc repro`")
+        return pending("the calibration study on held-out training files", "`dvc repro`"), []
     plot_calibration_study(rows, inp.figures / FIGURE)
     mix_n = rows.loc[rows["study"] == "mix", "n"].iloc[0]
     statistic = {"mean_sd": "mean and SD", "median_mad": "median and MAD"}[cal["statistic"]]
-    return [
+    body = [
         "### How a new session's calibration holds up",
         "",
-        "A per-session model standardises a session by statistics of its own unlabeled grasps. "
-        "How many does a new session need, and what if they are mostly stable or mostly slips? "
-        "Measured on the training files only: each is held out in turn as the new session, "
-        "calibrated by grasps drawn from it, and scored whole. The champion's recipe, its "
-        "median/MAD twin and a classical model (mean accuracy over the held-out files and the "
-        "draws):",
-        "",
-        to_markdown(_size_table(cal)),
+        "How many unlabeled grasps must calibrate a new session, and what if they are mostly "
+        "stable or mostly slips? Each training file in turn is the new session, calibrated by "
+        f"grasps drawn from it ({', '.join(list(cal['by_model']['champion']['by_n']))} or all; "
+        f"{mix_n} with 10-90 % slips) and scored whole, for the champion's recipe, its "
+        "median/MAD twin and a classical model; no test file is read (tables: appendix "
+        "*The calibration study*).",
         "",
         f"**Minimum calibration: {cal['minimum']} grasps**, the champion's: the smallest size "
-        "from which on its mean accuracy stays within "
-        f"{cal['tolerance']:g} of the whole-file calibration's ("
+        f"from which on its mean accuracy stays within {cal['tolerance']:g} of the whole-file "
+        "calibration's ("
         + ", ".join(f"{m} {v['minimum']}" for m, v in cal["by_model"].items())
-        + "). The registered model refuses a calibration of fewer grasps (`tactilegcn "
-        "calibrate --model`, `tactilegcn predict`, `mlflow models serve`).",
-        "",
-        f"Class mix ({mix_n} calibration grasps drawn with the share of slips given):",
-        "",
-        to_markdown(_mix_table(rows)),
-        "",
-        f"**Statistic: {statistic}** ({cal['statistic_rule']}): mean over the mix draws "
+        + "); the registered model refuses fewer (`tactilegcn calibrate --model`, `tactilegcn "
+        f"predict`, `mlflow models serve`). **Statistic: {statistic}** (mean over the mix "
+        "draws: "
         + ", ".join(f"{m} {v:.3f}" for m, v in cal["mix_mean"].items())
-        + f". The champion is trained with `{cal['scaling']}`.",
+        + f"); the champion is trained with `{cal['scaling']}`.",
         "",
         f"![accuracy against calibration size and class mix](figures/{FIGURE})",
         "",
     ]
+    appendix = [
+        "### The calibration study",
+        "",
+        "Mean accuracy on the held-out training file over the held-out files and the draws, by "
+        "calibration size, and each model's minimum:",
+        "",
+        to_markdown(_size_table(cal)),
+        "",
+        f"By the share of slips among {mix_n} calibration grasps:",
+        "",
+        to_markdown(_mix_table(rows)),
+        "",
+        f"Rules: {cal['rule']}; {cal['statistic_rule']}.",
+        "",
+    ]
+    return body, appendix
 
 
 def render(inp: ReportInputs) -> Section:
@@ -228,8 +244,10 @@ def render(inp: ReportInputs) -> Section:
         return Section(
             TITLE, lines + pending("the domain-adaptation study", "`dvc repro generalization`")
         )
-    body, finding = _adaptation_lines(inp, study)
+    body, appendix, finding = _adaptation_lines(inp, study)
     cal = (inp.gen_metrics or {}).get("calibration")
-    lines += body + _calibration_lines(inp, cal)
+    cal_body, cal_appendix = _calibration_lines(inp, cal)
     findings = [finding] + ([calibration_finding(cal)] if cal is not None else [])
-    return Section(TITLE, lines, findings=findings)
+    return Section(
+        TITLE, lines + body + cal_body, findings=findings, appendix=appendix + cal_appendix
+    )
