@@ -113,16 +113,15 @@ def _adaptation_lines(
         f"{best['test']['all']['acc']:.3f}). Against training without adaptation on the test, "
         f"after Holm's correction: {len(better)} of {len(comps)} significantly higher, "
         f"{len(worse)} lower, {len(same)} equivalent within ±{inp.settings.margin:g} (TOST), "
-        "the rest without a significant difference:",
-        "",
-        *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in (*better, *worse)],
-        "",
-        f"With {study['seeds']} member(s) per candidate, these differences include the members' "
-        "initialisation, which the bootstrap over test objects does not see (one member's LOSO "
-        "accuracy for one recipe moved by more than 0.1 between trainings: README, *A new "
-        "recording session*). No adaptation candidate is a candidate of the champion: a CORAL "
-        "or DANN member is trained for one session's readings, which the registered model does "
-        f"not take.{' Not applicable (no batch norm): ' + skipped + '.' if skipped else ''}",
+        "the rest without a significant difference"
+        + "".join(f"; {c.sentence()}" for c in (*better, *worse))
+        + f". With {study['seeds']} member(s) per candidate, these differences include the "
+        "members' initialisation, which the bootstrap over test objects does not see (one "
+        "member's LOSO accuracy for one recipe moved by more than 0.1 between trainings: "
+        "README, *A new recording session*). No adaptation candidate is a candidate of the "
+        "champion: a CORAL or DANN member is trained for one session's readings, which the "
+        "registered model does not take."
+        + (f" Not applicable (no batch norm): {skipped}." if skipped else ""),
         "",
     ]
     appendix = [
@@ -203,8 +202,7 @@ def _calibration_lines(
         f"grasps drawn from it ({', '.join(list(cal['by_model']['champion']['by_n']))} or all; "
         f"{mix_n} with 10-90 % slips) and scored whole, for the champion's recipe, its "
         "median/MAD twin and a classical model; no test file is read (tables: appendix "
-        "*The calibration study*).",
-        "",
+        "*The calibration study*). "
         f"**Minimum calibration: {cal['minimum']} grasps**, the champion's: the smallest size "
         f"from which on its mean accuracy stays within {cal['tolerance']:g} of the whole-file "
         "calibration's ("
