@@ -105,8 +105,8 @@ def _adaptation_lines(
         f"{study['seeds']} member(s) per new session). **Validation**: each training file in "
         "turn is the new session, its readings the unlabeled target, its labels scoring the "
         "member trained on the other two (LOSO). **Test**: each test file is the new session, "
-        "its readings the unlabeled target (transductive, as a user of a new session would "
-        "have them). Every candidate: appendix *Every adaptation candidate*.",
+        "its readings the unlabeled target, read transductively as a user of a new session "
+        "would have them. Every candidate: appendix *Every adaptation candidate*.",
         "",
         f"The best leave-one-session-out candidate is `{best['family']}` + `{best['method']}` "
         f"(`{best['scaling']}`): {best['cv_session']:.3f} (test "
