@@ -93,8 +93,7 @@ def flat_features(
 
 def flat_scaled(scaler: Scaler, features: torch.Tensor) -> np.ndarray:
     """``features`` [N, 24, 3] scaled by a fitted ``scaler``, as [N, 72] (ff 1..24, mf, th)."""
-    x = scaler.transform(features)
-    return x.permute(0, 2, 1).reshape(len(features), -1).double().numpy()
+    return scaler.flat(features)
 
 
 def fit_predict(

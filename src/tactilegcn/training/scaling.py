@@ -80,6 +80,12 @@ class Scaler(NamedTuple):
         shift, factor = (t.to(device=x.device, dtype=x.dtype) for t in self)
         return (x - shift) * factor
 
+    def flat(self, features: Tensor) -> np.ndarray:
+        """``features`` [N, 24, 3] scaled, as [N, 72] float64 in the dataset's column order (ff
+        1..24, mf 1..24, th 1..24): a classical model's input."""
+        x = self.transform(features)
+        return x.permute(0, 2, 1).reshape(len(features), -1).double().numpy()
+
 
 class ScalingMethod:
     """One ``train.scaling``: a fitting-free part per grasp, then per-finger parameters fitted
@@ -87,6 +93,9 @@ class ScalingMethod:
     and :meth:`fit_flat`; ``needs_sessions`` when :meth:`sample` reads each grasp's session."""
 
     needs_sessions: ClassVar[bool] = False
+    #: what :meth:`calibration_stats` computes: ``mean_sd`` or ``median_mad``; models whose
+    #: scalings share it can share one session's calibration
+    statistic: ClassVar[str] = "mean_sd"
 
     def __init__(self, name: str) -> None:
         self.name = name
@@ -233,6 +242,8 @@ class PerSessionGrasp(PerSession):
 
 class _RobustStats:
     """Mixin: the session statistics are :func:`robust_session_stats` (median, MAD scale)."""
+
+    statistic: ClassVar[str] = "median_mad"
 
     def calibration_stats(self, readings: Tensor, minimum: int = MIN_SESSION_GRASPS) -> Stats:
         return robust_session_stats(readings, minimum)
