@@ -147,3 +147,27 @@ def format_p(p: float, floor: float | None = None) -> str:
 def significant(p: float, alpha: float = ALPHA) -> bool:
     """True only for a finite p below alpha (an undefined p is never a finding)."""
     return bool(np.isfinite(p) and p < alpha)
+
+
+def session_mean_draws(
+    right: np.ndarray, sessions: np.ndarray, objects: np.ndarray, n_boot: int, seed: int
+) -> np.ndarray:
+    """Bootstrap draws [C, n_boot] of C candidates' mean-over-sessions accuracy, over objects.
+
+    ``right`` [C, N]: whether each candidate got each grasp right, the grasps of held-out
+    sessions (``sessions``: one name per grasp). Each resample draws the physical objects with
+    replacement and takes every grasp of each drawn object in every session; a session's
+    accuracy is over its drawn grasps, the statistic their unweighted mean (as leave-one-session-
+    out validation averages its folds). All candidates share the draws (paired).
+    """
+    right, sessions = np.atleast_2d(np.asarray(right, dtype=float)), np.asarray(sessions)
+    cluster, n_c = _clusters(objects)
+    w = _resample_weights(n_c, n_boot, seed)
+    means = np.zeros((len(right), n_boot))
+    names = np.unique(sessions)
+    for name in names:
+        mask = sessions == name
+        n = w @ _per_cluster(np.ones(int(mask.sum())), cluster[mask], n_c)  # [B]
+        hits = np.stack([w @ _per_cluster(r[mask], cluster[mask], n_c) for r in right])
+        means += hits / np.maximum(n, 1)[None, :]
+    return means / len(names)
