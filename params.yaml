@@ -131,6 +131,42 @@ pipeline:
           max_leaf_nodes: 31
         scaling: per_session_grasp
         trees: 200
+    champion:
+      members:
+      - name: logreg
+        classical: logreg
+        params:
+          C: 0.01
+        scaling: per_session
+      - name: svm_rbf
+        classical: svm_rbf
+        params:
+          C: 1.0
+        scaling: per_session
+      - name: random_forest
+        classical: random_forest
+        params:
+          min_samples_leaf: 1
+        scaling: per_session_grasp
+      - name: hist_gb
+        classical: hist_gb
+        params:
+          max_leaf_nodes: 31
+        scaling: per_session_grasp
+      - name: gcn
+        family: gcn
+      - name: tactile_cnn
+        family: tactile_cnn
+      ensembles:
+      - [svm_rbf, hist_gb]
+      - [random_forest, hist_gb]
+      - [svm_rbf, random_forest, hist_gb]
+      - [hist_gb, gcn]
+      - [svm_rbf, hist_gb, gcn]
+      - [gcn, tactile_cnn]
+      - [svm_rbf, random_forest, hist_gb, gcn, tactile_cnn]
+      tie_margin: 0.005
+      trees: 200
     register_model: true
     adaptation:
       families: [gcn, gin]

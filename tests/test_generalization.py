@@ -49,6 +49,12 @@ def gen_config(repo_root, graph_root, root):
             "pipeline.generalization.calibration_study.mix_fractions=[0.1,0.9]",
             "pipeline.generalization.calibration_study.tolerance=1.0",
             "pipeline.generalization.calibration_study.classical.trees=10",
+            # across families: a classical model, the GCN and their ensemble (the tactile CNN
+            # and the other classical models train as these do: test_families)
+            "pipeline.generalization.champion.members=[{name:hist_gb,classical:hist_gb,"
+            "params:{max_leaf_nodes:15},scaling:per_session_grasp},{name:gcn,family:gcn}]",
+            "pipeline.generalization.champion.ensembles=[[hist_gb,gcn]]",
+            "pipeline.generalization.champion.trees=10",
             f"graph.root={graph_root}",
             f"tracking.uri={store(root)}",
             f"tracking.artifact_root={root}/mlruns",
@@ -132,7 +138,9 @@ def test_generalize_scores_each_test_set(first_run):
     assert [chosen[k] for k in recipe] == [best[k] for k in recipe]
     assert written["reproduction"]["augment"] == "none"  # the profile's train.augment
     assert len(loss_curve(root, chosen["run_id"])) == chosen["epochs"]
-    assert written["champion"]["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
+    # the GCN champion's run is the registered model only where it wins across families
+    gcn_won = written["across_families"]["winner_members"] == ["gcn"]
+    assert (written["champion"]["model"] is not None) == gcn_won
     # per-grasp predictions: the ensemble's accuracy per orientation, as in metrics.json
     frame = pd.read_csv(out / "test_predictions.csv")
     assert len(frame) == 1149 and ((frame.p_slip > 0.5) == (frame.pred == 1)).all()
@@ -160,6 +168,50 @@ def test_generalize_scores_each_test_set(first_run):
             )
     else:
         assert curve.empty
+
+
+def test_the_champion_across_families_is_chosen_by_its_rule_and_served(first_run, graph_root):
+    root, _ = first_run
+    out = root / "results" / "generalization"
+    written = json.loads((out / "metrics.json").read_text())
+    fam, cal = written["across_families"], written["calibration"]
+    table = {c["name"]: c for c in fam["candidates"]}
+    assert list(table) == ["hist_gb", "gcn", "hist_gb+gcn"]
+    for c in table.values():
+        assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]
+        assert c["loso"] == pytest.approx(np.mean(c["loso_folds"]))
+        assert c["ci95"][0] <= c["loso"] <= c["ci95"][1]
+    # the gcn member is the calibration study's fold-model of the chosen statistic: its whole-
+    # file accuracy there is its leave-one-session-out accuracy here
+    chosen = "champion_robust" if cal["statistic"] == "median_mad" else "champion"
+    assert table["gcn"]["loso"] == pytest.approx(cal["by_model"][chosen]["full"])
+    # the rule, recomputed: the best, unless a simpler one is within the margin (0.005)
+    best = max(c["loso"] for c in table.values())
+    near = [n for n, c in table.items() if c["loso"] >= best - fam["tie_margin"]]
+    simplest = min(near, key=lambda n: (n.count("+"), ["hist_gb", "gcn", "hist_gb+gcn"].index(n)))
+    assert fam["winner"] == simplest and fam["loso"] == table[simplest]["loso"]
+    # its test predictions, and the registered model giving them for one grasp and a calibration
+    frame = pd.read_csv(out / "test_predictions.csv")
+    for group in ("palm_down", "palm_side", "palm_45", "all"):
+        part = frame if group == "all" else frame[frame.orientation == group]
+        acc = (part["pred:family"] == part.slipped).mean()
+        assert acc == pytest.approx(fam["test"][group]["acc"])
+    assert fam["model"]["alias_uri"] == "models:/tactilegcn-stability@champion"
+    from tactilegcn.data.graphs import load_graphs
+    from tactilegcn.tracking.readings import COLUMNS
+    from tactilegcn.tracking.serving import calibration_params
+
+    test = load_graphs(0, "test", graph_root)
+    rows = np.flatnonzero(np.asarray(test.orientations) == "palm_down")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("MLFLOW_TRACKING_URI", store(root))
+        model = mlflow.pyfunc.load_model(fam["model"]["alias_uri"])
+    predictor = model.unwrap_python_model()._predictor
+    session = test.readings[rows].numpy()
+    params = calibration_params(session, scaling=predictor.scaling, minimum=5)
+    one = pd.DataFrame(session[:1].transpose(0, 2, 1).reshape(1, -1), columns=list(COLUMNS))
+    answer = model.predict(one, params=params)
+    assert answer.p_slip[0] == pytest.approx(frame["p:family"][rows[0]], abs=1e-6)
 
 
 def test_adaptation_candidates_are_scored_on_the_sessions_they_were_trained_for(first_run):
@@ -204,12 +256,16 @@ def test_the_calibration_study_sets_the_registered_models_minimum(first_run):
     winner = written["selection"]["winner"]["scaling"]
     assert cal["scaling"] in (winner, f"{winner}_robust") and champion["scaling"] == cal["scaling"]
     models = ["champion", "champion_robust", "hist_gb"]
+    rows = pd.read_csv(out / "calibration_loso.csv", dtype={"n": str})
+    # the champion across families' rows (where it calibrates per session): as every model's
+    winner = rows[rows.model == "winner"]
+    assert len(winner) in (0, 3 * (2 + 1) + 3 * 2 * 2)
+    rows = rows[rows.model != "winner"]
     assert list(cal["by_model"]) == models and cal["sessions"] == [
         "palm_down",
         "palm_side",
         "palm_45",
     ]
-    rows = pd.read_csv(out / "calibration_loso.csv", dtype={"n": str})
     size, mix = rows[rows.study == "size"], rows[rows.study == "mix"]
     assert len(size) == 3 * 3 * (2 + 1)  # models x held-out files x (2 draws of 5, all)
     assert len(mix) == 3 * 3 * 2 * 2  # models x files x 2 slip shares x 2 draws
@@ -227,9 +283,12 @@ def test_the_calibration_study_sets_the_registered_models_minimum(first_run):
     from tactilegcn.tracking.serving import Predictor
 
     client = mlflow.MlflowClient(store(root))
-    local = client.download_artifacts(champion["run_id"], "model", str(root / "dl"))
+    fam = written["across_families"]  # the registered model: the winner across families
+    local = client.download_artifacts(fam["run_id"], "model", str(root / "dl"))
     bundles = list(Path(local).rglob("*.pt"))
-    assert len(bundles) == 1 and Predictor.load(bundles[0]).min_calibration == 5
+    assert fam["minimum"] == (5 if len(winner) else None)  # tolerance 1: the smallest size
+    minimum = Predictor.load(bundles[0]).min_calibration
+    assert len(bundles) == 1 and minimum == (fam["minimum"] or 10)
 
 
 @pytest.mark.slow

@@ -433,3 +433,37 @@ def test_calibration_finding_names_the_minimum_and_the_cost_of_a_lopsided_mix():
     text = calibration_finding({"minimum": 50, "tolerance": 0.01, "mix": mix}).text
     assert text.startswith("A new session needs 50 unlabeled grasps")
     assert "calibrating with 90% slips instead of 50% costs 0.060 (0.750 against 0.810)" in text
+
+
+def test_the_families_section_names_the_winner_and_where_the_gcn_stands():
+    from types import SimpleNamespace
+
+    from tactilegcn.report.sections import families
+
+    def cand(name, loso, folds):
+        return {"name": name, "members": name.split("+"), "eligible": True, "loso": loso,
+                "loso_folds": folds, "ci95": [loso - 0.02, loso + 0.02]}  # fmt: skip
+
+    accs = (("palm_down", 0.8), ("palm_45", 0.79), ("palm_side", 0.82), ("all", 0.8))
+    test = {g: {"acc": a, "ci95": {"acc": [a - 0.03, a + 0.03]}} for g, a in accs}
+    fam = {
+        "rule": "the best", "tie_margin": 0.005, "winner": "hist_gb+gcn", "loso": 0.86,
+        "ci95": [0.84, 0.88], "minimum": 30, "test": test,
+        "members": [{"name": "hist_gb", "classical": "hist_gb", "scaling": "per_session_grasp",
+                     "params": {"max_leaf_nodes": 31}},
+                    {"name": "gcn", "family": "gcn", "scaling": "per_session_grasp", "params": {}}],
+        "candidates": [cand("hist_gb", 0.83, [0.8, 0.84, 0.85]),
+                       cand("gcn", 0.81, [0.8, 0.8, 0.83]),
+                       cand("hist_gb+gcn", 0.86, [0.85, 0.86, 0.87])],
+        "vs_gcn": {"diff": 0.05, "ci95": [0.02, 0.08]},
+    }  # fmt: skip
+    section = families.render(SimpleNamespace(gen_metrics={"across_families": fam}))
+    text = "\n".join(section.lines)
+    assert "**Champion: `hist_gb+gcn`**, LOSO 0.860 [0.840, 0.880] (the goal was 0.85, met)" in text
+    assert "The GCN alone ranks 3 of 3 at 0.810; the winner is +0.050 above it" in text
+    assert "at least 30 grasps" in text and "1 mean ensembles" in text
+    table = families.candidate_table(fam)
+    assert list(table["candidate"]) == ["`hist_gb+gcn` (winner)", "`hist_gb`", "`gcn`"]
+    assert section.findings[0].text.endswith("the GCN alone reaches 0.810 LOSO.")
+    pending = families.render(SimpleNamespace(gen_metrics={}))
+    assert any("Pending" in line for line in pending.lines)

@@ -36,6 +36,16 @@ generalization:
     mix_fractions: [0.1, 0.9]
     tolerance: 1.0       # mechanics only: 1-epoch models need not reach the whole file's accuracy
     classical: {trees: 10}   # hist_gb's boosting iterations
+  champion:
+    members:             # one classical member, the GCN and the tactile CNN (every kind runs)
+      - {name: logreg, classical: logreg, params: {C: 0.01}, scaling: per_session}
+      - {name: hist_gb, classical: hist_gb, params: {max_leaf_nodes: 31}, scaling: per_session_grasp}
+      - {name: gcn, family: gcn}
+      - {name: tactile_cnn, family: tactile_cnn}
+    ensembles:
+      - [hist_gb, gcn]
+      - [logreg, hist_gb, gcn, tactile_cnn]
+    trees: 10
   adaptation:
     families: [gin]        # has batch norm: every method runs
     scalings: [per_session_grasp]

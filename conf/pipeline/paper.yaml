@@ -39,6 +39,32 @@ generalization:          # trained on all training grasps, scored on the three t
     # the classical model with the best leave-one-session-out accuracy in the baselines stage
     # (hist_gb, per_session_grasp; max_leaf_nodes at scikit-learn's default)
     classical: {method: hist_gb, params: {max_leaf_nodes: 31}, scaling: per_session_grasp, trees: 200}
+  # The champion across families (tactilegcn.evaluation.families), fixed before any test number
+  # is computed: each member alone and each ensemble listed (the mean of its members' slip
+  # probabilities), all validated leave-one-session-out on the same three folds. Network members
+  # train with the GCN recipe chosen above; classical members with the scaling and
+  # hyper-parameters the baselines stage chose for them on the training files (grouped CV for
+  # the hyper-parameters, session CV for the scaling). The rule: the highest mean accuracy over
+  # the held-out files; within tie_margin of it, the simplest candidate (fewest members, then
+  # members listed earlier). The winner is the registered model, whatever its family.
+  champion:
+    members:             # simplest first
+      - {name: logreg, classical: logreg, params: {C: 0.01}, scaling: per_session}
+      - {name: svm_rbf, classical: svm_rbf, params: {C: 1.0}, scaling: per_session}
+      - {name: random_forest, classical: random_forest, params: {min_samples_leaf: 1}, scaling: per_session_grasp}
+      - {name: hist_gb, classical: hist_gb, params: {max_leaf_nodes: 31}, scaling: per_session_grasp}
+      - {name: gcn, family: gcn}               # the GCN champion's recipe and statistic
+      - {name: tactile_cnn, family: tactile_cnn}   # the same recipe, on the tactile image
+    ensembles:
+      - [svm_rbf, hist_gb]
+      - [random_forest, hist_gb]
+      - [svm_rbf, random_forest, hist_gb]
+      - [hist_gb, gcn]
+      - [svm_rbf, hist_gb, gcn]
+      - [gcn, tactile_cnn]
+      - [svm_rbf, random_forest, hist_gb, gcn, tactile_cnn]
+    tie_margin: 0.005    # a near-tie: within half a point of the best
+    trees: 200           # random_forest's trees, hist_gb's boosting iterations
   register_model: true   # log the champion's ensemble as an MLflow model, tactilegcn-stability@champion
   # Unsupervised domain adaptation to a new session (tactilegcn.evaluation.adaptation): every
   # scaling x family x method, validated leave-one-session-out (the held-out training file's

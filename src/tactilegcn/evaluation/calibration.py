@@ -358,6 +358,7 @@ def calibration_study(
     model_cfg: ModelConfig,
     train_cfg: TrainConfig,
     device: torch.device,
+    keep: dict[str, FittedMembers] | None = None,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The calibration study of ``pipeline.generalization.calibration_study`` on the training
     files, for the champion's recipe (``recipe``: scaling, augment, epochs), its robust twin and
@@ -365,7 +366,8 @@ def calibration_study(
     size and class-mix rows, each model's minimum, and the statistic the champion keeps.
 
     Returns ``({"rule", "statistic_rule", "statistic", "scaling", "minimum", "sizes",
-    "by_model", "mix"}, rows)``; rows carry a ``study`` column (``size`` or ``mix``).
+    "by_model", "mix"}, rows)``; rows carry a ``study`` column (``size`` or ``mix``). ``keep``
+    receives the network fold-models by model name (``champion``, ``champion_robust``).
     """
     labels, sessions = train.labels.numpy(), np.asarray(train.sessions)
     folds = cv_folds(labels, 1, train_cfg.folds, train_cfg.seed, "session", sessions=sessions)
@@ -381,6 +383,8 @@ def calibration_study(
             train_cfg, scaling=scaling, epochs=int(recipe["epochs"]), augment=str(recipe["augment"])
         )
         fitted = fit_members(train, idx, val, model_cfg, cfg, device)
+        if keep is not None:
+            keep[name] = fitted
         held[name] = gcn_held_out(fitted, train.readings, labels, sessions, folds)
     classical = spec["classical"]
     held[str(classical["method"])] = classical_held_out(

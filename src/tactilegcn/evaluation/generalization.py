@@ -45,6 +45,8 @@ from tactilegcn.evaluation.champion import (
     candidates_of,
     select_recipe,
 )
+from tactilegcn.evaluation.family_champion import recipe_config, test_winner, validate_families
+from tactilegcn.evaluation.preregistration import preregistration
 from tactilegcn.evaluation.scoring import METRICS, evaluate, test_scores
 from tactilegcn.experiments.configuration import prepare
 from tactilegcn.experiments.identity import run_params, run_tags
@@ -138,6 +140,8 @@ def _log_run(client, experiment_id, name, kind, conf, setup, train_set, fitted, 
                 lo, hi = entry["ensemble"]["ci95"]["acc"]
                 yield f"test/{group}/acc_ensemble_ci_low", lo, 0
                 yield f"test/{group}/acc_ensemble_ci_high", hi, 0
+            if extra.get("register") and extra.get("min_calibration") is not None:
+                yield "calibration/min_grasps", extra["min_calibration"], 0  # the version's tag
             for c in extra.get("selection", {}).get("candidates", []):
                 cand = Candidate(c["scaling"], c["k"], c["epochs"], c["augment"])
                 yield f"selection/{cand.slug}/cv_session", c["cv_session"], 0
@@ -213,9 +217,17 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     ks = sorted({c.k for c in candidates} | {reproduction.k} | adapt_k)
     train_sets = {k: load_graphs(k, "train", setup.graph.root) for k in ks}
     test_sets = {k: load_graphs(k, "test", setup.graph.root) for k in ks}
+    kept: dict[str, FittedMembers] = {}
     selection, champion, calibration, calibration_rows = _choose(
-        gen, setup, train_sets, candidates, device
+        gen, setup, train_sets, candidates, device, kept
     )
+    recipe_cfg = recipe_config(setup.train, champion.record())
+    families, winner_rows, winner = validate_families(
+        conf, train_sets[champion.k], recipe_cfg, device, kept
+    )
+    calibration_rows = calibration_rows + winner_rows
+    families["preregistration"] = preregistration(gen)  # before any test file is read
+    gcn_wins = families["winner_members"] == ["gcn"]
     experiment_id = setup_experiment(setup.tracking)
     client = mlflow.MlflowClient()
     out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
@@ -229,9 +241,9 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         frames[role] = (p_slip, pred)
         extra: dict[str, Any] = {"role": role}
         if role == "champion":
-            extra |= {"selection": selection, "register": bool(gen["register_model"])}
-            if calibration is not None:
-                extra["min_calibration"] = calibration["minimum"]
+            extra |= {"selection": selection, "register": gcn_wins and bool(gen["register_model"])}
+            if families["minimum"] is not None:
+                extra["min_calibration"] = families["minimum"]
         noise = "-noise" if cand.augment != "none" else ""
         name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
         kind = "generalization" if role == "reproduction" else "champion"
@@ -242,6 +254,10 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         )  # fmt: skip
         _log_scores(role, results, seeds)
     test = test_sets[champion.k]
+    families |= test_winner(
+        conf, winner, families, train_sets[champion.k], test, recipe_cfg, fits[champion],
+        entries["champion"], (client, experiment_id, _run_conf(conf, champion)), device, frames,
+    )  # fmt: skip
     _write_calibration(out_dir, gen, fits[champion], test, setup.train.seed, calibration_rows)
     adaptation = _adaptation(conf, setup, train_sets, test_sets, frames, n_boot)
     _write_predictions(out_dir / PREDICTIONS, test, frames)
@@ -256,10 +272,11 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
         "reproduction": entries["reproduction"],
         "adaptation": adaptation,
         "calibration": calibration,
+        "across_families": families,
     }
     write_json(out_dir / "metrics.json", payload)
     rebuild(out_dir, "generalization")  # headline.json, from metrics.json alone
-    run_ids = list(dict.fromkeys(e["run_id"] for e in entries.values()))
+    run_ids = list(dict.fromkeys([*(e["run_id"] for e in entries.values()), families["run_id"]]))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
 
@@ -273,10 +290,11 @@ def _write_calibration(out_dir, gen, fitted, test, seed, loso_rows) -> None:
     _write_csv(out_dir / CALIBRATION_LOSO, loso_rows, CALIBRATION_LOSO_COLUMNS)
 
 
-def _choose(gen, setup, train_sets, candidates, device) -> tuple[Any, Candidate, Any, list]:
+def _choose(gen, setup, train_sets, candidates, device, kept) -> tuple[Any, Candidate, Any, list]:
     """The champion's recipe by session CV, then (a per-session scaling) how it calibrates a new
     session, on the training files alone: the selection, the champion (its scaling's statistic
-    as the study chose it), the study's summary and its rows (None and [] without one)."""
+    as the study chose it), the study's summary and its rows (None and [] without one). ``kept``
+    receives the study's fold-model of the chosen statistic as ``gcn``."""
     log.info("champion: session CV of %d candidate recipes", len(candidates))
     selection = select_recipe(
         train_sets, candidates, setup.model, setup.train, device, int(gen["selection_rounds"])
@@ -285,10 +303,13 @@ def _choose(gen, setup, train_sets, candidates, device) -> tuple[Any, Candidate,
     log.info("champion: %s (%s)", champion.name, selection["protocol"])
     if not needs_sessions(champion.scaling):
         return selection, champion, None, []
+    stacks: dict[str, FittedMembers] = {}
     calibration, rows = calibration_study(
         train_sets[champion.k], champion.record(), gen["calibration_study"], setup.model,
-        setup.train, device,
+        setup.train, device, stacks,
     )  # fmt: skip
+    robust = calibration["statistic"] != "mean_sd"
+    kept["gcn"] = stacks["champion_robust" if robust else "champion"]
     log.info(
         "champion: calibrated by %s, at least %d grasps (leave-one-session-out)",
         calibration["statistic"], calibration["minimum"],
@@ -358,6 +379,8 @@ def _write_predictions(path: Path, test: TactileGraphs, frames: dict[str, Any]) 
         "pred": frames["champion"][1],
         "p:reproduction": frames["reproduction"][0],
         "pred:reproduction": frames["reproduction"][1],
+        "p:family": frames["family"][0],
+        "pred:family": frames["family"][1],
         **{f"pred:{name}": pred for name, pred in frames.items() if name.startswith("adapt/")},
     }
     _write_csv(path, columns, tuple(columns))

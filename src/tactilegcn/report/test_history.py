@@ -53,8 +53,10 @@ def _space(selection: Mapping[str, Any]) -> dict[str, list[Any]]:
 
 
 def entries(metrics: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """The tested models of one version of the results: the champion (when there is one) and
-    the reproduction GCN (``reproduction``, or the older top-level ``test``)."""
+    """The tested models of one version of the results: the GCN champion (when there is one),
+    the champion across families (since it exists; with the commit that pre-registered its
+    candidates and rules) and the reproduction GCN (``reproduction``, or the older top-level
+    ``test``)."""
     out = []
     champion = metrics.get("champion")
     if champion:
@@ -69,6 +71,20 @@ def entries(metrics: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "space": _space(sel),
                 "statistic": _statistic(champion["test"]),
                 **{g: _acc(champion["test"], g) for g in GROUPS},
+            }
+        )
+    fam = metrics.get("across_families")
+    if fam:
+        pre = fam.get("preregistration") or {}
+        out.append(
+            {
+                "model": "across families",
+                "recipe": f"{fam['winner']} (LOSO {fam['loso']:.3f})",
+                "candidates": len(fam["candidates"]),
+                "space": {"candidates": sorted(c["name"] for c in fam["candidates"])},
+                "statistic": "ensemble",
+                "preregistered": (pre.get("commit") or "no")[:10],
+                **{g: float(fam["test"][g]["acc"]) for g in GROUPS},
             }
         )
     repro = metrics.get("reproduction") or (metrics if "test" in metrics else None)
@@ -92,7 +108,7 @@ def what_changed(before: Mapping[str, Any] | None, now: Mapping[str, Any]) -> st
     if before is None:
         return "first scoring"
     parts = []
-    for f in FACTORS:
+    for f in dict.fromkeys([*FACTORS, *before["space"], *now["space"]]):
         old, new = before["space"].get(f, []), now["space"].get(f, [])
         if old != new:
             parts.append(f"{f} {', '.join(map(str, old))} → {', '.join(map(str, new))}")
@@ -139,6 +155,7 @@ def scoring_history(results_dir: str | Path, cwd: str | Path | None = None) -> p
                     "statistic": entry["statistic"],
                     **{f"test_{g}": entry[g] for g in GROUPS},
                     "what changed": change,
+                    "pre-registered": entry.get("preregistered", "–"),
                     "commit subject": short,
                 }
             )

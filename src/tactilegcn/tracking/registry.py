@@ -23,18 +23,20 @@ INPUT = (
 OUTPUT = "p_slip (the probability of a slip) and label (1 = slip, 0 = stable) per row"
 MODEL_DESCRIPTION = (
     "Grasp stability from one tactile reading (TactileGCN, IJCNN 2019): will a grasp of the "
-    "Shadow hand with three BioTac SP sensors slip? An ensemble of graph convolutional networks "
-    "(one per seed, mean slip probability), trained on every training grasp by the "
-    "`generalization` stage; the alias `champion` is the recipe chosen by leave-one-session-out "
-    f"validation.\n\nInput: {INPUT}. Output: {OUTPUT}. A version trained with a per-session "
+    "Shadow hand with three BioTac SP sensors slip? The model, of whatever family (graph "
+    "networks, the tactile CNN, classical models, mean ensembles of them), with the best "
+    "leave-one-session-out validation, trained on every training grasp by the `generalization` "
+    "stage (its version's tag `members` names it); the alias `champion` is that winner."
+    f"\n\nInput: {INPUT}. Output: {OUTPUT}. A version trained with a per-session "
     "scaling standardises each recording session by that session's own unlabeled grasps: see "
     "its `calibration` tag. Score a CSV with `tactilegcn predict`; each version's description "
     "and tags give its test accuracy."
 )
 
 
-def calibration_rule(scaling: str) -> str:
-    """What a model of ``train.scaling`` = ``scaling`` needs from its input's session."""
+def calibration_rule(scaling: str, minimum: int | None = None) -> str:
+    """What a model of ``train.scaling`` = ``scaling`` needs from its input's session;
+    ``minimum``: its fewest calibration grasps (None: the default)."""
     from tactilegcn.training.scaling import (  # lazy: torch, loaded anyway where models are
         MIN_SESSION_GRASPS,
         scaling_method,
@@ -45,7 +47,8 @@ def calibration_rule(scaling: str) -> str:
     return (
         f"per session ({scaling}): give the unlabeled grasps of the input's recording session as "
         f"the params session_mean and session_std ({len(COLUMNS)} values each, in column order, "
-        f"from at least {MIN_SESSION_GRASPS} grasps: `tactilegcn calibrate SESSION.csv`); a "
+        f"from at least {minimum or MIN_SESSION_GRASPS} grasps: `tactilegcn calibrate "
+        "SESSION.csv --model URI`); a "
         "request without them is refused (`tactilegcn predict` takes --calibrate SESSION.csv, "
         "else its input as one session)"
     )
@@ -54,8 +57,11 @@ def calibration_rule(scaling: str) -> str:
 def version_record(
     metrics: Mapping[str, float], params: Mapping[str, str]
 ) -> tuple[str, dict[str, str]]:
-    """A version's description and tags from its run's metrics and params."""
+    """A version's description and tags from its run's metrics and params (the minimum
+    calibration: the metric ``calibration/min_grasps``, logged since the calibration study; the
+    members of a champion across families: the param ``champion.members``)."""
     scaling = str(params.get("train.scaling", ""))
+    minimum = metrics.get("calibration/min_grasps")
     tests = {}
     for group in TEST_GROUPS:
         acc = metrics.get(f"test/{group}/acc_ensemble")
@@ -65,8 +71,11 @@ def version_record(
         hi = metrics.get(f"test/{group}/acc_ensemble_ci_high")
         ci = f" (95 % CI {lo:.3f} to {hi:.3f})" if lo is not None and hi is not None else ""
         tests[f"test/{group}/acc"] = f"{acc:.3f}{ci}"
-    rule = calibration_rule(scaling)
+    rule = calibration_rule(scaling, None if minimum is None else int(minimum))
     tags = {**tests, "input": INPUT, "output": OUTPUT, "scaling": scaling, "calibration": rule}
+    members = params.get("champion.members")
+    if members:
+        tags["members"] = str(members)
     recipe = ", ".join(
         f"{label} {params[key]}"
         for key, label in (
@@ -78,8 +87,11 @@ def version_record(
         if key in params
     )
     scores = "; ".join(f"{key.split('/')[1]} {value}" for key, value in tests.items())
+    what = (
+        f"Members: {members} (mean slip probability); network recipe: " if members else "Recipe: "
+    )
     description = (
-        f"Recipe: {recipe}. Test accuracy of the ensemble (slip is the positive class): "
+        f"{what}{recipe}. Test accuracy of the ensemble (slip is the positive class): "
         f"{scores or 'not logged'}. Input: {INPUT}. Calibration: {rule}."
     )
     return description, tags

@@ -12,6 +12,7 @@ from tactilegcn.report.sections import (
     depth,
     differences,
     epoch_selection,
+    families,
     glossary,
     models,
     new_session,
@@ -27,7 +28,7 @@ from tactilegcn.report.sections import (
 #: "Reproduction": what the paper did, as it did it, and where we differ
 REPRODUCTION = (data, depth, connectivity, protocol, test_table, epoch_selection, differences)
 #: "Beyond the paper": what a referee would ask next
-BEYOND = (validation, session, new_session, models, champion, test_use)
+BEYOND = (validation, session, new_session, models, champion, families, test_use)
 #: sections with appendix parts only
 APPENDIX = (recipe, glossary)
 

@@ -1,5 +1,6 @@
-"""Section "The champion": the registered model, chosen by leave-one-session-out validation
-among candidates fixed in ``conf/`` (``pipeline.generalization.candidates``).
+"""Section "The GCN champion": the GCN recipe chosen by leave-one-session-out validation among
+candidates fixed in ``conf/`` (``pipeline.generalization.candidates``); it is the registered
+model where it also wins across families (:mod:`tactilegcn.report.sections.families`).
 
 Its test numbers are the ensemble's (mean slip probability of the seeds) with intervals from the
 bootstrap over the 10 physical objects; against the reproduction GCN on the same grasps per file
@@ -28,7 +29,7 @@ from tactilegcn.report.inputs import ReportInputs
 from tactilegcn.report.section import Section, heading, pending
 from tactilegcn.report.tables import to_markdown
 
-TITLE = "The champion: the registered model"
+TITLE = "The GCN champion"
 ORIENTATIONS = tuple(paper.GENERALIZATION)
 
 
@@ -157,8 +158,8 @@ def _choice_lines(inp: ReportInputs, champion: Mapping[str, Any]) -> list[str]:
         f"**Chosen: {champion['scaling']}, augment {champion['augment']}, k = "
         f"{champion['k']}, {champion['epochs']} epochs** (session CV "
         f"{max(c['cv_session'] for c in selection['candidates']):.3f}), {champion['seeds']} "
-        "seeds trained on all training grasps, registered as their ensemble. Beside it the "
-        "reproduction GCN:",
+        "seeds trained on all training grasps, their ensemble the `gcn` member of *The champion "
+        "across families*. Beside it the reproduction GCN:",
         "",
     ]
 

@@ -176,9 +176,9 @@ def calibration_finding(cal: Mapping[str, Any]) -> Finding:
     best = max(mix, key=mix.get)
     worst = min(mix, key=mix.get)
     return Finding(
-        f"A new session needs {cal['minimum']} unlabeled grasps to calibrate the champion "
+        f"A new session needs {cal['minimum']} unlabeled grasps to calibrate the GCN champion "
         f"(the smallest size within {cal['tolerance']:g} of a whole-file calibration on held-out "
-        f"training files, now the registered model's minimum); calibrating with {worst:.0%} "
+        f"training files); calibrating with {worst:.0%} "
         f"slips instead of {best:.0%} costs {mix[best] - mix[worst]:.3f} "
         f"({mix[worst]:.3f} against {mix[best]:.3f}).",
         TITLE,
@@ -203,12 +203,13 @@ def _calibration_lines(
         f"{mix_n} with 10-90 % slips) and scored whole, for the champion's recipe, its "
         "median/MAD twin and a classical model; no test file is read (tables: appendix "
         "*The calibration study*). "
-        f"**Minimum calibration: {cal['minimum']} grasps**, the champion's: the smallest size "
-        f"from which on its mean accuracy stays within {cal['tolerance']:g} of the whole-file "
-        "calibration's ("
+        f"**Minimum calibration: {cal['minimum']} grasps**, the GCN champion's: the smallest "
+        f"size from which on its mean accuracy stays within {cal['tolerance']:g} of the "
+        "whole-file calibration's ("
         + ", ".join(f"{m} {v['minimum']}" for m, v in cal["by_model"].items())
-        + "); the registered model refuses fewer (`tactilegcn calibrate --model`, `tactilegcn "
-        f"predict`, `mlflow models serve`). **Statistic: {statistic}** (mean over the mix "
+        + "); the registered model, the champion across families, has its own by the same rule "
+        "and refuses fewer (`tactilegcn calibrate --model`, `tactilegcn predict`, `mlflow "
+        f"models serve`). **Statistic: {statistic}** (mean over the mix "
         "draws: "
         + ", ".join(f"{m} {v:.3f}" for m, v in cal["mix_mean"].items())
         + f"); the champion is trained with `{cal['scaling']}`.",

@@ -23,15 +23,18 @@ SHOWN = (
     "test_palm_45",
     "test_palm_side",
     "what changed",
+    "pre-registered",
 )
 
 
 def champion_history(history: pd.DataFrame) -> pd.DataFrame:
-    """The champion's scorings where something changed (reruns with the same numbers out)."""
+    """The champions' scorings (the GCN champion's, the champion across families') where
+    something changed (reruns with the same numbers out)."""
     if not len(history):
         return history
     part = history[
-        (history["model"] == "champion") & (history["what changed"] != "rerun, same numbers")
+        history["model"].isin(["champion", "across families"])
+        & (history["what changed"] != "rerun, same numbers")
     ]
     return part[[c for c in SHOWN if c in part]]
 
@@ -40,10 +43,9 @@ def render(inp: ReportInputs) -> Section:
     h = inp.history
     champ = champion_history(h)
     repro = h[h["model"] == "reproduction"] if len(h) else h
+    gcn = champ[champ["model"] == "champion"] if len(champ) else champ
     widened = (
-        champ[champ["what changed"].str.startswith("candidate space widened")]
-        if len(champ)
-        else champ
+        gcn[gcn["what changed"].str.startswith("candidate space widened")] if len(gcn) else gcn
     )
     lines = [
         *heading(TITLE),
@@ -71,8 +73,9 @@ def render(inp: ReportInputs) -> Section:
         f"`results/generalization/metrics.json` ({len(h)} model scorings in "
         f"{h['commit'].nunique() if len(h) else 0} versions; the reproduction GCN "
         f"{len(repro)} times, test accuracy {repro['test_all'].min():.3f}–"
-        f"{repro['test_all'].max():.3f} as the code and recipe changed). The champion's, where "
-        "something changed:"
+        f"{repro['test_all'].max():.3f} as the code and recipe changed). The GCN champion's "
+        "and the champion across families' (with the commit that pre-registered its "
+        "candidates), where something changed:"
         if len(h)
         else "No git history of the test results here.",
         "",
@@ -81,7 +84,7 @@ def render(inp: ReportInputs) -> Section:
         lines += [to_markdown(champ)]
     if len(widened):
         first = widened.iloc[0]
-        before = champ[champ.index < first.name]
+        before = gcn[gcn.index < first.name]
         prior = (
             f" after the champion before it had scored {before.iloc[-1]['test_all']:.3f} on "
             "the test, below a test-set target the report then printed (0.82)"
