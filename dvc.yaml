@@ -104,6 +104,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -189,6 +190,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -278,6 +280,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -365,6 +368,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -456,6 +460,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -570,6 +575,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/predict.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
@@ -644,6 +650,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -728,6 +735,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
@@ -811,6 +819,7 @@ stages:
       - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py

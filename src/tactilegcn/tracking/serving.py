@@ -1,10 +1,22 @@
-"""The trained network as an MLflow model: save, log, register, load, predict.
+"""The served model as an MLflow model: log, register, load, predict.
 
-The generalization stage trains ``train.rounds`` models (one per seed) on all training grasps;
-together they are one MLflow ``pyfunc`` model whose prediction is their ensemble (the mean slip
-probability). Everything it needs travels inside the model: the weights, the graph's normalised
-adjacency and the scaling statistics fitted on the training grasps, so it depends on neither the
-project's data folder nor its config.
+One MLflow ``pyfunc`` model, :class:`StabilityModel`, with one signature and one ``predict``
+contract, serves a bundle of either format (:mod:`tactilegcn.tracking.payloads`):
+
+* format 1 (:func:`bundle_payload`): the ``train.rounds`` networks (one per seed) that the
+  generalization stage trains on all training grasps, as one stack of a graph family or the
+  tactile CNN; its prediction is their ensemble (the mean slip probability);
+* format 2 (:func:`~tactilegcn.tracking.payloads.ensemble_payload`): a mean ensemble of named
+  members of any family, each a format-1 network stack or a fitted scikit-learn classifier
+  (:func:`~tactilegcn.tracking.payloads.classical_member`) with its own scaling; its prediction
+  is the unweighted mean of the members' slip probabilities (a network member's own being its
+  seeds' mean). Its per-session members share one calibration statistic, so one request's
+  calibration serves them all, and the payload's ``min_calibration`` is the model's.
+
+Everything a model needs travels inside it: the weights or the pickled estimator, the graph's
+normalised adjacency and the scaling statistics fitted on the training grasps, so it depends on
+neither the project's data folder nor its config. :func:`log_and_register_payload` logs either
+format (its pip requirements add scikit-learn when a classical member is present).
 
 Input: a table with the dataset's 72 reading columns ``ff_biotac_1 .. ff_biotac_24,
 mf_biotac_1 .. mf_biotac_24, th_biotac_1 .. th_biotac_24`` (integers in 0..4095; other columns
@@ -12,19 +24,19 @@ are ignored), checked by the model itself (:mod:`tactilegcn.tracking.readings`),
 named by row and column whether it comes from ``predict``, pyfunc ``predict`` or ``mlflow models
 serve``. Output: ``p_slip`` (probability of a slip) and ``label`` (1 = slip, 0 = stable).
 
-A model trained with a per-session scaling (``per_session``, ``per_session_grasp`` and their
-``_robust`` twins) standardises the readings of a recording session by statistics of that
-session's own unlabeled grasps (the scaling's
+A model with a per-session scaling (``per_session``, ``per_session_grasp`` and their ``_robust``
+twins; in a format-2 model, any member's) standardises the readings of a recording session by
+statistics of that session's own unlabeled grasps (the scaling's
 :meth:`~tactilegcn.training.scaling.ScalingMethod.calibration_stats`). They are required: the
 MLflow params ``session_mean`` and ``session_std`` (72 values each, in column order) and
 ``session_grasps`` (how many grasps they come from), as :func:`calibration_params` and
 ``tactilegcn calibrate`` write them. A request without them is refused
 (:func:`missing_calibration`) rather than calibrated on its own rows, which would make one
 grasp's answer depend on what else the request holds; so is a calibration of fewer grasps than
-the model's ``min_calibration`` (saved in its payload by :func:`bundle_payload`; a payload
-saved before it existed falls back to :data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS`
-and, its signature having no ``session_grasps``, does not require the count). Models of other
-scalings ignore all three.
+the model's ``min_calibration`` (saved in its payload by :func:`bundle_payload` and
+:func:`~tactilegcn.tracking.payloads.ensemble_payload`; a payload saved before it existed falls
+back to :data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS` and, its signature having no
+``session_grasps``, does not require the count). Models of other scalings ignore all three.
 """
 
 from __future__ import annotations
@@ -42,7 +54,13 @@ from mlflow.models import ModelSignature
 from mlflow.protos.databricks_pb2 import INVALID_PARAMETER_VALUE
 from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
-from tactilegcn.config.views import ModelConfig, model_config
+from tactilegcn.config.views import ModelConfig
+from tactilegcn.tracking.payloads import (
+    bundle_payload,
+    default_minimum,
+    load_members,
+    sklearn_requirement,
+)
 from tactilegcn.tracking.readings import (
     COLUMNS,
     InputError,
@@ -67,127 +85,51 @@ class ServedInputError(InputError, MlflowException):
         MlflowException.__init__(self, message, error_code=INVALID_PARAMETER_VALUE)
 
 
-def _default_minimum() -> int:
-    from tactilegcn.training.scaling import MIN_SESSION_GRASPS  # lazy: torch, loaded anyway
-
-    return MIN_SESSION_GRASPS
-
-
-def bundle_payload(
-    fitted: Any, model_cfg: ModelConfig, min_calibration: int | None = None
-) -> dict[str, Any]:
-    """What :class:`StabilityModel` needs, from a trained :class:`FittedMembers` stack.
-
-    ``min_calibration``: the fewest grasps a session's calibration may have for this model
-    (e.g. :func:`tactilegcn.evaluation.calibration.minimum_calibration`'s); None:
-    :data:`~tactilegcn.training.scaling.MIN_SESSION_GRASPS`.
-
-    Raises:
-        ValueError: a ``min_calibration`` that is not an integer >= 2.
-    """
-    minimum = _default_minimum() if min_calibration is None else min_calibration
-    if isinstance(minimum, bool) or not isinstance(minimum, int | np.integer) or minimum < 2:
-        raise ValueError(
-            f"min_calibration: expected an integer >= 2 (grasps), got {min_calibration!r}"
-        )
-    model = fitted.model
-    shift, factor = fitted.scale  # [S, 1, 1, 3] each
-    from tactilegcn.models.stacked_gcn import StackedDenseGCN  # lazy: torch only when saving
-
-    if isinstance(model, StackedDenseGCN):  # the GCN's stack: its own architecture record
-        arch = {
-            "arch": {
-                "num_members": model.num_members,
-                "in_channels": model.in_channels,
-                "widths": list(model.widths),
-                "num_nodes": model.num_nodes,
-                "hidden_channels": model.hidden_channels,
-                "num_classes": model.num_classes,
-                "head_activation": model.head_activation,
-            }
-        }
-    else:  # another family: its members rebuilt from their config node, then the weights
-        shape = {"num_members": model.num_members, "in_channels": 3, "num_nodes": 24}
-        arch = {"family": {"model": dict(model_cfg.kwargs(), _target_=model_cfg.target), **shape}}
-    return {
-        "format": 1,
-        **arch,
-        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-        "adj": fitted.adj.detach().cpu(),
-        "shift": shift.detach().cpu(),
-        "factor": factor.detach().cpu(),
-        "scaling": fitted.scaling,
-        "depth": model_cfg.depth,
-        "min_calibration": int(minimum),
-    }
-
-
-def _family_ensemble(family: Mapping[str, Any]) -> Any:
-    """An untrained ensemble of a family's members, shaped for the saved weights."""
-    from tactilegcn.models.ensemble import MemberEnsemble  # lazy: torch only when loading
-    from tactilegcn.training.members import build_members  # lazy: as MemberEnsemble
-
-    cfg = model_config(family["model"])
-    members = build_members(
-        cfg, int(family["num_members"]), 0, "glorot", family["in_channels"], family["num_nodes"]
-    )
-    return MemberEnsemble(members)
-
-
 class Predictor:
-    """The ensemble of a saved stack, applied to raw readings (no MLflow needed)."""
+    """A saved model applied to raw readings (no MLflow needed): a format-1 payload's stack, or
+    the mean of a format-2 payload's members (:mod:`tactilegcn.tracking.payloads`).
+
+    ``members``: the members by name (format 1: one, ``network``), each with its ``kind``
+    (``network`` or ``classical``) and ``scaling``. ``scaling``: the scaling whose statistic a
+    calibration holds, the first per-session member's (else the first member's).
+    """
 
     def __init__(self, payload: Mapping[str, Any]):
-        import torch  # lazy: torch only when a model is loaded
-
-        from tactilegcn.models.stacked_gcn import StackedDenseGCN
-        from tactilegcn.training.scaling import Scaler, scaling_method
-
-        if "family" in payload:
-            self.model = _family_ensemble(payload["family"])
-        else:
-            self.model = StackedDenseGCN(**payload["arch"])
-        self.model.load_state_dict(payload["state_dict"])
-        self.model.eval()
-        self.adj = payload["adj"]
-        # the saved format: the fitted scaler's tensors and the scaling's name
-        self.scaler = Scaler(payload["shift"], payload["factor"])
-        self.scaling = str(payload["scaling"])
-        self.method = scaling_method(self.scaling)
+        self.members = load_members(payload)  # ValueError: an unknown format or a bad ensemble
+        self.format = int(payload.get("format", 1))
+        session = [m for m in self.members.values() if m.method.needs_sessions]
+        first = (session or list(self.members.values()))[0]
+        self.scaling, self.method = first.scaling, first.method
         # older payloads: the default minimum, and no session_grasps in their signature
-        self.min_calibration = int(payload.get("min_calibration", _default_minimum()))
+        self.min_calibration = int(payload.get("min_calibration", default_minimum()))
         self.requires_count = "min_calibration" in payload
-        self._torch = torch
 
     @classmethod
     def load(cls, path: str | Path) -> Predictor:
-        import torch  # lazy: as in __init__
+        import torch  # lazy: torch only when a model is loaded
 
         return cls(torch.load(path, map_location="cpu", weights_only=True))
 
     @property
     def needs_calibration(self) -> bool:
-        """Whether the model standardises by a session's statistics (the per-session scalings)."""
-        return self.method.needs_sessions
+        """Whether a member standardises by a session's statistics (the per-session scalings)."""
+        return any(m.method.needs_sessions for m in self.members.values())
 
     def p_slip(
         self, readings: np.ndarray, calibration: tuple[Any, Any] | None = None
     ) -> np.ndarray:
-        """Ensemble slip probability for raw readings [N, 24, 3].
+        """Ensemble slip probability for raw readings [N, 24, 3]: a stack's mean over its seeds,
+        and a format-2 model's unweighted mean over its members.
 
         ``calibration``: a session's (mean, std) [24, 3], required by the per-session scalings.
 
         Raises:
             InputError: a per-session model without ``calibration`` (:func:`missing_calibration`).
         """
-        torch = self._torch
         if self.needs_calibration and calibration is None:
             raise InputError(missing_calibration(self.scaling, self.min_calibration))
-        with torch.inference_mode():  # no autograd bookkeeping at all (cheaper than no_grad)
-            feats = self.method.features(torch.as_tensor(readings), calibration=calibration)
-            x = self.scaler.transform(feats.unsqueeze(0))
-            proba = self.model(x, self.adj).exp()  # [S, N, 2]
-        return proba.mean(0)[:, 1].double().numpy()
+        answers = [m.p_slip(readings, calibration) for m in self.members.values()]
+        return answers[0] if len(answers) == 1 else np.mean(answers, axis=0)
 
     def calibration_params(self, readings: np.ndarray, source: str = "calibration") -> dict:
         """:func:`calibration_params` of a session's raw readings [N, 24, 3] with this model's
@@ -279,7 +221,7 @@ def _python_model_class():
 def missing_calibration(scaling: str, minimum: int | None = None) -> str:
     """Why a per-session model refuses a request without calibration, and how to give one;
     ``minimum``: the model's ``min_calibration`` (None: the default minimum)."""
-    minimum = _default_minimum() if minimum is None else minimum
+    minimum = default_minimum() if minimum is None else minimum
     return (
         f"this model ({scaling} scaling) standardises each recording session by statistics of "
         "that session's unlabeled grasps, and the request has none: pass the params "
@@ -326,7 +268,7 @@ def calibration_params(
     """
     from tactilegcn.training.scaling import scaling_method  # lazy: torch only when calibrating
 
-    minimum = _default_minimum() if minimum is None else minimum
+    minimum = default_minimum() if minimum is None else minimum
     try:
         mean, std = scaling_method(scaling).calibration_stats(readings, minimum)
     except ValueError as exc:
@@ -373,45 +315,56 @@ def signature():
     )
 
 
-def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
-    """Log a saved bundle as the active run's ``model`` (pyfunc) and register it as ``name``.
-
-    Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
-    """
+def model_arguments(path: str | Path) -> dict[str, Any]:
+    """The pyfunc model of a saved bundle (either format) as ``mlflow.pyfunc.log_model`` and
+    ``save_model`` take it: the wrapper, the bundle as its artifact, :func:`signature` and the
+    pip requirements (scikit-learn too when the bundle holds a classical member)."""
     import torch  # lazy: torch only when a model is logged
 
+    payload = torch.load(path, map_location="cpu", weights_only=True)
     requirements = [
         f"torch=={torch.__version__.split('+')[0]}",
         f"mlflow=={mlflow.__version__}",
         f"numpy=={np.__version__}",
-        f"pandas=={__import__('pandas').__version__}",
+        f"pandas=={pd.__version__}",
+        *sklearn_requirement(payload),
     ]
+    return {
+        "python_model": _python_model_class()(),
+        "artifacts": {"bundle": str(path)},
+        "signature": signature(),
+        "pip_requirements": requirements,
+    }
+
+
+def log_bundle(path: str | Path, name: str = MODEL_NAME) -> Any:
+    """Log a saved bundle (either format) as the active run's ``model`` (pyfunc,
+    :func:`model_arguments`) and register it as ``name``.
+
+    Returns MLflow's ``ModelInfo`` (``model_uri``, ``registered_model_version``).
+    """
     return mlflow.pyfunc.log_model(
-        name="model",
-        python_model=_python_model_class()(),
-        artifacts={"bundle": str(path)},
-        signature=signature(),
-        pip_requirements=requirements,
-        registered_model_name=name,
+        name="model", **model_arguments(path), registered_model_name=name
     )
 
 
-def log_and_register(
-    fitted: Any,
-    model_cfg: ModelConfig,
-    tmp_dir: str | Path,
-    name: str = MODEL_NAME,
-    min_calibration: int | None = None,
+def log_and_register_payload(
+    payload: Mapping[str, Any], tmp_dir: str | Path, name: str = MODEL_NAME
 ) -> dict[str, Any]:
-    """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``;
-    ``min_calibration`` as :func:`bundle_payload` takes it.
+    """Save a payload (format 1: :func:`bundle_payload`; format 2:
+    :func:`~tactilegcn.tracking.payloads.ensemble_payload`) as ``tmp_dir``/:data:`BUNDLE`, log
+    it as the active run's ``model`` (pyfunc) and register it as ``name@champion``.
 
     Returns the model URI of the run's model, the registered version and its alias URI.
+
+    Raises:
+        ValueError: a payload :class:`Predictor` cannot load (checked before anything is logged).
     """
     import torch  # lazy: as in log_bundle
 
+    Predictor(payload)  # a model that would not load is never logged
     path = Path(tmp_dir) / BUNDLE
-    torch.save(bundle_payload(fitted, model_cfg, min_calibration), path)
+    torch.save(dict(payload), path)
     info = log_bundle(path, name)
     version = str(info.registered_model_version)
     client = mlflow.MlflowClient()
@@ -422,3 +375,17 @@ def log_and_register(
         "version": version,
         "alias_uri": f"models:/{name}@{ALIAS}",
     }
+
+
+def log_and_register(
+    fitted: Any,
+    model_cfg: ModelConfig,
+    tmp_dir: str | Path,
+    name: str = MODEL_NAME,
+    min_calibration: int | None = None,
+) -> dict[str, Any]:
+    """Log the stack as the active run's ``model`` (pyfunc) and register it as ``name@champion``
+    (:func:`log_and_register_payload` of :func:`bundle_payload`; ``min_calibration`` as that
+    takes it)."""
+    payload = bundle_payload(fitted, model_cfg, min_calibration)
+    return log_and_register_payload(payload, tmp_dir, name)
