@@ -346,7 +346,10 @@ stages:
       - src/tactilegcn/evaluation/champion.py
       - src/tactilegcn/evaluation/classical.py
       - src/tactilegcn/evaluation/comparison.py
+      - src/tactilegcn/evaluation/families.py
+      - src/tactilegcn/evaluation/family_champion.py
       - src/tactilegcn/evaluation/generalization.py
+      - src/tactilegcn/evaluation/preregistration.py
       - src/tactilegcn/evaluation/scoring.py
       - src/tactilegcn/evaluation/stats.py
       - src/tactilegcn/experiments/__init__.py
@@ -896,6 +899,7 @@ stages:
       - src/tactilegcn/report/sections/depth.py
       - src/tactilegcn/report/sections/differences.py
       - src/tactilegcn/report/sections/epoch_selection.py
+      - src/tactilegcn/report/sections/families.py
       - src/tactilegcn/report/sections/glossary.py
       - src/tactilegcn/report/sections/models.py
       - src/tactilegcn/report/sections/new_session.py

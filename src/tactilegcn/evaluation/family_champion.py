@@ -48,6 +48,7 @@ from tactilegcn.tracking.serving import log_and_register_payload
 from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.cv import FittedMembers, fit_members
 from tactilegcn.training.folds import cv_folds
+from tactilegcn.training.scaling import scaling_method
 
 log = logging.getLogger(__name__)
 
@@ -114,8 +115,6 @@ def _member_p(part: Any, member: Member, test: TactileGraphs) -> np.ndarray:
     if member.family is not None:  # FittedMembers: the mean over its seeds
         return part.log_proba(test.readings, test.sessions).exp().mean(0)[:, 1].double().numpy()
     estimator, scaler = part
-    from tactilegcn.training.scaling import scaling_method
-
     features = scaling_method(member.scaling).features(test.readings, test.sessions)
     return np.asarray(estimator.predict_proba(scaler.flat(features))[:, 1], dtype=np.float64)
 

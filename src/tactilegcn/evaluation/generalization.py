@@ -227,32 +227,13 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     )
     calibration_rows = calibration_rows + winner_rows
     families["preregistration"] = preregistration(gen)  # before any test file is read
-    gcn_wins = families["winner_members"] == ["gcn"]
     experiment_id = setup_experiment(setup.tracking)
     client = mlflow.MlflowClient()
     out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
-    entries, fits, frames = {}, {}, {}
-    for role, cand in (("reproduction", reproduction), ("champion", champion)):
-        if cand not in fits:
-            log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
-            fits[cand] = _train(train_sets[cand.k], setup, cand, seeds, device)
-        fitted = fits[cand]
-        results, p_slip, pred = score_members(fitted, test_sets[cand.k], n_boot, setup.train.seed)
-        frames[role] = (p_slip, pred)
-        extra: dict[str, Any] = {"role": role}
-        if role == "champion":
-            extra |= {"selection": selection, "register": gcn_wins and bool(gen["register_model"])}
-            if families["minimum"] is not None:
-                extra["min_calibration"] = families["minimum"]
-        noise = "-noise" if cand.augment != "none" else ""
-        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
-        kind = "generalization" if role == "reproduction" else "champion"
-        run_conf = _run_conf(conf, cand)
-        entries[role] = _log_run(
-            client, experiment_id, name, kind, run_conf, setup, train_sets[cand.k], fitted,
-            results, extra,
-        )  # fmt: skip
-        _log_scores(role, results, seeds)
+    entries, fits, frames = _gcn_models(
+        conf, setup, train_sets, test_sets, (reproduction, champion), selection, families,
+        (client, experiment_id), device,
+    )  # fmt: skip
     test = test_sets[champion.k]
     families |= test_winner(
         conf, winner, families, train_sets[champion.k], test, recipe_cfg, fits[champion],
@@ -279,6 +260,40 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     run_ids = list(dict.fromkeys([*(e["run_id"] for e in entries.values()), families["run_id"]]))
     export_runs(client, run_ids, out_dir / FILENAME)
     return payload
+
+
+def _gcn_models(conf, setup, train_sets, test_sets, models, selection, families, run, device):
+    """The reproduction GCN and the GCN champion (``models``) trained on all training grasps,
+    scored, logged (``run``: client and experiment id); the GCN champion registered where it is
+    the champion across families. Returns the entries, fitted stacks and test predictions."""
+    gen = conf["pipeline"]["generalization"]
+    seeds, n_boot = int(gen["seeds"]), int(gen["bootstrap"])
+    client, experiment_id = run
+    gcn_wins = families["winner_members"] == ["gcn"]
+    reproduction, champion = models
+    entries, fits, frames = {}, {}, {}
+    for role, cand in (("reproduction", reproduction), ("champion", champion)):
+        if cand not in fits:
+            log.info("%s: %d seed(s) of %s on all training grasps", role, seeds, cand.name)
+            fits[cand] = _train(train_sets[cand.k], setup, cand, seeds, device)
+        fitted = fits[cand]
+        results, p_slip, pred = score_members(fitted, test_sets[cand.k], n_boot, setup.train.seed)
+        frames[role] = (p_slip, pred)
+        extra: dict[str, Any] = {"role": role}
+        if role == "champion":
+            extra |= {"selection": selection, "register": gcn_wins and bool(gen["register_model"])}
+            if families["minimum"] is not None:
+                extra["min_calibration"] = families["minimum"]
+        noise = "-noise" if cand.augment != "none" else ""
+        name = f"{role}-depth{gen['depth']}-k{cand.k}-{cand.scaling}{noise}-{cand.epochs}ep"
+        kind = "generalization" if role == "reproduction" else "champion"
+        run_conf = _run_conf(conf, cand)
+        entries[role] = _log_run(
+            client, experiment_id, name, kind, run_conf, setup, train_sets[cand.k], fitted,
+            results, extra,
+        )  # fmt: skip
+        _log_scores(role, results, seeds)
+    return entries, fits, frames
 
 
 def _write_calibration(out_dir, gen, fitted, test, seed, loso_rows) -> None:
