@@ -94,7 +94,7 @@ def render(inp: ReportInputs) -> Section:
         f"({_members(fam)}) alone and {len(table) - len(fam['members'])} mean ensembles of "
         "them, all fixed in `conf/pipeline/paper.yaml` before the test was scored, are each "
         "validated leave-one-session-out on the same three folds; network members train with "
-        "the GCN champion's recipe (*Choosing the champion*). **Rule**: " + fam["rule"] + f" "
+        "the GCN champion's recipe (*The GCN champion*). **Rule**: " + fam["rule"] + f" "
         f"(tie margin {fam['tie_margin']:g}). Intervals: a bootstrap over the 41 training "
         "objects (every candidate on the same draws). Every candidate: appendix *Every "
         "candidate across families*. " + _registered(fam.get("preregistration")),
