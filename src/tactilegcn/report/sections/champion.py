@@ -139,8 +139,8 @@ def _choice_lines(inp: ReportInputs, champion: Mapping[str, Any]) -> list[str]:
     selection = champion["selection"]
     space = inp.params["pipeline"]["generalization"]["candidates"]
     return [
-        f"The model users get, `models:/tactilegcn-stability@champion` (run "
-        f"{inp.link(champion['run_id'])}): the candidate with the best leave-one-session-out "
+        f"The GCN recipe (run {inp.link(champion['run_id'])}; every candidate's session CV in "
+        "the appendix): the candidate with the best leave-one-session-out "
         f"accuracy among {len(selection['candidates'])} fixed in `conf/pipeline/paper.yaml` "
         "(scaling "
         + ", ".join(space["scaling"])
@@ -193,7 +193,6 @@ def render(inp: ReportInputs) -> Section:
         *[f"- {c.sentence()[:1].upper() + c.sentence()[1:]}." for c in comps],
         f"- All files: {allc.sentence()}; exact McNemar on the grasps {mc['a_only']} : "
         f"{mc['b_only']} discordant, {format_p(mc['p'])} (treats grasps as independent).",
-        "- Every candidate's session CV: appendix.",
         "",
     ]
     appendix = [

@@ -97,8 +97,7 @@ def render(inp: ReportInputs) -> Section:
         "the GCN champion's recipe (*The GCN champion*). **Rule**: " + fam["rule"] + f" "
         f"(tie margin {fam['tie_margin']:g}). Intervals: a bootstrap over the 41 training "
         "objects (every candidate on the same draws). Every candidate: appendix *Every "
-        "candidate across families*. " + _registered(fam.get("preregistration")),
-        "",
+        "candidate across families*. " + _registered(fam.get("preregistration")) + " "
         f"**Champion: `{fam['winner']}`**, LOSO {fam['loso']:.3f} [{lo:.3f}, {hi:.3f}] (the "
         f"goal was 0.85{', met' if fam['loso'] >= 0.85 else ', not met'}); on the test "
         f"{test['acc']:.3f} [{tlo:.3f}, {thi:.3f}] over all three files ("

@@ -195,9 +195,8 @@ def _calibration_lines(
     mix_n = rows.loc[rows["study"] == "mix", "n"].iloc[0]
     statistic = {"mean_sd": "mean and SD", "median_mad": "median and MAD"}[cal["statistic"]]
     body = [
-        "### How a new session's calibration holds up",
-        "",
-        "How many unlabeled grasps must calibrate a new session, and what if they are mostly "
+        "**How a new session's calibration holds up.** How many unlabeled grasps must "
+        "calibrate a new session, and what if they are mostly "
         "stable or mostly slips? Each training file in turn is the new session, calibrated by "
         f"grasps drawn from it ({', '.join(list(cal['by_model']['champion']['by_n']))} or all; "
         f"{mix_n} with 10-90 % slips) and scored whole, for the champion's recipe, its "
