@@ -511,7 +511,15 @@ def test_a_model_version_states_its_test_numbers_input_and_calibration():
     assert tags["calibration"] == (
         "per session (per_session_grasp): give the unlabeled grasps of the input's recording "
         "session as the params session_mean and session_std (72 values each, in column order, "
-        "from at least 10 grasps: `tactilegcn calibrate SESSION.csv`); a request without them is "
+        "from at least 10 grasps: `tactilegcn calibrate SESSION.csv --model URI`); a request "
+        "without them is "
         "refused (`tactilegcn predict` takes --calibrate SESSION.csv, else its input as one "
         "session)"
     )
+    # the registering run's minimum and, across families, its members
+    description, tags = version_record(
+        {"calibration/min_grasps": 100.0},
+        {"train.scaling": "per_session_grasp", "champion.members": "hist_gb"},
+    )
+    assert "from at least 100 grasps" in tags["calibration"] and tags["members"] == "hist_gb"
+    assert description.startswith("Members: hist_gb (mean slip probability); network recipe: ")

@@ -94,7 +94,9 @@ def members_of(spec: Mapping[str, Any], network_scaling: str) -> list[Member]:
         method = str(entry["classical"])
         if method not in CLASSICAL:
             raise ConfigError(f"{where}.classical: expected one of {CLASSICAL}, got {method!r}")
-        scaling = SCALINGS.check(str(entry.get("scaling", "")), f"{where}.scaling")
+        if "scaling" not in entry:
+            raise ConfigError(f"{where} ({name}): a classical member needs its scaling")
+        scaling = SCALINGS.check(str(entry["scaling"]), f"{where}.scaling")
         out.append(Member(name, scaling, method=method, params=dict(entry.get("params") or {})))
     if not out:
         raise ConfigError(f"{WHERE}.members: at least one member")
