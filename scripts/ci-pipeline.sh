@@ -36,7 +36,8 @@ assert len(cited) >= 5, cited
 for path, rid in cited:
     assert client.get_run(rid).info.status == "FINISHED", (path, rid)
 champion = client.get_model_version_by_alias("tactilegcn-stability", "champion")
-gen = json.load(open("results/generalization/metrics.json"))["champion"]
+# the registered model: the champion across families (the GCN champion's run where it won)
+gen = json.load(open("results/generalization/metrics.json"))["across_families"]
 assert champion.run_id == gen["run_id"], (champion.run_id, gen["run_id"])
 out = "/tmp/tactilegcn-ci-restored-predictions.csv"
 test = "data/raw/bts3v2_palm_45_test.csv"  # calibrated on its own session (the whole file)
@@ -45,7 +46,7 @@ logged = client.get_run(champion.run_id).data.metrics["test/palm_45/acc_ensemble
 pred = pd.read_csv(out)
 acc = (pred["label"] == pred["slipped"]).mean()
 assert abs(acc - logged) <= 0.005, (acc, logged)
-assert abs(logged - gen["test"]["palm_45"]["ensemble"]["acc"]) < 1e-12
+assert abs(logged - gen["test"]["palm_45"]["acc"]) < 1e-12
 print(f"ci-pipeline: {len(cited)} cited runs in the store; champion predicts {acc:.4f} "
       f"on palm_45_test, its run logged {logged:.4f}")
 PY
