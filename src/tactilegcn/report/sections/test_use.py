@@ -75,13 +75,13 @@ def render(inp: ReportInputs) -> Section:
         f"{len(repro)} times, test accuracy {repro['test_all'].min():.3f}–"
         f"{repro['test_all'].max():.3f} as the code and recipe changed). The GCN champion's "
         "and the champion across families' (with the commit that pre-registered its "
-        "candidates), where something changed:"
+        "candidates): "
+        f"{len(champ)} scorings where something changed, each in the appendix *Every scoring of "
+        "the test sets*."
         if len(h)
         else "No git history of the test results here.",
         "",
     ]
-    if len(champ):
-        lines += [to_markdown(champ)]
     if len(widened):
         first = widened.iloc[0]
         before = gcn[gcn.index < first.name]
