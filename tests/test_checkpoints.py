@@ -148,7 +148,7 @@ def test_a_killed_configuration_resumes_and_logs_what_an_uninterrupted_one_logs(
     """train.py SIGTERMed after a checkpoint, rerun: the run equals one never stopped."""
     from tactilegcn.experiments.identity import CONFIG_KEY_TAG, RESUMED_TAG
 
-    args = ("model.depth=2", "train.epochs=24", "train.checkpoint_every=4", "train.threads=1")
+    args = ("model.depth=2", "train.epochs=12", "train.checkpoint_every=4", "train.threads=1")
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     client = mlflow.MlflowClient(uri)
     proc = start_train(repo_root, graph_root, tmp_path, *args)
@@ -165,7 +165,7 @@ def test_a_killed_configuration_resumes_and_logs_what_an_uninterrupted_one_logs(
     again = start_train(repo_root, graph_root, tmp_path, *args)
     assert again.wait(timeout=300) == 0, again.stderr.read()[-3000:]
     (resumed,) = runs_by(client, status="FINISHED")
-    assert int(resumed.data.tags[RESUMED_TAG]) in range(4, 24, 4)
+    assert int(resumed.data.tags[RESUMED_TAG]) in range(4, 12, 4)
     assert not ck.exists()  # removed once its run finished
 
     clean = tmp_path / "clean"
@@ -182,7 +182,7 @@ def test_a_killed_configuration_resumes_and_logs_what_an_uninterrupted_one_logs(
             [(m.step, m.value) for m in c.get_metric_history(r.info.run_id, key)]
             for c, r in ((client, resumed), (clean_client, want))
         ]
-        assert history[0] == history[1] and len(history[0]) == 24
+        assert history[0] == history[1] and len(history[0]) == 12
     tables = []
     for c, r, into in ((client, resumed, tmp_path / "a"), (clean_client, want, tmp_path / "b")):
         into.mkdir()

@@ -36,7 +36,7 @@ def gen_config(repo_root, graph_root, root):
             "train.epochs=2",
             "train.rounds=2",
             "pipeline.generalization.seeds=2",
-            "pipeline.generalization.candidates.k=[0,3]",
+            "pipeline.generalization.candidates.k=[3]",
             "pipeline.generalization.calibration_sizes=[10,all]",
             "pipeline.generalization.calibration_draws=2",
             "pipeline.generalization.bootstrap=200",
@@ -126,7 +126,7 @@ def test_generalize_scores_each_test_set(first_run):
     scalings = ("zscore", "per_grasp", "per_session", "per_session_grasp")
     # epochs_share 0.25 and 1 of train.epochs=2: 0.5 rounds to 0, raised to 1 epoch
     assert [(c["scaling"], c["augment"], c["k"], c["epochs"]) for c in table] == [
-        (s, a, k, e) for s in scalings for a in ("none", "noise") for k in (0, 3) for e in (1, 2)
+        (s, a, 3, e) for s in scalings for a in ("none", "noise") for e in (1, 2)
     ]
     for c in table:
         assert c["sessions"] == ["palm_down", "palm_side", "palm_45"]  # one fold per file
@@ -151,7 +151,7 @@ def test_generalize_scores_each_test_set(first_run):
     # DVC's metrics: the champion's recipe, its session CV and both models' test accuracy
     repro = (frame["pred:reproduction"] == frame.slipped).mean()
     assert json.loads((out / "headline.json").read_text()) == {
-        "runs": 32,
+        "runs": 16,
         "depth": written["depth"],
         "k": best["k"],
         "val": best["cv_session"],

@@ -333,7 +333,11 @@ def test_last_epoch_equals_the_generalization_stage(repo_root, graph_root, tmp_p
             "train=ci",
             "train.epochs=3",
             "pipeline.generalization.seeds=2",
-            "pipeline.generalization.candidates.k=[0,3]",
+            # one recipe candidate: the choice is not what this test is about
+            "pipeline.generalization.candidates.scaling=[per_session]",
+            "pipeline.generalization.candidates.augment=[none]",
+            "pipeline.generalization.candidates.k=[3]",
+            "pipeline.generalization.candidates.epochs_share=[1.0]",
             "pipeline.generalization.calibration_sizes=[10]",
             "pipeline.generalization.calibration_draws=1",
             "pipeline.generalization.bootstrap=50",

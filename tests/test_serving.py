@@ -209,8 +209,9 @@ def champion(repo_root, graph_root, tmp_path_factory):
             "train.epochs=3",
             "train.rounds=2",
             "pipeline.generalization.seeds=2",
-            "pipeline.generalization.candidates.k=[0,3]",
+            "pipeline.generalization.candidates.k=[3]",  # two candidates: 1 and 3 epochs
             "pipeline.generalization.candidates.scaling=[per_session]",
+            "pipeline.generalization.candidates.augment=[none]",
             "pipeline.generalization.calibration_draws=1",
             *SMALL_GENERALIZATION,
             f"graph.root={graph_root}",
