@@ -14,7 +14,10 @@ The stage then writes, from the points' MLflow runs (their ``folds.csv`` artifac
 
 * ``points.csv``: per published point, done or pending, the best-epoch and final accuracy
   (mean over the fold-models, 95 % t-interval over the rounds' means), mean best epoch,
-  collapsed fold-models, wall time and device;
+  collapsed fold-models, times and device: ``train_s``, the training time the run logged over
+  every process that trained it (a point killed and resumed sums its segments; a process paused
+  or sharing the CPU counts its waits), ``wall_s``, the last process's run alone (start to end),
+  and ``resumed_after``, the epoch that process resumed after (empty: trained in one go);
 * ``fold_models.csv``: every fold-model's best-epoch and final accuracy, best epoch and
   training/validation sizes, in (round, fold) order, so that the report's repeated-measures
   tests pair them across points.
@@ -67,7 +70,9 @@ POINT_COLUMNS = (
     "rounds",
     "folds",
     "epochs",
+    "train_s",
     "wall_s",
+    "resumed_after",
     "device",
     "run_id",
 )
@@ -192,6 +197,14 @@ def fold_models(client: Any, run_id: str) -> pd.DataFrame:
     return out[["round", "fold", "acc_best_epoch", "acc_final", "best_epoch", "n_train", "n_val"]]
 
 
+def resumed_after(tags: Mapping[str, str]) -> int | None:
+    """The epoch after which a run's last process resumed from a checkpoint (None: not resumed)."""
+    from tactilegcn.experiments.identity import RESUMED_TAG  # lazy: it imports torch
+
+    value = tags.get(RESUMED_TAG)
+    return None if value is None else int(value)
+
+
 def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Path):
     """A done point's row of ``points.csv`` and its fold-models."""
     where = point_dir(results_dir, point["point"])
@@ -210,7 +223,8 @@ def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Pa
             f"run {trial['run_id']}: its folds.csv gives best-epoch accuracy "
             f"{folds['acc_best_epoch'].mean():.6f}, its trial {trial['acc_best_epoch']:.6f}"
         )
-    info = client.get_run(trial["run_id"]).info
+    run = client.get_run(trial["run_id"])
+    info = run.info
     row = {**point, "status": "done", "run_id": trial["run_id"]}
     for key in ("acc_best_epoch", "acc_final"):
         res = round_interval(folds[key], folds["round"])
@@ -223,7 +237,9 @@ def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Pa
         rounds=int(trial["rounds"]),
         folds=int(trial["folds"]),
         epochs=int(trial["epochs"]),
+        train_s=float(trial["train_s"]),
         wall_s=(info.end_time - info.start_time) / 1000.0,
+        resumed_after=resumed_after(run.data.tags),
         device=device_label(point_machine(results_dir, point["point"])),
     )
     return row, folds.assign(point=point["point"], depth=point["depth"], k=point["k"])
@@ -242,19 +258,20 @@ def summarise(params: Mapping[str, Any]) -> dict[str, Any]:
         rows.append(row)
         tables.append(folds)
         log.info(
-            "%s: best epoch %.4f [%.4f, %.4f], final %.4f, %d collapsed, %.0f s on %s",
+            "%s: best epoch %.4f [%.4f, %.4f], final %.4f, %d collapsed, %.0f s of training on %s",
             point["point"],
             row["acc_best_epoch"],
             row["acc_best_epoch_lo"],
             row["acc_best_epoch_hi"],
             row["acc_final"],
             row["collapsed"],
-            row["wall_s"],
+            row["train_s"],
             row["device"],
         )
     root = Path(results) / BUDGET_DIR
     frame = pd.DataFrame(rows).reindex(columns=list(POINT_COLUMNS))
-    for column in ("collapsed", "members", "rounds", "folds", "epochs"):  # pending rows: empty
+    integers = ("collapsed", "members", "rounds", "folds", "epochs", "resumed_after")
+    for column in integers:  # pending rows and points never resumed: empty
         frame[column] = frame[column].astype("Int64")
     with atomic_path(root / "points.csv") as tmp:
         frame.to_csv(tmp, index=False)
