@@ -29,7 +29,7 @@ from tactilegcn.config.views import ORIENTATIONS, TEST_GROUPS
 from tactilegcn.data.graphs import TactileGraphs
 from tactilegcn.evaluation.selection_stats import RECIPE
 from tactilegcn.files import progress_enabled
-from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.cv import FittedMembers, fit_on_all
 from tactilegcn.training.state import TrainState
 
 log = logging.getLogger(__name__)
@@ -115,7 +115,6 @@ def probe_model(
 
     Returns the rows of :func:`epoch_accuracies` and the training time in seconds.
     """
-    everything = torch.arange(len(train_set))
     seeds = int(recipe["seeds"])
     probe = EpochProbe()
     train_cfg = replace(
@@ -124,10 +123,9 @@ def probe_model(
         epochs=int(recipe["epochs"]),
         augment=str(recipe["augment"]),
     )
-    fitted = fit_members(
+    fitted = fit_on_all(  # as the stage
         train_set,
-        [everything] * seeds,
-        [everything] * seeds,  # as the stage: the per-epoch "validation" is the training grasps
+        seeds,
         setup.model,
         train_cfg,
         device,

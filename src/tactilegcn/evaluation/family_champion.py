@@ -46,7 +46,7 @@ from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register_payload
 from tactilegcn.tracking.summaries import write_json
-from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.cv import FittedMembers, fit_on_all
 from tactilegcn.training.folds import cv_folds
 from tactilegcn.training.scaling import scaling_method
 
@@ -131,7 +131,6 @@ def fit_winner(
     """The winner's members trained on every training grasp: a network member as ``seeds``
     models (``gcn``: the GCN champion, already trained), a classical one once."""
     gen = conf["pipeline"]["generalization"]
-    everything = torch.arange(len(train))
     parts = []
     for m in winner:
         if m.family == "gcn":
@@ -139,11 +138,7 @@ def fit_winner(
         elif m.family is not None:
             log.info("champion: %s, %d seed(s) on all training grasps", m.name, seeds)
             cfg = network_config(conf, m.family, int(gen["depth"]))
-            parts.append(
-                fit_members(
-                    train, [everything] * seeds, [everything] * seeds, cfg, recipe_cfg, device
-                )
-            )
+            parts.append(fit_on_all(train, seeds, cfg, recipe_cfg, device))
         else:
             idx = np.arange(len(train))
             parts.append(

@@ -33,7 +33,6 @@ from typing import Any
 import mlflow
 import numpy as np
 import pandas as pd
-import torch
 
 from tactilegcn.config.views import data_config, resolve
 from tactilegcn.data.graphs import TactileGraphs, load_graphs
@@ -59,7 +58,7 @@ from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
 from tactilegcn.tracking.store import setup_experiment
 from tactilegcn.tracking.summaries import write_json
-from tactilegcn.training.cv import FittedMembers, fit_members
+from tactilegcn.training.cv import FittedMembers, fit_on_all
 from tactilegcn.training.members import model_widths
 from tactilegcn.training.runtime import resolve_device
 from tactilegcn.training.scaling import needs_sessions
@@ -100,12 +99,9 @@ def score_members(
 def _train(
     train_set: TactileGraphs, setup: Any, cand: Candidate, seeds: int, device
 ) -> FittedMembers:
-    everything = torch.arange(len(train_set))
-    # the per-epoch "validation" here is accuracy on the training grasps themselves
-    return fit_members(
+    return fit_on_all(
         train_set,
-        [everything] * seeds,
-        [everything] * seeds,
+        seeds,
         setup.model,
         replace(setup.train, scaling=cand.scaling, epochs=cand.epochs, augment=cand.augment),
         device,

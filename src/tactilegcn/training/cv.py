@@ -188,6 +188,30 @@ def fit_members(
     )[0]
 
 
+def fit_on_all(
+    graphs: GraphArrays,
+    seeds: int,
+    model_cfg: ModelConfig,
+    train_cfg: TrainConfig,
+    device: torch.device,
+    progress: bool = False,
+    on_epoch: Sequence[EpochCallback] = (),
+) -> FittedMembers:
+    """``seeds`` members trained together on every grasp of ``graphs`` (the models that are
+    scored on the test files): each member's per-epoch "validation" is its training grasps."""
+    everything = torch.arange(len(graphs))
+    return fit_members(
+        graphs,
+        [everything] * seeds,
+        [everything] * seeds,
+        model_cfg,
+        train_cfg,
+        device,
+        progress,
+        on_epoch=on_epoch,
+    )
+
+
 @dataclass
 class _Stack:
     """The blocks of :func:`fit_blocks` as one stack: members, operators, scalings, shuffles."""
