@@ -848,6 +848,9 @@ stages:
       - conf/train/base.yaml
       - conf/train/paper.yaml
       - conf/experiment/paper_budget.yaml
+      - conf/experiment/paper_budget_authors.yaml
+      - conf/train/authors.yaml
+      - conf/authors_setting/code.yaml
     outs:
       - ${pipeline.results_dir}/paper_budget:
           cache: false
@@ -877,6 +880,7 @@ stages:
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
       - src/tactilegcn/report/__init__.py
+      - src/tactilegcn/report/authors_gap.py
       - src/tactilegcn/report/build.py
       - src/tactilegcn/report/collect.py
       - src/tactilegcn/report/figures_baselines.py

@@ -9,7 +9,13 @@ from types import SimpleNamespace
 import pandas as pd
 import pytest
 
-from tactilegcn.evaluation.paper_budget import summarise_point
+from tactilegcn.evaluation.paper_budget import (
+    authors_points,
+    point_dir,
+    summarise_authors,
+    summarise_point,
+    train_command,
+)
 from tactilegcn.experiments.identity import RESUMED_TAG
 from tactilegcn.tracking.summaries import MissingRunError
 
@@ -79,3 +85,72 @@ def test_a_point_trained_at_another_configuration_is_refused(tmp_path):
     point = {"point": "depth4-k0", "figure": "depth", "depth": 4, "k": 0, "width": 16}
     with pytest.raises(MissingRunError, match=r"a run of depth 3, k 0, not depth4-k0"):
         summarise_point(FakeClient(two_rounds(), {}, 0, 1), point, tmp_path)
+
+
+def params(authors: list[str]) -> dict:
+    points = {"depth2-k0": {"depth": 2, "k": 0}, "depth5-k19": {"depth": 5, "k": 19}}
+    return {
+        "model": {"width_schedule": [8, 8, 16, 16, 32, 32, 48, 48, 64, 64]},
+        "pipeline": {
+            "results_dir": "results",
+            "paper_budget": {"points": points, "authors": authors},
+        },
+    }
+
+
+def test_authors_points_are_published_points_and_train_in_their_own_folder():
+    found = authors_points(params(["depth5-k0", "depth5-k19"]))
+    assert [(p["point"], p["figure"], p["width"]) for p in found] == [
+        ("depth5-k0", "depth", 32),
+        ("depth5-k19", "k", 32),
+    ]
+    # the headline's authors' run is the paper_protocol stage's (setting `code`)
+    assert point_dir("results", "depth5-k0", "authors") == Path("results/paper_protocol/authors")
+    cmd = train_command(found[1], "results")
+    assert cmd[2:] == [
+        "-m",
+        "+experiment=paper_budget_authors",
+        "model.depth=5",
+        "graph.k=19",
+        "sweep.summary=results/paper_budget/authors/depth5-k19",
+    ]
+    assert train_command({"point": "depth2-k0", "depth": 2, "k": 0}, "r")[3] == (
+        "+experiment=paper_budget"
+    )
+    with pytest.raises(MissingRunError, match=r"'depth4-k0' is not a point of the paper's"):
+        authors_points(params(["depth4-k0"]))
+
+
+def test_an_authors_point_row_is_its_code_setting_run_over_five_folds(tmp_path):
+    where = tmp_path / "paper_budget" / "authors" / "depth5-k19"
+    where.mkdir(parents=True)
+    common = {"depth": 5, "k": 19, "rounds": 1, "folds": 5, "epochs": 512, "batch_size": 1,
+              "acc_final": 0.0, "acc_best_epoch": 0.0, "collapsed": 0, "members": 5}  # fmt: skip
+    pd.DataFrame(
+        [
+            {**common, "run_id": "p" * 32, "lr": 0.01, "scaling": "minmax", "train_s": 1.0},
+            {**common, "run_id": "c" * 32, "lr": 1e-4, "scaling": "none", "train_s": 3600.0},
+        ]
+    ).to_csv(where / "trials.csv", index=False)
+    folds = pd.DataFrame(
+        {
+            "round": [0] * 5,
+            "fold": [4, 3, 2, 1, 0],
+            "val_acc_best": [0.70, 0.72, 0.74, 0.76, 0.78],
+            "val_acc_final": [0.6, 0.6, 0.7, 0.7, 0.9],
+            "best_epoch": [100, 200, 300, 400, 500],
+            "n_train": [80] * 5,
+            "n_val": [20] * 5,
+        }
+    )
+    point = {"point": "depth5-k19", "figure": "k", "depth": 5, "k": 19, "width": 32}
+    row = summarise_authors(FakeClient(folds, {}, 0, 1), point, tmp_path)
+    assert row["run_id"] == "c" * 32 and row["train_s"] == 3600.0  # the code setting's run
+    # mean 0.74; sample SD: squared deviations 2 x (0.04^2 + 0.02^2) = 0.004, / 4, sqrt
+    assert row["acc_best_epoch"] == pytest.approx(0.74)
+    assert row["acc_best_epoch_sd"] == pytest.approx(0.0316227766)
+    assert row["acc_final"] == pytest.approx(0.7) and row["best_epoch_mean"] == 300.0
+    assert (row["lr"], row["scaling"], row["device"]) == (1e-4, "none", "unrecorded")
+    pd.read_csv(where / "trials.csv").iloc[[0]].to_csv(where / "trials.csv", index=False)
+    with pytest.raises(MissingRunError, match=r"expected one run at batch 1, lr 1e-4, raw"):
+        summarise_authors(FakeClient(folds, {}, 0, 1), point, tmp_path)

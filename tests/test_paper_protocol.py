@@ -76,6 +76,26 @@ def test_authors_experiment_is_their_protocol_at_512_epochs_in_two_settings(repo
     assert settings == {"code": (1e-4, "none"), "paper": (0.01, "minmax")}
 
 
+def test_authors_budget_experiment_is_their_code_at_any_point(repo_root):
+    # the paper_budget stage's authors' points: the same protocol as the `code` setting above,
+    # at the point its command names (../shared/reference/README.md: batch 1, lr 1e-4, raw)
+    over = ("+experiment=paper_budget_authors", "model.depth=2", "graph.k=19")
+    cfg = _compose(repo_root, *over)
+    code = _compose(repo_root, "+experiment=paper_protocol_authors", "+authors_setting=code")
+    t, c = cfg.train, code.train
+    assert (cfg.model.depth, cfg.graph.k) == (2, 19)
+    assert (t.batch_size, t.lr, t.scaling, t.epochs, t.folds, t.rounds) == (
+        1,
+        1e-4,
+        "none",
+        512,
+        5,
+        1,
+    )
+    for key in ("init", "lr_schedule", "weight_decay", "cv", "seed", "augment", "grad_clip"):
+        assert t[key] == c[key], key
+
+
 def test_ours_experiment_is_the_paper_budget_with_the_base_recipe(repo_root):
     cfg = _compose(repo_root, "+experiment=paper_protocol_ours")
     base = compose_config(repo_root / "conf", ["train=base"])["train"]

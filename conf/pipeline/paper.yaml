@@ -138,6 +138,12 @@ paper_budget:
     depth5-k19: {depth: 5, k: 19}
     depth5-k21: {depth: 5, k: 21}
     depth5-k23: {depth: 5, k: 23}
+  # The authors' protocol (conf/experiment/paper_budget_authors.yaml: batch 1, raw readings,
+  # lr 1e-4, 512 epochs, 1 x 5 folds) at the points furthest from the paper, fixed before they
+  # ran: per figure the largest |best epoch - paper|, each point at the paper's budget where
+  # done, else at the laptop budget (2026-12-21: depth 2, +0.045 at the paper's budget; k = 19,
+  # +0.162 at the laptop's). depth5-k0 is the paper_protocol stage's run (setting `code`).
+  authors: [depth5-k0, depth2-k0, depth5-k19]
   # the stage trains the points without a results folder (false: only summarise the done ones)
   train: true
 # The report's statistics, fixed before the numbers they judge (README, "The report")

@@ -10,6 +10,12 @@ folder exists is never trained again. The headline point depth 5, k = 0 is the
 ``paper_protocol`` stage's run with the same recipe and budget (``results/paper_protocol/ours``),
 never trained twice.
 
+Beside them, the authors' protocol (``conf/experiment/paper_budget_authors.yaml``: batch 1, raw
+readings, lr 1e-4, 512 epochs, 1 x 5 folds) at the points ``pipeline.paper_budget.authors``
+lists (the points furthest from the paper), each in ``results/paper_budget/authors/<point>/``,
+trained like a point; its depth 5, k = 0 run is the ``paper_protocol`` stage's (setting
+``code``). They say whether a point's distance from the paper is the recipe or the data/code.
+
 The stage then writes, from the points' MLflow runs (their ``folds.csv`` artifacts):
 
 * ``points.csv``: per published point, done or pending, the best-epoch and final accuracy
@@ -20,7 +26,9 @@ The stage then writes, from the points' MLflow runs (their ``folds.csv`` artifac
   and ``resumed_after``, the epoch that process resumed after (empty: trained in one go);
 * ``fold_models.csv``: every fold-model's best-epoch and final accuracy, best epoch and
   training/validation sizes, in (round, fold) order, so that the report's repeated-measures
-  tests pair them across points.
+  tests pair them across points;
+* ``authors.csv``: per authors' point, done or pending, the best-epoch and final accuracy (mean
+  and SD over its 5 fold-models), mean best epoch, collapsed fold-models, time and device.
 """
 
 from __future__ import annotations
@@ -50,7 +58,10 @@ log = logging.getLogger(__name__)
 
 BUDGET_DIR = "paper_budget"  # results/<this>/<point>/ and its summary files
 HEADLINE = ("depth5-k0", "paper_protocol/ours")  # the point the paper_protocol stage ran
+AUTHORS_DIR = "authors"  # results/paper_budget/<this>/<point>/: the authors' protocol
+AUTHORS_HEADLINE = ("paper_protocol/authors", "code")  # its depth 5, k = 0 run: that setting
 MACHINE = "machine.json"  # beside a point's trials: where it trained
+RUN_COLUMNS = ("best_epoch_mean", "collapsed", "members", "rounds", "folds", "epochs")
 POINT_COLUMNS = (
     "point",
     "figure",
@@ -64,12 +75,7 @@ POINT_COLUMNS = (
     "acc_final",
     "acc_final_lo",
     "acc_final_hi",
-    "best_epoch_mean",
-    "collapsed",
-    "members",
-    "rounds",
-    "folds",
-    "epochs",
+    *RUN_COLUMNS,
     "train_s",
     "wall_s",
     "resumed_after",
@@ -101,21 +107,44 @@ def published_points(params: Mapping[str, Any]) -> list[dict[str, Any]]:
     ]
 
 
-def point_dir(results_dir: str | Path, point: str) -> Path:
+def authors_points(params: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The points of ``pipeline.paper_budget.authors`` (each one of the published points), in
+    order, each with ``protocol: authors``; the headline's run is the paper_protocol stage's."""
+    published = {p["point"]: p for p in published_points(params)}
+    out = []
+    for name in params["pipeline"]["paper_budget"].get("authors") or []:
+        if name not in published:
+            raise MissingRunError(
+                f"pipeline.paper_budget.authors: {name!r} is not a point of the paper's figures "
+                f"(one of {', '.join(published)})"
+            )
+        out.append({**published[name], "protocol": "authors"})
+    return out
+
+
+def point_dir(results_dir: str | Path, point: str, protocol: str = "ours") -> Path:
+    """Where a point's trials are: ours (the paper's budget, our recipe) or the authors'."""
     root = Path(results_dir)
+    if protocol == "authors":
+        if point == HEADLINE[0]:
+            return root / AUTHORS_HEADLINE[0]
+        return root / BUDGET_DIR / AUTHORS_DIR / point
     return root / HEADLINE[1] if point == HEADLINE[0] else root / BUDGET_DIR / point
 
 
 def train_command(point: Mapping[str, Any], results_dir: str | Path) -> list[str]:
     """The multirun that trains one point (what the stage runs for a point not yet done)."""
+    protocol = point.get("protocol", "ours")
+    experiment = "paper_budget_authors" if protocol == "authors" else "paper_budget"
+    where = point_dir(results_dir, point["point"], protocol)
     return [
         sys.executable,
         "train.py",
         "-m",
-        "+experiment=paper_budget",
+        f"+experiment={experiment}",
         f"model.depth={point['depth']}",
         f"graph.k={point['k']}",
-        f"sweep.summary={point_dir(results_dir, point['point']).as_posix()}",
+        f"sweep.summary={where.as_posix()}",
     ]
 
 
@@ -141,7 +170,7 @@ def device_label(machine: Mapping[str, Any]) -> str:
     return f"cpu ({machine['cpus']} cores)"
 
 
-def point_machine(results_dir: str | Path, point: str) -> dict[str, Any]:
+def point_machine(results_dir: str | Path, point: str, protocol: str = "ours") -> dict[str, Any]:
     """A point's machine record; the headline's is the paper_protocol stage's."""
     if point == HEADLINE[0]:
         path = Path(results_dir) / "paper_protocol" / "metrics.json"
@@ -149,7 +178,7 @@ def point_machine(results_dir: str | Path, point: str) -> dict[str, Any]:
         if machine and "device" not in machine:  # that stage records cpus and torch only
             machine = {**machine, "device": "cuda" if "+cu" in machine["torch"] else "cpu"}
         return machine
-    path = point_dir(results_dir, point) / MACHINE
+    path = point_dir(results_dir, point, protocol) / MACHINE
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
@@ -158,25 +187,34 @@ def train_missing(params: Mapping[str, Any]) -> list[str]:
     finished point's folder is complete (and committable) before the next summary is read.
     Returns the points trained."""
     results = params["pipeline"]["results_dir"]
-    todo = [p for p in published_points(params) if not done(results, p["point"])]
+    every = published_points(params) + authors_points(params)
+    todo = [p for p in every if not done(results, p["point"], p.get("protocol", "ours"))]
     if not todo:
         return []
     machine = machine_record()
-    log.info("paper_budget: %d point(s) to train: %s", len(todo), [p["point"] for p in todo])
+    names = [label(p) for p in todo]
+    log.info("paper_budget: %d point(s) to train: %s", len(todo), names)
 
     def one(point: Mapping[str, Any]) -> str:
-        log.info("paper_budget: training %s", point["point"])
+        log.info("paper_budget: training %s", label(point))
         subprocess.run(train_command(point, results), check=True)
-        with atomic_path(point_dir(results, point["point"]) / MACHINE) as tmp:
+        where = point_dir(results, point["point"], point.get("protocol", "ours"))
+        with atomic_path(where / MACHINE) as tmp:
             tmp.write_text(json.dumps(machine, indent=2) + "\n")
-        return str(point["point"])
+        return label(point)
 
     with ThreadPoolExecutor(max_workers=max(1, int(params["pipeline"]["jobs"]))) as pool:
         return list(pool.map(one, todo))
 
 
-def done(results_dir: str | Path, point: str) -> bool:
-    return (point_dir(results_dir, point) / "trials.csv").is_file()
+def label(point: Mapping[str, Any]) -> str:
+    """``depth3-k0``, or ``depth3-k0 (authors)`` for the authors' protocol there."""
+    protocol = point.get("protocol", "ours")
+    return point["point"] if protocol == "ours" else f"{point['point']} ({protocol})"
+
+
+def done(results_dir: str | Path, point: str, protocol: str = "ours") -> bool:
+    return (point_dir(results_dir, point, protocol) / "trials.csv").is_file()
 
 
 def _artifact(client: Any, run_id: str, name: str) -> pd.DataFrame:
@@ -245,6 +283,85 @@ def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Pa
     return row, folds.assign(point=point["point"], depth=point["depth"], k=point["k"])
 
 
+AUTHORS_CODE = {"batch_size": 1, "lr": 1e-4, "scaling": "none"}  # conf/authors_setting/code.yaml
+AUTHORS_COLUMNS = (
+    *POINT_COLUMNS[:6],
+    "acc_best_epoch",
+    "acc_best_epoch_sd",
+    "acc_final",
+    "acc_final_sd",
+    *RUN_COLUMNS,
+    *AUTHORS_CODE,
+    "train_s",
+    "device",
+    "run_id",
+)
+
+
+def authors_trial(where: Path) -> dict[str, Any]:
+    """The one run in ``where``'s trials with the authors' code's settings (batch 1, lr 1e-4,
+    raw readings); the paper_protocol stage's folder holds the paper's setting beside it."""
+    found = [
+        t
+        for t in read_trials([where])
+        if int(t["batch_size"]) == AUTHORS_CODE["batch_size"]
+        and abs(float(t["lr"]) - AUTHORS_CODE["lr"]) < 1e-12
+        and str(t["scaling"]) == AUTHORS_CODE["scaling"]
+    ]
+    if len(found) != 1:
+        raise MissingRunError(
+            f"{where}/trials.csv: expected one run at batch 1, lr 1e-4, raw readings (the "
+            f"authors' code), found {len(found)}"
+        )
+    return found[0]
+
+
+def summarise_authors(client: Any, point: Mapping[str, Any], results_dir: str | Path):
+    """A done authors' point's row of ``authors.csv``: mean and SD over its fold-models."""
+    where = point_dir(results_dir, point["point"], "authors")
+    trial = authors_trial(where)
+    if (int(trial["depth"]), int(trial["k"])) != (point["depth"], point["k"]):
+        raise MissingRunError(
+            f"{where}/trials.csv: a run of depth {trial['depth']}, k {trial['k']}, not "
+            f"{point['point']}"
+        )
+    folds = fold_models(client, trial["run_id"])
+    machine = point_machine(results_dir, point["point"], "authors")
+    row = {k: point[k] for k in POINT_COLUMNS[:5]}
+    row.update(status="done", run_id=trial["run_id"], device=device_label(machine))
+    for key in ("acc_best_epoch", "acc_final"):
+        row.update({key: float(folds[key].mean()), f"{key}_sd": float(folds[key].std(ddof=1))})
+    row.update({k: trial[k] for k in ("collapsed", "members", "rounds", "folds", "epochs")})
+    row.update({k: trial[k] for k in AUTHORS_CODE}, train_s=float(trial["train_s"]))
+    row["best_epoch_mean"] = float(folds["best_epoch"].mean())
+    return row
+
+
+def write_authors(client: Any, params: Mapping[str, Any]) -> list[str]:
+    """Write ``authors.csv`` (done and pending authors' points); returns the pending ones."""
+    results = params["pipeline"]["results_dir"]
+    rows = []
+    for point in authors_points(params):
+        if not done(results, point["point"], "authors"):
+            rows.append({**point, "status": "pending"})
+            continue
+        row = summarise_authors(client, point, results)
+        log.info(
+            "%s (authors' protocol): best epoch %.4f, final %.4f, %d collapsed",
+            point["point"],
+            row["acc_best_epoch"],
+            row["acc_final"],
+            row["collapsed"],
+        )
+        rows.append(row)
+    frame = pd.DataFrame(rows).reindex(columns=list(AUTHORS_COLUMNS))
+    for column in ("collapsed", "members", "rounds", "folds", "epochs", "batch_size"):
+        frame[column] = frame[column].astype("Int64")
+    with atomic_path(Path(results) / BUDGET_DIR / "authors.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    return [r["point"] for r in rows if r["status"] == "pending"]
+
+
 def summarise(params: Mapping[str, Any]) -> dict[str, Any]:
     """Write ``points.csv``, ``fold_models.csv`` and ``metrics.json`` of the done points."""
     results = params["pipeline"]["results_dir"]
@@ -279,11 +396,15 @@ def summarise(params: Mapping[str, Any]) -> dict[str, Any]:
     with atomic_path(root / "fold_models.csv") as tmp:
         folds.to_csv(tmp, index=False)
     pending = [r["point"] for r in rows if r["status"] == "pending"]
+    authors = [p["point"] for p in authors_points(params)]
+    authors_pending = write_authors(client, params)
     payload = {
         "points": len(rows),
         "done": len(rows) - len(pending),
         "pending": pending,
         "headline_from": HEADLINE[1],
+        "authors_points": authors,
+        "authors_pending": authors_pending,
     }
     write_json(root / "metrics.json", payload)
     return payload

@@ -130,6 +130,8 @@ class BudgetResults:
 
     points: pd.DataFrame
     fold_models: pd.DataFrame
+    # authors.csv: the authors' protocol at the points furthest from the paper
+    authors: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["point", "status"]))
 
     def done(self, figure: str) -> pd.DataFrame:
         p = self.points
@@ -148,4 +150,6 @@ def load_budget(results_dir: str | Path) -> BudgetResults | None:
     points = pd.read_csv(root / "points.csv")
     path = root / "fold_models.csv"
     folds = pd.read_csv(path) if path.is_file() and path.stat().st_size > 1 else pd.DataFrame()
-    return BudgetResults(points, folds)
+    path = root / "authors.csv"
+    authors = pd.read_csv(path) if path.is_file() else pd.DataFrame(columns=["point", "status"])
+    return BudgetResults(points, folds, authors)

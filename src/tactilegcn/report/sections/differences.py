@@ -6,9 +6,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from tactilegcn.report import paper
+from tactilegcn.report.authors_gap import authors_bullet, authors_table, distances
 from tactilegcn.report.frozen import SearchResults
 from tactilegcn.report.inputs import ReportInputs
 from tactilegcn.report.section import Section, heading
+from tactilegcn.report.sweep_data import budget_sweep, laptop_sweep
+from tactilegcn.report.tables import write_table
 
 TITLE = "What differs from the paper"
 
@@ -50,6 +54,28 @@ def _protocol_text(runs: list[Mapping[str, Any]]) -> str:
     )
 
 
+def _authors_line(inp: ReportInputs) -> list[str]:
+    """The authors' protocol at the points furthest from the paper (``paper_budget`` stage)."""
+    if inp.budget is None or not len(inp.budget.authors):
+        return []
+    depth_paper = {p.depth: p.acc for p in paper.DEPTH_WIDTH}
+    found = {
+        "depth": distances(
+            laptop_sweep(inp.points("sweep_depth"), "depth", inp.train),
+            budget_sweep(inp.budget, "depth"),
+            depth_paper,
+        ),
+        "k": distances(
+            laptop_sweep(inp.points("sweep_connectivity"), "k", inp.train),
+            budget_sweep(inp.budget, "k"),
+            paper.CONNECTIVITY,
+        ),
+    }
+    table = authors_table(inp.budget.authors, found, inp.settings.tolerance)
+    write_table(table, inp.tables / "authors_points")
+    return [authors_bullet(table, found)]
+
+
 def render(inp: ReportInputs) -> Section:
     t = inp.train
     runs = inp.protocol.meta["runs"] if inp.protocol is not None else []
@@ -78,6 +104,7 @@ def render(inp: ReportInputs) -> Section:
         "5-fold CV stratified by label, the network (8-8-16-16-32, two linear layers), the "
         "hand-made graph (the authors' edge list, made symmetric: two of its edges are one-way), "
         "k-NN graphs in the sensor's X-Z plane.",
+        *_authors_line(inp),
         "",
     ]
     return Section(TITLE, lines)
