@@ -791,6 +791,7 @@ stages:
       - src/tactilegcn/config/checks.py
       - src/tactilegcn/config/choices.py
       - src/tactilegcn/config/command_line.py
+      - src/tactilegcn/config/compose.py
       - src/tactilegcn/config/overrides.py
       - src/tactilegcn/config/views.py
       - src/tactilegcn/data/__init__.py

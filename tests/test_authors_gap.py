@@ -12,6 +12,7 @@ from tactilegcn.report.authors_gap import (
     authors_table,
     distances,
     furthest,
+    share_closed,
     verdict,
 )
 from tactilegcn.report.sweep_data import Sweep
@@ -55,6 +56,21 @@ def test_verdict(authors, ours, expected):
     assert verdict(authors, ours, paper, 0.015) == expected
 
 
+@pytest.mark.parametrize(
+    "authors, ours, paper, expected",
+    [
+        (0.692, 0.757, 0.595, 0.065 / 0.162),  # k = 19: 40 % of the way from ours to the paper
+        (0.865, 0.907, 0.862, 0.042 / 0.045),  # depth 2: almost all of it
+        (0.550, 0.757, 0.595, 0.207 / 0.162),  # past the paper: more than all of it
+        (0.877, 0.912, 0.927, -0.035 / 0.015),  # further from the paper than ours
+        (0.800, 0.800, 0.800, None),  # ours on the paper: nothing to close
+    ],
+)
+def test_share_closed(authors, ours, paper, expected):
+    got = share_closed(authors, ours, paper)
+    assert got == (None if expected is None else pytest.approx(expected))
+
+
 def test_table_and_bullet_name_each_point_and_the_furthest_now():
     found = {
         "depth": [Distance(2, 0.907, 0.862, "paper's budget"), Distance(5, 0.912, 0.927, "p")],
@@ -75,7 +91,9 @@ def test_table_and_bullet_name_each_point_and_the_furthest_now():
     assert first["authors_collapsed"] == "0/5"
     text = authors_bullet(table, found)
     assert "depth2-k0: 0.870 ± 0.010 against the paper's 0.862 and our 0.907" in text
-    assert "**the recipe**" in text and "depth5-k19 pending" in text
+    assert first["share_closed"] == pytest.approx(0.037 / 0.045)
+    assert "**the recipe** (closes 82 % of our distance)" in text
+    assert "depth5-k19 pending" in text
     # furthest now: depth 2 (+0.045) and k = 19 (+0.162), both listed
     assert "depth 2 (+0.045, paper's budget; listed)" in text
     assert "k = 19 (+0.162, laptop budget; listed)" in text

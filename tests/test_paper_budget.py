@@ -152,5 +152,6 @@ def test_an_authors_point_row_is_its_code_setting_run_over_five_folds(tmp_path):
     assert row["acc_final"] == pytest.approx(0.7) and row["best_epoch_mean"] == 300.0
     assert (row["lr"], row["scaling"], row["device"]) == (1e-4, "none", "unrecorded")
     pd.read_csv(where / "trials.csv").iloc[[0]].to_csv(where / "trials.csv", index=False)
-    with pytest.raises(MissingRunError, match=r"expected one run at batch 1, lr 1e-4, raw"):
+    wanted = r"expected one run at batch_size 1, lr 0.0001, scaling none \(the authors' code"
+    with pytest.raises(MissingRunError, match=wanted):
         summarise_authors(FakeClient(folds, {}, 0, 1), point, tmp_path)

@@ -94,6 +94,10 @@ def test_authors_budget_experiment_is_their_code_at_any_point(repo_root):
     )
     for key in ("init", "lr_schedule", "weight_decay", "cv", "seed", "augment", "grad_clip"):
         assert t[key] == c[key], key
+    # the paper_budget stage picks the authors' runs by what conf/ composes, not by a copy of it
+    from tactilegcn.evaluation.paper_budget import authors_code
+
+    assert authors_code(str(repo_root / "conf")) == {"batch_size": 1, "lr": 1e-4, "scaling": "none"}
 
 
 def test_ours_experiment_is_the_paper_budget_with_the_base_recipe(repo_root):

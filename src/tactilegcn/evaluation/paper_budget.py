@@ -33,6 +33,7 @@ The stage then writes, from the points' MLflow runs (their ``folds.csv`` artifac
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -60,6 +61,7 @@ BUDGET_DIR = "paper_budget"  # results/<this>/<point>/ and its summary files
 HEADLINE = ("depth5-k0", "paper_protocol/ours")  # the point the paper_protocol stage ran
 AUTHORS_DIR = "authors"  # results/paper_budget/<this>/<point>/: the authors' protocol
 AUTHORS_HEADLINE = ("paper_protocol/authors", "code")  # its depth 5, k = 0 run: that setting
+AUTHORS_EXPERIMENT = "paper_budget_authors"  # conf/experiment/<this>.yaml
 MACHINE = "machine.json"  # beside a point's trials: where it trained
 RUN_COLUMNS = ("best_epoch_mean", "collapsed", "members", "rounds", "folds", "epochs")
 POINT_COLUMNS = (
@@ -135,7 +137,7 @@ def point_dir(results_dir: str | Path, point: str, protocol: str = "ours") -> Pa
 def train_command(point: Mapping[str, Any], results_dir: str | Path) -> list[str]:
     """The multirun that trains one point (what the stage runs for a point not yet done)."""
     protocol = point.get("protocol", "ours")
-    experiment = "paper_budget_authors" if protocol == "authors" else "paper_budget"
+    experiment = AUTHORS_EXPERIMENT if protocol == "authors" else "paper_budget"
     where = point_dir(results_dir, point["point"], protocol)
     return [
         sys.executable,
@@ -243,6 +245,15 @@ def resumed_after(tags: Mapping[str, str]) -> int | None:
     return None if value is None else int(value)
 
 
+def check_point(trial: Mapping[str, Any], point: Mapping[str, Any], where: Path) -> None:
+    """Refuse a trial of another depth or k than the point whose folder holds it."""
+    if (int(trial["depth"]), int(trial["k"])) != (point["depth"], point["k"]):
+        raise MissingRunError(
+            f"{where}/trials.csv: a run of depth {trial['depth']}, k {trial['k']}, not "
+            f"{point['point']}"
+        )
+
+
 def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Path):
     """A done point's row of ``points.csv`` and its fold-models."""
     where = point_dir(results_dir, point["point"])
@@ -250,11 +261,7 @@ def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Pa
     if len(trials) != 1:
         raise MissingRunError(f"{where}/trials.csv: expected one run, found {len(trials)}")
     trial = trials[0]
-    if (int(trial["depth"]), int(trial["k"])) != (point["depth"], point["k"]):
-        raise MissingRunError(
-            f"{where}/trials.csv: a run of depth {trial['depth']}, k {trial['k']}, not "
-            f"{point['point']}"
-        )
+    check_point(trial, point, where)
     folds = fold_models(client, trial["run_id"])
     if abs(folds["acc_best_epoch"].mean() - float(trial["acc_best_epoch"])) > 1e-6:
         raise MissingRunError(
@@ -283,7 +290,19 @@ def summarise_point(client: Any, point: Mapping[str, Any], results_dir: str | Pa
     return row, folds.assign(point=point["point"], depth=point["depth"], k=point["k"])
 
 
-AUTHORS_CODE = {"batch_size": 1, "lr": 1e-4, "scaling": "none"}  # conf/authors_setting/code.yaml
+AUTHORS_CODE = ("batch_size", "lr", "scaling")  # the settings that set the authors' code apart
+
+
+@functools.cache
+def authors_code(config_dir: str = "conf") -> dict[str, Any]:
+    """The authors' code's batch size, learning rate and scaling, as ``conf/`` composes them for
+    ``+experiment=paper_budget_authors`` (``train=authors`` with ``authors_setting=code``)."""
+    from tactilegcn.config.compose import compose_config  # lazy: hydra only when summarising
+
+    train = compose_config(config_dir, [f"+experiment={AUTHORS_EXPERIMENT}"])["train"]
+    return {key: train[key] for key in AUTHORS_CODE}
+
+
 AUTHORS_COLUMNS = (
     *POINT_COLUMNS[:6],
     "acc_best_epoch",
@@ -299,19 +318,22 @@ AUTHORS_COLUMNS = (
 
 
 def authors_trial(where: Path) -> dict[str, Any]:
-    """The one run in ``where``'s trials with the authors' code's settings (batch 1, lr 1e-4,
-    raw readings); the paper_protocol stage's folder holds the paper's setting beside it."""
+    """The one run in ``where``'s trials with the authors' code's settings (:func:`authors_code`:
+    batch 1, lr 1e-4, raw readings); the paper_protocol stage's folder holds the paper's setting
+    beside it."""
+    code = authors_code()
     found = [
         t
         for t in read_trials([where])
-        if int(t["batch_size"]) == AUTHORS_CODE["batch_size"]
-        and abs(float(t["lr"]) - AUTHORS_CODE["lr"]) < 1e-12
-        and str(t["scaling"]) == AUTHORS_CODE["scaling"]
+        if int(t["batch_size"]) == int(code["batch_size"])
+        and abs(float(t["lr"]) - float(code["lr"])) < 1e-12
+        and str(t["scaling"]) == str(code["scaling"])
     ]
     if len(found) != 1:
+        wanted = ", ".join(f"{key} {value}" for key, value in code.items())
         raise MissingRunError(
-            f"{where}/trials.csv: expected one run at batch 1, lr 1e-4, raw readings (the "
-            f"authors' code), found {len(found)}"
+            f"{where}/trials.csv: expected one run at {wanted} (the authors' code, "
+            f"+experiment={AUTHORS_EXPERIMENT}), found {len(found)}"
         )
     return found[0]
 
@@ -320,11 +342,7 @@ def summarise_authors(client: Any, point: Mapping[str, Any], results_dir: str | 
     """A done authors' point's row of ``authors.csv``: mean and SD over its fold-models."""
     where = point_dir(results_dir, point["point"], "authors")
     trial = authors_trial(where)
-    if (int(trial["depth"]), int(trial["k"])) != (point["depth"], point["k"]):
-        raise MissingRunError(
-            f"{where}/trials.csv: a run of depth {trial['depth']}, k {trial['k']}, not "
-            f"{point['point']}"
-        )
+    check_point(trial, point, where)
     folds = fold_models(client, trial["run_id"])
     machine = point_machine(results_dir, point["point"], "authors")
     row = {k: point[k] for k in POINT_COLUMNS[:5]}

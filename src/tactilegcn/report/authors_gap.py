@@ -11,6 +11,11 @@ before any of those runs:
 * off on the same side as ours: **not the recipe** (the authors' protocol on this data and code
   misses the paper's value too: the gap lies in the data or the code);
 * off on the other side: **the recipe, and more** (the authors' protocol overshoots the other way).
+
+Beside the verdict, described and not part of the rule (it was added after the runs): the share
+of our distance from the paper that the authors' protocol closes, (ours - authors) / (ours -
+paper): 1 lands on the paper's value, 0 on ours, above 1 past the paper, below 0 further from
+the paper than ours.
 """
 
 from __future__ import annotations
@@ -68,6 +73,13 @@ def verdict(authors: float, ours: float, paper: float, tolerance: float) -> str:
     return "the recipe, and more"
 
 
+def share_closed(authors: float, ours: float, paper: float) -> float | None:
+    """The share of our distance from the paper that the authors' protocol closes (None when
+    ours equals the paper's value, so there is no distance to close)."""
+    gap = ours - paper
+    return None if abs(gap) < 1e-9 else (ours - authors) / gap
+
+
 def authors_table(
     authors: pd.DataFrame,
     found: Mapping[str, list[Distance]],
@@ -96,6 +108,7 @@ def authors_table(
                 authors_final=float(r["acc_final"]),
                 authors_collapsed=f"{int(r['collapsed'])}/{int(r['members'])}",
                 verdict=verdict(float(r["acc_best_epoch"]), d.ours, d.paper, tolerance),
+                share_closed=share_closed(float(r["acc_best_epoch"]), d.ours, d.paper),
             )
         rows.append(row)
     return pd.DataFrame(rows)
@@ -103,6 +116,14 @@ def authors_table(
 
 def _point_name(figure: str, x: int) -> str:
     return f"depth {x}" if figure == "depth" else f"k = {x}"
+
+
+def _share_text(share: float | None) -> str:
+    if share is None or pd.isna(share):
+        return ""
+    if share < 0:
+        return " (further from the paper than ours)"
+    return f" (closes {share * 100:.0f} % of our distance)"
 
 
 def authors_bullet(table: pd.DataFrame, found: Mapping[str, list[Distance]]) -> str:
@@ -116,7 +137,7 @@ def authors_bullet(table: pd.DataFrame, found: Mapping[str, list[Distance]]) -> 
         parts.append(
             f"{r['point']}: {r['authors_best_epoch']:.3f} ± {r['authors_best_sd']:.3f} against "
             f"the paper's {r['paper']:.3f} and our {r['ours_best_epoch']:.3f} "
-            f"({r['ours_budget']}): **{r['verdict']}**"
+            f"({r['ours_budget']}): **{r['verdict']}**{_share_text(r.get('share_closed'))}"
         )
     covered = set(table["point"]) if len(table) else set()
     far = []
@@ -130,7 +151,8 @@ def authors_bullet(table: pd.DataFrame, found: Mapping[str, list[Distance]]) -> 
     return (
         "- **The recipe or the data/code?** The authors' protocol (batch 1, raw readings, lr "
         "1e-4, 512 epochs, 1 x 5 folds; best epoch, mean ± SD over the fold-models) at the "
-        "points furthest from the paper: " + "; ".join(parts or ["none run"]) + ". Furthest now, "
+        "points furthest from the paper (the share of our distance closed is described, not "
+        "ruled on): " + "; ".join(parts or ["none run"]) + ". Furthest now, "
         "per figure: " + ", ".join(far) + " ([tables/authors_points.md]"
         "(tables/authors_points.md))."
     )
