@@ -48,6 +48,7 @@ from typing import Any
 import mlflow
 import pandas as pd
 
+from tactilegcn.config.compose import compose_config
 from tactilegcn.config.views import tracking_config
 from tactilegcn.evaluation.repeated import round_interval
 from tactilegcn.experiments.trials import read_trials
@@ -297,8 +298,6 @@ AUTHORS_CODE = ("batch_size", "lr", "scaling")  # the settings that set the auth
 def authors_code(config_dir: str = "conf") -> dict[str, Any]:
     """The authors' code's batch size, learning rate and scaling, as ``conf/`` composes them for
     ``+experiment=paper_budget_authors`` (``train=authors`` with ``authors_setting=code``)."""
-    from tactilegcn.config.compose import compose_config  # lazy: hydra only when summarising
-
     train = compose_config(config_dir, [f"+experiment={AUTHORS_EXPERIMENT}"])["train"]
     return {key: train[key] for key in AUTHORS_CODE}
 
