@@ -71,6 +71,10 @@ def test_share_closed(authors, ours, paper, expected):
     assert got == (None if expected is None else pytest.approx(expected))
 
 
+AUTHORS_RUN = {"batch_size": 1, "lr": 0.0001, "scaling": "none", "epochs": 512, "rounds": 1,
+               "folds": 5}  # fmt: skip
+
+
 def test_table_and_bullet_name_each_point_and_the_furthest_now():
     found = {
         "depth": [Distance(2, 0.907, 0.862, "paper's budget"), Distance(5, 0.912, 0.927, "p")],
@@ -79,7 +83,8 @@ def test_table_and_bullet_name_each_point_and_the_furthest_now():
     authors = pd.DataFrame(
         [
             {"point": "depth2-k0", "depth": 2, "k": 0, "status": "done", "acc_best_epoch": 0.87,
-             "acc_best_epoch_sd": 0.01, "acc_final": 0.86, "collapsed": 0, "members": 5},
+             "acc_best_epoch_sd": 0.01, "acc_final": 0.86, "collapsed": 0, "members": 5,
+             **AUTHORS_RUN},
             {"point": "depth5-k19", "depth": 5, "k": 19, "status": "pending"},
         ]
     )  # fmt: skip
@@ -94,9 +99,32 @@ def test_table_and_bullet_name_each_point_and_the_furthest_now():
     assert first["share_closed"] == pytest.approx(0.037 / 0.045)
     assert "**the recipe** (closes 82 % of our distance)" in text
     assert "depth5-k19 pending" in text
+    assert "protocol (batch 1, raw readings, lr 1e-4, 512 epochs, 1 x 5 folds; best" in text
     # furthest now: depth 2 (+0.045) and k = 19 (+0.162), both listed
     assert "depth 2 (+0.045, paper's budget; listed)" in text
     assert "k = 19 (+0.162, laptop budget; listed)" in text
     del found["k"][0]
     found["k"].append(Distance(23, 0.723, 0.613, "laptop budget"))
     assert "k = 23 (+0.110, laptop budget; not listed)" in authors_bullet(table, found)
+
+
+def test_the_bullet_spells_what_each_run_ran():
+    """The protocol comes from each run's own row; runs that differ are named one by one."""
+    found = {"depth": [Distance(2, 0.907, 0.862, "p"), Distance(5, 0.912, 0.927, "p")], "k": []}
+    done = {"status": "done", "k": 0, "acc_best_epoch": 0.87, "acc_best_epoch_sd": 0.01,
+            "acc_final": 0.86, "collapsed": 0, "members": 5}  # fmt: skip
+    authors = pd.DataFrame(
+        [
+            {"point": "depth2-k0", "depth": 2, **done, **AUTHORS_RUN},
+            {"point": "depth5-k0", "depth": 5, **done, **AUTHORS_RUN, "lr": 0.01,
+             "scaling": "minmax"},
+        ]
+    )  # fmt: skip
+    text = authors_bullet(authors_table(authors, found, 0.015), found)
+    assert (
+        "(the runs differ: depth2-k0: batch 1, raw readings, lr 1e-4, 512 epochs, 1 x 5 folds; "
+        "depth5-k0: batch 1, `minmax` scaling, lr 0.01, 512 epochs, 1 x 5 folds;" in text
+    )
+    assert "batch 1, raw readings" not in authors_bullet(
+        authors_table(authors.iloc[1:], found, 0.015), found
+    )

@@ -109,9 +109,38 @@ def authors_table(
                 authors_collapsed=f"{int(r['collapsed'])}/{int(r['members'])}",
                 verdict=verdict(float(r["acc_best_epoch"]), d.ours, d.paper, tolerance),
                 share_closed=share_closed(float(r["acc_best_epoch"]), d.ours, d.paper),
+                protocol=protocol_text(r),
             )
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _lr_text(lr: float) -> str:
+    """0.01 as ``0.01``, 0.0001 as ``1e-4``."""
+    return f"{lr:g}" if lr >= 1e-3 else f"{lr:.0e}".replace("e-0", "e-")
+
+
+def protocol_text(r: Mapping[str, object]) -> str:
+    """What one authors' run ran, from its own row of ``authors.csv`` (not restated)."""
+    scaling = "raw readings" if r["scaling"] == "none" else f"`{r['scaling']}` scaling"
+    return (
+        f"batch {int(r['batch_size'])}, {scaling}, lr {_lr_text(float(r['lr']))}, "
+        f"{int(r['epochs'])} epochs, {int(r['rounds'])} x {int(r['folds'])} folds"
+    )
+
+
+def _protocols(table: pd.DataFrame) -> str:
+    """The done runs' settings: once when they agree, else per point."""
+    if "protocol" not in table:
+        return ""
+    done = table[table["status"] == "done"]
+    found = list(dict.fromkeys(done["protocol"]))
+    if not found:
+        return ""
+    if len(found) == 1:
+        return f" ({found[0]}; best epoch, mean ± SD over the fold-models)"
+    each = "; ".join(f"{p}: {t}" for p, t in zip(done["point"], done["protocol"], strict=True))
+    return f" (the runs differ: {each}; best epoch, mean ± SD over the fold-models)"
 
 
 def _point_name(figure: str, x: int) -> str:
@@ -149,10 +178,9 @@ def authors_bullet(table: pd.DataFrame, found: Mapping[str, list[Distance]]) -> 
         where = "listed" if name in covered else "not listed"
         far.append(f"{_point_name(figure, d.x)} ({d.diff:+.3f}, {d.budget}; {where})")
     return (
-        "- **The recipe or the data/code?** The authors' protocol (batch 1, raw readings, lr "
-        "1e-4, 512 epochs, 1 x 5 folds; best epoch, mean ± SD over the fold-models) at the "
-        "points furthest from the paper (the share of our distance closed is described, not "
-        "ruled on): " + "; ".join(parts or ["none run"]) + ". Furthest now, "
+        "- **The recipe or the data/code?** The authors' protocol" + _protocols(table) + " at "
+        "the points furthest from the paper (the share of our distance closed is described, "
+        "not ruled on): " + "; ".join(parts or ["none run"]) + ". Furthest now, "
         "per figure: " + ", ".join(far) + " ([tables/authors_points.md]"
         "(tables/authors_points.md))."
     )
