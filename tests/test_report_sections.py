@@ -14,7 +14,7 @@ from tactilegcn.evaluation.sweep_analysis import analyse_sweep
 from tactilegcn.report.frozen import BudgetResults
 from tactilegcn.report.provenance import provenance, run_link
 from tactilegcn.report.section import anchor
-from tactilegcn.report.sections.connectivity import rises
+from tactilegcn.report.sections.connectivity import rises, shape_line
 from tactilegcn.report.sections.depth import peak_verdict
 from tactilegcn.report.sections.differences import lr01_glorot_collapses
 from tactilegcn.report.sections.epoch_selection import is_current
@@ -22,7 +22,7 @@ from tactilegcn.report.sections.models import summary_of
 from tactilegcn.report.sections.protocol import headline_verdict, rounds_of
 from tactilegcn.report.sections.test_use import champion_history
 from tactilegcn.report.sections.validation import bias_table
-from tactilegcn.report.sweep_data import budget_sweep, laptop_sweep
+from tactilegcn.report.sweep_data import Sweep, budget_sweep, laptop_sweep
 from tactilegcn.report.test_history import scoring_history
 
 NOISE = np.array([0.010, -0.020, 0.015, -0.005, 0.0, 0.020, -0.010, 0.005, -0.015, 0.010])
@@ -141,6 +141,24 @@ def test_budget_sweep_tests_only_a_complete_figure():
 
 def test_rises_mark_the_zig_zag():
     assert rises([0, 1, 3, 5], [0.9, 0.8, 0.85, 0.7]) == [3]
+
+
+def _k_sweep(xs, best, pending=()) -> Sweep:
+    frame = pd.DataFrame({"x": xs, "acc_best_epoch": best})
+    return Sweep("b", "b", frame, None, None, list(pending))
+
+
+def test_the_shape_names_each_curves_rises_and_the_k_done():
+    laptop = _k_sweep([0, 1, 3, 5], [0.90, 0.91, 0.89, 0.88])
+    text = shape_line([3, 11], laptop, None)
+    assert text.endswith("rises again at k = 3, 11 (a zig-zag); the laptop curve (best epoch) "
+                         "rises at 1.")  # fmt: skip
+    partial = _k_sweep([0, 1, 3], [0.91, 0.90, 0.92], pending=[5])
+    assert shape_line([3], laptop, partial).endswith(
+        "the paper's budget (best epoch over the k done, 0, 1, 3) at 3."
+    )
+    flat = _k_sweep([0, 1, 3, 5], [0.93, 0.92, 0.91, 0.90])
+    assert shape_line([3], laptop, flat).endswith("the paper's budget (best epoch) at no k.")
 
 
 def test_headline_verdict():

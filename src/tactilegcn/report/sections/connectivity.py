@@ -36,6 +36,29 @@ def rises(xs: list[int], ys: list[float]) -> list[int]:
     return [x for x, a, b in zip(xs[1:], ys, ys[1:], strict=False) if b > a]
 
 
+def _rises_text(sweep: Sweep) -> str:
+    found = rises(list(sweep.points["x"]), list(sweep.points["acc_best_epoch"]))
+    return ", ".join(map(str, found)) or "no k"
+
+
+def shape_line(paper_rises: list[int], laptop: Sweep, budget: Sweep | None) -> str:
+    """Where each curve rises again (described, not tested): the paper's, the laptop's and the
+    paper's budget's over the k done so far."""
+    text = (
+        f"- **Shape** (described, not tested). The paper's curve rises again at k = "
+        f"{', '.join(map(str, paper_rises))} (a zig-zag); the laptop curve (best epoch) rises "
+        f"at {_rises_text(laptop)}"
+    )
+    if budget is not None and len(budget.points) > 1:
+        done = "" if not budget.pending else f" over the k done, {_done_list(budget)}"
+        text += f"; the paper's budget (best epoch{done}) at {_rises_text(budget)}"
+    return text + "."
+
+
+def _done_list(budget: Sweep) -> str:
+    return ", ".join(str(int(x)) for x in budget.points["x"])
+
+
 def trend(sweep: Sweep) -> dict | None:
     """Page's test for a fall along the k-NN graphs (k >= 1) of a complete, paired sweep."""
     if sweep.table is None or sweep.pending or sweep.test_share is None:
@@ -132,12 +155,7 @@ def render(inp: ReportInputs) -> Section:
     if lap is not None:
         run = inp.run_note(inp.sweep_parent("sweep_connectivity"), "sweep run")
         lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance, run)
-        lap_rises = rises(list(laptop.points["x"]), list(laptop.points["acc_best_epoch"]))
-        lines.append(
-            f"- **Shape.** The paper's curve rises again at k = {', '.join(map(str, paper_rises))} "
-            f"(a zig-zag); the laptop curve (best epoch) rises at "
-            f"{', '.join(map(str, lap_rises)) or 'no k'}."
-        )
+        lines.append(shape_line(paper_rises, laptop, budget))
     if budget is None:
         lines.append("- **Paper's budget:** not run (`results/paper_budget/` is missing).")
     elif full is None:
