@@ -15,7 +15,7 @@ from tactilegcn.report.frozen import BudgetResults
 from tactilegcn.report.provenance import provenance, run_link
 from tactilegcn.report.section import anchor
 from tactilegcn.report.sections.connectivity import rises, shape_line
-from tactilegcn.report.sections.depth import peak_verdict
+from tactilegcn.report.sections.depth import budget_lines, peak_verdict
 from tactilegcn.report.sections.differences import lr01_glorot_collapses
 from tactilegcn.report.sections.epoch_selection import is_current
 from tactilegcn.report.sections.models import summary_of
@@ -137,6 +137,13 @@ def test_budget_sweep_tests_only_a_complete_figure():
     assert full.test_share == pytest.approx(1 / 3)
     np.testing.assert_allclose(full.table[:, 2], [0.85, 1.85, 0.85, 1.85])
     assert full.label == "paper's budget (2 x 5 folds, 512 epochs, `train=paper`)"
+
+
+def test_pending_depths_are_named_with_their_number():
+    one = budget_lines(budget_sweep(budget({1, 5}), "depth"), None, 0.015)[0]
+    assert "2 of 3 depths done (best epoch: 1: 0.900, 5: 0.900); *pending:* depth 2 (" in one
+    two = budget_lines(budget_sweep(budget({5}), "depth"), None, 0.015)[0]
+    assert "1 of 3 depths done" in two and "*pending:* depths 1, 2 (" in two
 
 
 def test_rises_mark_the_zig_zag():

@@ -60,7 +60,7 @@ def budget_lines(budget: Sweep | None, analysis: SweepAnalysis | None, tolerance
         return [
             f"- **Paper's budget** ({budget.detail}): {len(done)} of "
             f"{len(done) + len(budget.pending)} depths done (best epoch: "
-            f"{done_values(budget)}); *pending:* depths "
+            f"{done_values(budget)}); *pending:* depth{'s' if len(budget.pending) > 1 else ''} "
             f"{', '.join(map(str, budget.pending))} (the frozen `paper_budget` stage, resumable "
             "point by point). The verdict above is the laptop budget's until all are in."
         ]
