@@ -78,6 +78,14 @@ def test_no_placeholder_is_left_unformatted(report):
     assert not left, left
 
 
+def test_no_committed_diagnostic_is_stale(report):
+    """A diagnostic made for models the pipeline no longer reports says so (``**Stale**``); the
+    committed report must carry none (rerun what it names, then rebuild)."""
+    readme, metrics = report
+    assert "**Stale**" not in readme
+    assert not [f for f in metrics["findings"] if "Stale" in f]
+
+
 def test_the_claims_carry_the_numbers_of_results(report, repo_root):
     _, metrics = report
     claims = {c["claim"]: c for c in metrics["claims"]}

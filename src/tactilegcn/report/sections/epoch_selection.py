@@ -153,7 +153,8 @@ def render(inp: ReportInputs) -> Section:
                     "set: the reproduction GCN's best test epochs lie "
                     f"{chosen:.3f} from it on average "
                     f"(mean absolute deviation), its fixed last epoch {fixed:.3f}; choosing adds "
-                    f"{gains}.",
+                    f"{gains}."
+                    + (" **Stale**: made for an earlier generalization model." if stale else ""),
                     TITLE,
                 )
             )
