@@ -78,6 +78,15 @@ def test_no_placeholder_is_left_unformatted(report):
     assert not left, left
 
 
+def test_no_list_names_the_same_thing_twice_in_a_row(report):
+    """A list built from the wrong field of its items repeats one name (``the champion, the
+    champion``); the body has no such list."""
+    readme, _ = report
+    body = readme.split(BODY_END)[0]
+    repeated = re.findall(r"(?<![\w`])([`\w][^,;:()|\n]{2,40}?), \1(?=[,;).])", body)
+    assert not repeated, repeated
+
+
 def test_no_committed_diagnostic_is_stale(report):
     """A diagnostic made for models the pipeline no longer reports says so (``**Stale**``); the
     committed report must carry none (rerun what it names, then rebuild)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 
@@ -272,6 +273,11 @@ def test_summary_of_a_family_names_each_verdict():
     assert summary_of(comps, "against g") == (
         "against g: higher: `a`; equivalent: `b`; no significant difference (and not shown "
         "equivalent): `c`"
+    )
+    flipped = [dataclasses.replace(c, a="the champion", b=c.a) for c in comps]
+    assert summary_of(flipped, "the champion", against=True) == (
+        "the champion: higher than: `a`; equivalent to: `b`; no significant difference (and not "
+        "shown equivalent): `c`"
     )
 
 

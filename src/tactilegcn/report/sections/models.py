@@ -54,14 +54,17 @@ def compare(
     return from_bootstrap(res, names.get(a, f"`{a}`"), names.get(b, f"`{b}`"))
 
 
-def summary_of(comps: Sequence[Comparison], family: str) -> str:
-    """How a family's comparisons came out, after Holm: who is higher, lower, equivalent."""
+def summary_of(comps: Sequence[Comparison], family: str, against: bool = False) -> str:
+    """How a family's comparisons came out, after Holm: who is higher, lower, equivalent. A
+    family of one model against many (``against``: the same ``a`` in every comparison) names
+    each ``b`` instead: what ``a`` is higher than, lower than, equivalent to."""
     out = []
     for word in ("higher", "lower", "equivalent"):
-        hit = [c.a for c in comps if c.verdict == word]
+        hit = [c.b if against else c.a for c in comps if c.verdict == word]
         if hit:
-            out.append(f"{word}: {', '.join(hit)}")
-    rest = [c.a for c in comps if c.verdict == "no significant difference"]
+            label = f"{word} {'to' if word == 'equivalent' else 'than'}" if against else word
+            out.append(f"{label}: {', '.join(hit)}")
+    rest = [c.b if against else c.a for c in comps if c.verdict == "no significant difference"]
     if rest:
         out.append(f"no significant difference (and not shown equivalent): {', '.join(rest)}")
     return f"{family}: " + "; ".join(out)
@@ -308,7 +311,7 @@ def render(inp: ReportInputs) -> Section:
     ]
     against_best = next((c for c in champ if c.b == f"`{best}`"), None)
     if against_best is not None:
-        family = summary_of(champ, f"Holm over {len(champ)}")
+        family = summary_of(champ, f"the champion, Holm over {len(champ)}", against=True)
         lines.append(
             f"- **The champion against every method** ({family}). Against the best, "
             f"{against_best.sentence()}."
