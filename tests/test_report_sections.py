@@ -23,7 +23,7 @@ from tactilegcn.report.sections.models import summary_of
 from tactilegcn.report.sections.protocol import headline_verdict, rounds_of
 from tactilegcn.report.sections.test_use import champion_history
 from tactilegcn.report.sections.validation import bias_table
-from tactilegcn.report.sweep_data import Sweep, budget_sweep, laptop_sweep
+from tactilegcn.report.sweep_data import Sweep, against_text, budget_sweep, laptop_sweep
 from tactilegcn.report.test_history import scoring_history
 
 NOISE = np.array([0.010, -0.020, 0.015, -0.005, 0.0, 0.020, -0.010, 0.005, -0.015, 0.010])
@@ -60,6 +60,45 @@ def test_sweep_analysis_pairs_fold_models_and_corrects_for_the_family():
     assert clear.friedman is None  # two configurations: the pairwise test is the test
     with pytest.raises(ValueError, match="reference"):
         analyse_sweep(table, [1, 5, 9], "depth", 4, test_share=0.25)
+
+
+def test_sweep_equivalence_is_holm_corrected_over_the_family():
+    """Depth 1 = depth 5 up to SD 0.001 (equivalent), depth 7 0.05 below (lower), depth 9 equal
+    in mean but spread so that its raw TOST p is 0.03: below 0.05 alone, 0.06 after Holm."""
+    ref = 0.85 + NOISE
+    z = NOISE - NOISE.mean()
+    share, margin = 0.25, 0.02
+    scale = margin / (st.t.isf(0.03, 9) * z.std(ddof=1) * np.sqrt(1 / 10 + share))
+    tiny = 0.1 * z[::-1]
+    table = np.column_stack([ref + tiny, ref, ref - 0.05 + tiny, ref + scale * z])
+    a = analyse_sweep(table, [1, 5, 7, 9], "depth", 5, test_share=share, margin=margin)
+
+    def tost(d):  # by hand: the larger of the two one-sided corrected-t p
+        se = np.sqrt(d.var(ddof=1) * (1 / 10 + share))
+        return max(st.t.sf((d.mean() + margin) / se, 9), st.t.sf((margin - d.mean()) / se, 9))
+
+    raw = [tost(table[:, j] - ref) for j in (0, 2, 3)]
+    assert [c.p_equivalence for c in a.against] == pytest.approx(raw)
+    assert raw[2] == pytest.approx(0.03)
+    # Holm by hand over the three TOST p: depth 1's times 3, depth 9's times 2, depth 7's times 1
+    assert raw[0] < raw[2] < raw[1]
+    assert a.equivalence_holm == pytest.approx(
+        [3 * raw[0], max(3 * raw[0], 2 * raw[2], raw[1]), max(3 * raw[0], 2 * raw[2])]
+    )
+    assert a.lower() == [7] and a.equivalent() == [1] and a.not_shown_equivalent() == [9]
+    assert peak_verdict(a) == (
+        "not reproduced: no peak at 5; lower at 7; 1 equivalent to it within ±0.02"
+    )
+    assert against_text(a) == (
+        "against depth = 5 (corrected resampled t and TOST at ±0.02, Holm over 3): lower at "
+        "depth 7; higher at none; equivalent to depth = 5 within ±0.02 at depth 1; not shown "
+        "equivalent at depth 9"
+    )
+    plain = analyse_sweep(table, [1, 5, 7, 9], "depth", 5, test_share=share)
+    assert plain.equivalent() == [] and plain.equivalence_holm is None
+    assert against_text(plain).endswith(
+        "lower at depth 7; higher at none; no significant difference at 1, 9"
+    )
 
 
 def test_laptop_sweep_pairs_fold_models_in_order():

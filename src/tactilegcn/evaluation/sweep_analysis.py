@@ -5,25 +5,31 @@ A sweep is a table ``[fold-models, configurations]`` (every configuration traine
 folds). The omnibus tests are repeated-measures tests over the shared fold-models
 (:func:`~tactilegcn.evaluation.repeated.friedman`, the primary one, and a repeated-measures
 ANOVA beside it); each configuration is then compared with the reference point by the
-overlap-corrected resampled t-test, Holm-corrected over the family of those comparisons.
+overlap-corrected resampled t-test, Holm-corrected over the family of those comparisons. With
+an equivalence margin, each comparison's two one-sided tests are Holm-corrected over the same
+family too: a point is *equivalent* to the reference only when its corrected TOST p is below
+alpha (nine claims of equivalence are a family as nine claims of difference are).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from tactilegcn.evaluation.comparison import Comparison, from_corrected_t, holm
 from tactilegcn.evaluation.repeated import corrected_t, friedman, page_trend, rm_anova
+from tactilegcn.evaluation.stats import ALPHA
 
 
 @dataclass(frozen=True)
 class SweepAnalysis:
     """The tests of one sweep (see the module doc); ``against[i]`` compares ``xs[i]`` (all but
-    the reference) with the reference point."""
+    the reference) with the reference point; ``equivalence_holm[i]`` is its TOST p,
+    Holm-corrected over ``against`` (None without a margin)."""
 
     factor: str
     xs: list[int]
@@ -34,6 +40,8 @@ class SweepAnalysis:
     rm_anova: dict[str, Any]
     trend: dict[str, Any] | None
     against: list[Comparison]
+    margin: float | None = None
+    equivalence_holm: list[float | None] | None = None
 
     def lower(self) -> list[int]:
         """The points significantly below the reference (after Holm)."""
@@ -43,9 +51,24 @@ class SweepAnalysis:
         return [int(c.a.split("= ")[1]) for c in self.against if c.verdict == "higher"]
 
     def not_different(self) -> list[int]:
+        """The points not significantly apart from the reference (equivalent ones included)."""
         return [
             int(c.a.split("= ")[1]) for c in self.against if c.verdict not in ("lower", "higher")
         ]
+
+    def equivalent(self) -> list[int]:
+        """The points not significantly apart and equivalent within ``margin`` (TOST, Holm)."""
+        if self.equivalence_holm is None:
+            return []
+        return [
+            int(c.a.split("= ")[1])
+            for c, p in zip(self.against, self.equivalence_holm, strict=True)
+            if c.verdict not in ("lower", "higher") and p is not None and p < ALPHA
+        ]
+
+    def not_shown_equivalent(self) -> list[int]:
+        """The points neither significantly apart nor shown equivalent."""
+        return [x for x in self.not_different() if x not in self.equivalent()]
 
 
 def analyse_sweep(
@@ -67,6 +90,7 @@ def analyse_sweep(
         factor: its name in the comparisons' wording (``depth``, ``k``).
         reference: the value the others are compared with (the paper's chosen point).
         test_share: n_validation / n_training of one fold-model (the overlap correction).
+        margin: the equivalence margin (``statistics.equivalence_margin``), or None for none.
     """
     values = np.asarray(table, dtype=float)
     xs = [int(x) for x in xs]
@@ -87,6 +111,7 @@ def analyse_sweep(
         if x != reference
     ]
     order = np.argsort(xs)
+    against = holm(comparisons, family=f"every {factor} against {factor} = {reference}")
     return SweepAnalysis(
         factor=factor,
         xs=xs,
@@ -98,5 +123,17 @@ def analyse_sweep(
         trend=None
         if trend is None
         else page_trend(values[:, order], decreasing=trend == "decreasing"),
-        against=holm(comparisons, family=f"every {factor} against {factor} = {reference}"),
+        against=against,
+        margin=margin,
+        equivalence_holm=None if margin is None else _holm_equivalence(against),
     )
+
+
+def _holm_equivalence(comparisons: Sequence[Comparison]) -> list[float | None]:
+    """Each comparison's TOST p, Holm-corrected over the family (the same step-down as the
+    difference tests': :func:`~tactilegcn.evaluation.comparison.holm` on those p)."""
+    tost = [
+        replace(c, p=float("nan") if c.p_equivalence is None else c.p_equivalence)
+        for c in comparisons
+    ]
+    return [None if math.isnan(c.p_holm) else float(c.p_holm) for c in holm(tost, family="TOST")]

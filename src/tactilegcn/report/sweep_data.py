@@ -199,16 +199,33 @@ def ranks_text(a: SweepAnalysis, lowest: int = 3) -> str:
 
 
 def against_text(a: SweepAnalysis) -> str:
-    """Which points lie below, above or not significantly apart from the reference."""
-    ref = a.reference
-    head = f"against {a.factor} = {ref} (corrected resampled t, Holm over {len(a.against)}): "
+    """Which points lie below, above, within the equivalence margin of, or not significantly
+    apart from the reference (``no significant difference`` split into equivalent and not
+    shown equivalent where the analysis has a margin)."""
+    ref, f = a.reference, a.factor
+    tost = a.equivalence_holm is not None
+    tests = "corrected resampled t" + (f" and TOST at ±{a.margin:g}" if tost else "")
+    head = f"against {f} = {ref} ({tests}, Holm over {len(a.against)}): "
     lower, higher = a.lower(), a.higher()
-    if not lower and not higher:
-        return head + f"no {a.factor} significantly lower or higher"
-    return (
-        head + f"lower at {a.factor} {_values(lower)}; higher at {_values(higher)}; "
-        f"no significant difference at {_values(a.not_different())}"
-    )
+    if lower or higher:
+        head += f"lower at {f} {_values(lower)}; higher at {_values(higher)}"
+    else:
+        head += f"no {f} significantly lower or higher"
+    if not tost:
+        return head + (
+            f"; no significant difference at {_values(a.not_different())}"
+            if lower or higher
+            else ""
+        )
+    same, unsure = a.equivalent(), a.not_shown_equivalent()
+    parts = [
+        f"equivalent to {f} = {ref} within ±{a.margin:g} at {f} {_values(same)}"
+        if same
+        else f"none equivalent to {f} = {ref} within ±{a.margin:g}"
+    ]
+    if unsure:
+        parts.append(f"not shown equivalent at {f} {_values(unsure)}")
+    return "; ".join([head, *parts])
 
 
 def paper_agreement(

@@ -101,6 +101,18 @@ def _sweep_lines(
     return text
 
 
+def _none_higher(a: SweepAnalysis) -> str:
+    """``reproduced: none higher (equivalent within ±0.02: k = 3; not significantly
+    different: k = 1)``: the k not below k = 0, split by the equivalence test."""
+    parts = []
+    if a.equivalent():
+        parts.append(f"equivalent within ±{a.margin:g}: k = {', '.join(map(str, a.equivalent()))}")
+    if a.not_shown_equivalent():
+        same = ", ".join(map(str, a.not_shown_equivalent()))
+        parts.append(f"not significantly different: k = {same}")
+    return "reproduced: none higher" + (f" ({'; '.join(parts)})" if parts else "")
+
+
 def _claims(primary: SweepAnalysis, which: Sweep, fall: dict | None) -> list[Claim]:
     """The paper's two connectivity claims, judged on the primary sweep ``which``."""
     knn = [x for x in primary.xs if x >= 1]
@@ -121,12 +133,12 @@ def _claims(primary: SweepAnalysis, which: Sweep, fall: dict | None) -> list[Cla
             paper=f"{paper.CONNECTIVITY[0]:.3f} at k = 0, {paper.CONNECTIVITY[1]:.3f} at k = 1",
             ours=f"k = 1 minus k = 0: {k1.diff:+.3f} [{k1.ci95[0]:+.3f}, {k1.ci95[1]:+.3f}]",
             protocol=which.label,
-            verdict="reproduced: none higher (not significantly different: k = "
-            + ", ".join(map(str, primary.not_different()))
-            + ")"
+            verdict=_none_higher(primary)
             if not primary.higher()
             else f"not reproduced: k = {', '.join(map(str, primary.higher()))} higher",
-            test=f"each k vs 0: corrected resampled t, Holm (k = 1: Holm p = {k1.p_holm:.2g})",
+            test="each k vs 0: corrected resampled t"
+            + (f" and TOST at ±{primary.margin:g}" if primary.margin is not None else "")
+            + f", Holm (k = 1: Holm p = {k1.p_holm:.2g})",
             section=TITLE,
         ),
     ]
@@ -138,7 +150,9 @@ def render(inp: ReportInputs) -> Section:
     plot_accuracy_vs_k(laptop, budget, inp.figures / "accuracy_vs_k.png")
     table = points_table(laptop, budget, "k", paper.CONNECTIVITY)
     write_table(table, inp.tables / "connectivity_sweep")
-    lap, full = analyse(laptop, "k", REFERENCE), analyse(budget, "k", REFERENCE) if budget else None
+    margin = inp.settings.margin
+    lap = analyse(laptop, "k", REFERENCE, margin=margin)
+    full = analyse(budget, "k", REFERENCE, margin=margin) if budget else None
     lap_fall = trend(laptop)
     full_fall = trend(budget) if budget is not None else None
     ks = sorted(paper.CONNECTIVITY)

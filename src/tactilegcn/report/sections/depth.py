@@ -3,14 +3,16 @@
 The paper claims a peak at depth 5 (8-8-16-16-32, 0.927) with shallower and deeper networks
 worse. Every depth is trained on the same fold-models, so the verdict comes from a
 repeated-measures test over them (Friedman), then each depth against depth 5 with the
-overlap-corrected t-test, Holm-corrected over the nine (:mod:`tactilegcn.evaluation.
+overlap-corrected t-test and two one-sided tests at the equivalence margin, each Holm-corrected
+over the nine (:mod:`tactilegcn.evaluation.
 sweep_analysis`); the claims table uses the paper's budget once all ten depths are in.
 """
 
 from __future__ import annotations
 
-import pandas as pd
+import numpy as np
 
+from tactilegcn.evaluation.stats import ALPHA
 from tactilegcn.evaluation.sweep_analysis import SweepAnalysis
 from tactilegcn.report import paper
 from tactilegcn.report.figures_results import plot_accuracy_vs_depth
@@ -47,9 +49,22 @@ def peak_verdict(a: SweepAnalysis) -> str:
         return "reproduced: every other depth is lower"
     if a.higher():
         return f"not reproduced: depth {', '.join(map(str, a.higher()))} higher than 5"
-    lower = a.lower()
+    lower, same = a.lower(), a.equivalent()
     tail = f"; lower at {', '.join(map(str, lower))}" if lower else ""
+    if same:
+        tail += f"; {', '.join(map(str, same))} equivalent to it within ±{a.margin:g}"
     return "not reproduced: no peak at 5" + tail
+
+
+def verdict_text(a: SweepAnalysis) -> str:
+    """The omnibus tests, where the effect lies, each depth against 5 and the highest mean."""
+    test = a.friedman or a.rm_anova
+    matters = "depth matters" if test["p"] < ALPHA else "no significant effect of depth"
+    best = a.xs[int(np.argmax(a.means))]
+    return (
+        f"{omnibus_text(a)}: {matters}, {ranks_text(a)}; {against_text(a)}. Highest mean: "
+        f"depth {best} ({max(a.means):.3f}); depth 5: {a.means[a.xs.index(REFERENCE)]:.3f}"
+    )
 
 
 def budget_lines(budget: Sweep | None, analysis: SweepAnalysis | None, tolerance: float):
@@ -67,7 +82,7 @@ def budget_lines(budget: Sweep | None, analysis: SweepAnalysis | None, tolerance
     agree = paper_agreement(done, budget.points["acc_best_epoch"], PAPER, tolerance)
     return [
         f"- **Paper's budget** ({budget.detail}; tests on the final epoch): "
-        f"{omnibus_text(analysis)}: {ranks_text(analysis)}; {against_text(analysis)}.",
+        f"{verdict_text(analysis)}.",
         f"- **Against the paper's points** (best epoch, the paper's statistic): "
         f"{len(agree['within'])} of {agree['n']} within ±{tolerance:g} "
         f"(mean |difference| {agree['mean_abs_diff']:.3f}).",
@@ -81,8 +96,9 @@ def render(inp: ReportInputs) -> Section:
     plot_accuracy_vs_depth(laptop, budget, inp.figures / "accuracy_vs_depth.png")
     table = points_table(laptop, budget, "depth", PAPER, widths)
     write_table(table, inp.tables / "depth_sweep")
-    lap = analyse(laptop, "depth", REFERENCE)
-    full = analyse(budget, "depth", REFERENCE) if budget is not None else None
+    margin = inp.settings.margin
+    lap = analyse(laptop, "depth", REFERENCE, margin=margin)
+    full = analyse(budget, "depth", REFERENCE, margin=margin) if budget is not None else None
     primary, which = (full, budget) if full is not None else (lap, laptop)
     lines = [
         *heading(TITLE),
@@ -102,10 +118,7 @@ def render(inp: ReportInputs) -> Section:
         lines += [
             f"- **Laptop budget** ({laptop.detail}"
             f"{inp.run_note(inp.sweep_parent('sweep_depth'), 'sweep run')}; the tests use the "
-            f"final epoch, free of selection): {omnibus_text(lap)}: depth matters, "
-            f"{ranks_text(lap)}; {against_text(lap)}. Highest "
-            f"mean: depth {lap.xs[int(pd.Series(lap.means).idxmax())]} "
-            f"({max(lap.means):.3f}); depth 5: {lap.means[lap.xs.index(REFERENCE)]:.3f}.",
+            f"final epoch, free of selection): {verdict_text(lap)}.",
             f"- **Against the paper's points** (laptop, best epoch): {len(agree['within'])} of "
             f"{agree['n']} within ±{inp.settings.tolerance:g}.",
         ]
@@ -124,7 +137,8 @@ def render(inp: ReportInputs) -> Section:
                 f"{max(primary.means):.3f}",
                 protocol=which.label,
                 verdict=peak_verdict(primary),
-                test=f"{omnibus_p(primary)}; each depth vs 5: corrected resampled t, Holm",
+                test=f"{omnibus_p(primary)}; each depth vs 5: corrected resampled t and TOST "
+                f"at ±{margin:g}, Holm",
                 section=TITLE,
             )
         )
