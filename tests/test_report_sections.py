@@ -87,7 +87,7 @@ def test_sweep_equivalence_is_holm_corrected_over_the_family():
     )
     assert a.lower() == [7] and a.equivalent() == [1] and a.not_shown_equivalent() == [9]
     assert peak_verdict(a) == (
-        "not reproduced: no peak at 5; lower at 7; 1 equivalent to it within ±0.02"
+        "not reproduced: no peak at 5; lower at 7; depth 1 equivalent to it within ±0.02"
     )
     assert against_text(a) == (
         "against depth = 5 (corrected resampled t and TOST at ±0.02, Holm over 3): lower at "

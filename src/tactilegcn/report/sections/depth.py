@@ -52,7 +52,7 @@ def peak_verdict(a: SweepAnalysis) -> str:
     lower, same = a.lower(), a.equivalent()
     tail = f"; lower at {', '.join(map(str, lower))}" if lower else ""
     if same:
-        tail += f"; {', '.join(map(str, same))} equivalent to it within ±{a.margin:g}"
+        tail += f"; depth {', '.join(map(str, same))} equivalent to it within ±{a.margin:g}"
     return "not reproduced: no peak at 5" + tail
 
 
