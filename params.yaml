@@ -261,7 +261,7 @@ pipeline:
       depth5-k23:
         depth: 5
         k: 23
-    authors: [depth5-k0, depth2-k0, depth5-k19]
+    authors: [depth5-k0, depth2-k0, depth5-k19, depth10-k0]
     train: true
   statistics:
     equivalence_margin: 0.02

@@ -142,8 +142,10 @@ paper_budget:
   # lr 1e-4, 512 epochs, 1 x 5 folds) at the points furthest from the paper, fixed before they
   # ran: per figure the largest |best epoch - paper|, each point at the paper's budget where
   # done, else at the laptop budget (2026-12-21: depth 2, +0.045 at the paper's budget; k = 19,
-  # +0.162 at the laptop's). depth5-k0 is the paper_protocol stage's run (setting `code`).
-  authors: [depth5-k0, depth2-k0, depth5-k19]
+  # +0.162 at the laptop's). Once a figure's points are all in, its furthest point then is added
+  # (2026-12-22, the depth figure complete: depth 10, +0.058). depth5-k0 is the paper_protocol
+  # stage's run (setting `code`).
+  authors: [depth5-k0, depth2-k0, depth5-k19, depth10-k0]
   # the stage trains the points without a results folder (false: only summarise the done ones)
   train: true
 # The report's statistics, fixed before the numbers they judge (README, "The report")
