@@ -25,6 +25,27 @@ def test_holm_by_hand():
     assert math.isnan(nan[0].p_holm) and nan[1].p_holm == pytest.approx(0.02)
 
 
+def test_holm_corrects_the_equivalence_tests_of_a_family_too():
+    # TOST p's 0.01, 0.02, 0.04 and one comparison without a TOST (m = 3 for the correction):
+    # sorted 0.01 x 3 = 0.03, 0.02 x 2 = 0.04, 0.04 x 1 = 0.04.
+    tost = [0.02, None, 0.04, 0.01]
+    fam = [make(0.5, margin=0.02, p_equivalence=t) for t in tost]
+    out = holm(fam, family="four")
+    assert out[1].p_equivalence_holm is None
+    assert [out[i].p_equivalence_holm for i in (0, 2, 3)] == pytest.approx([0.04, 0.04, 0.03])
+    assert [c.verdict for c in out] == ["equivalent", "no significant difference"] + [
+        "equivalent"
+    ] * 2
+    # with a fourth TOST p of 0.03 instead of none (m = 4): 0.01 x 4 = 0.04, 0.02 x 3 = 0.06,
+    # 0.03 x 2 = 0.06, 0.04 x 1 -> 0.06: only the smallest stays equivalent.
+    four = holm([make(0.5, margin=0.02, p_equivalence=t) for t in (0.02, 0.03, 0.04, 0.01)], "f")
+    assert [c.p_equivalence_holm for c in four] == pytest.approx([0.06, 0.06, 0.06, 0.04])
+    assert [c.verdict for c in four] == ["no significant difference"] * 3 + ["equivalent"]
+    assert "TOST at ±0.02 p = 0.040, Holm p = 0.060" in four[2].numbers()
+    # a family without TOST p's has none after the correction either
+    assert all(c.p_equivalence_holm is None for c in holm([make(0.1), make(0.2)], "two"))
+
+
 def test_verdicts_rest_on_the_adjusted_p_and_the_equivalence_test():
     assert make(0.01).verdict == "higher" and make(0.01, diff=-0.02).verdict == "lower"
     assert make(0.01, p_holm=0.08).verdict == "no significant difference"

@@ -6,7 +6,9 @@ One wording for every claim of the report:
   where the comparison belongs to a family): "A is higher than B (Δ +0.020, 95 % CI [+0.005,
   +0.035]; corrected resampled t, n = 10 fold-models, p = 0.012, Holm p = 0.048)";
 * ``equivalent`` only when an equivalence test (two one-sided tests at a margin fixed in
-  ``conf/`` before any number was seen) rejects a difference as large as the margin;
+  ``conf/`` before any number was seen) rejects a difference as large as the margin, its p
+  Holm-corrected over the family too where the comparison belongs to one (four claims of
+  equivalence are a family as four claims of difference are);
 * otherwise ``no significant difference``, with its Δ, interval and p: never "tie" and never
   "no effect" without the equivalence test.
 """
@@ -36,6 +38,8 @@ class Comparison:
         p_holm: the Holm-adjusted p within ``family`` (set by :func:`holm`).
         family: the family of comparisons the correction ran over, or None.
         margin, p_equivalence: the equivalence margin and the TOST p, where tested.
+        p_equivalence_holm: the TOST p Holm-adjusted within ``family`` (set by :func:`holm`
+            where the family has TOST p's).
     """
 
     a: str
@@ -50,6 +54,7 @@ class Comparison:
     family: str | None = None
     margin: float | None = None
     p_equivalence: float | None = None
+    p_equivalence_holm: float | None = None
 
     @property
     def p_decisive(self) -> float:
@@ -57,11 +62,16 @@ class Comparison:
         return self.p if self.p_holm is None else self.p_holm
 
     @property
+    def p_equivalence_decisive(self) -> float | None:
+        """The TOST p an ``equivalent`` verdict rests on: Holm's where it was corrected."""
+        return self.p_equivalence if self.p_equivalence_holm is None else self.p_equivalence_holm
+
+    @property
     def verdict(self) -> str:
         """``higher``, ``lower``, ``equivalent`` or ``no significant difference`` (A vs B)."""
         if _below(self.p_decisive):
             return "higher" if self.diff > 0 else "lower"
-        if self.p_equivalence is not None and _below(self.p_equivalence):
+        if _below(self.p_equivalence_decisive):
             return "equivalent"
         return "no significant difference"
 
@@ -75,6 +85,8 @@ class Comparison:
             text += f", Holm {format_p(self.p_holm, self.floor)}"
         if self.p_equivalence is not None:
             text += f"; TOST at ±{self.margin:g} {format_p(self.p_equivalence, self.floor)}"
+            if self.p_equivalence_holm is not None:
+                text += f", Holm {format_p(self.p_equivalence_holm, self.floor)}"
         return text
 
     def sentence(self) -> str:
@@ -94,22 +106,40 @@ def _below(p: float | None, alpha: float = ALPHA) -> bool:
 
 
 def holm(comparisons: Sequence[Comparison], family: str) -> list[Comparison]:
-    """The comparisons with Holm's step-down adjusted p (``p_holm``), in their order.
+    """The comparisons with Holm's step-down adjusted p (``p_holm``), in their order, and, where
+    any of them has a TOST p, the same correction of those (``p_equivalence_holm``).
 
     Sorted by p, the i-th smallest (from 0) is multiplied by (m - i), made monotone and capped
     at 1; an undefined p stays undefined and does not count in m.
     """
-    finite = sorted((c.p, i) for i, c in enumerate(comparisons) if math.isfinite(c.p))
+    adjusted = _holm_adjust([c.p for c in comparisons])
+    tost = [c.p_equivalence for c in comparisons]
+    tost_adjusted = (
+        _holm_adjust([float("nan") if p is None else float(p) for p in tost])
+        if any(p is not None for p in tost)
+        else [None] * len(comparisons)
+    )
+    return [
+        replace(
+            c,
+            p_holm=adjusted[i],
+            p_equivalence_holm=None if tost[i] is None else tost_adjusted[i],
+            family=family,
+        )
+        for i, c in enumerate(comparisons)
+    ]
+
+
+def _holm_adjust(ps: Sequence[float]) -> list[float]:
+    """Holm's step-down over the finite p's; an undefined one stays NaN."""
+    finite = sorted((p, i) for i, p in enumerate(ps) if math.isfinite(p))
     m = len(finite)
-    adjusted: dict[int, float] = {}
+    adjusted = [float("nan")] * len(ps)
     running = 0.0
     for rank, (p, i) in enumerate(finite):
         running = max(running, min(1.0, (m - rank) * p))
         adjusted[i] = running
-    return [
-        replace(c, p_holm=adjusted.get(i, float("nan")), family=family)
-        for i, c in enumerate(comparisons)
-    ]
+    return adjusted
 
 
 def from_bootstrap(res: Mapping[str, Any], a: str, b: str) -> Comparison:

@@ -13,23 +13,21 @@ alpha (nine claims of equivalence are a family as nine claims of difference are)
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from tactilegcn.evaluation.comparison import Comparison, from_corrected_t, holm
 from tactilegcn.evaluation.repeated import corrected_t, friedman, page_trend, rm_anova
-from tactilegcn.evaluation.stats import ALPHA
 
 
 @dataclass(frozen=True)
 class SweepAnalysis:
     """The tests of one sweep (see the module doc); ``against[i]`` compares ``xs[i]`` (all but
-    the reference) with the reference point; ``equivalence_holm[i]`` is its TOST p,
-    Holm-corrected over ``against`` (None without a margin)."""
+    the reference) with the reference point, its TOST p Holm-corrected over ``against`` where
+    the sweep has a margin."""
 
     factor: str
     xs: list[int]
@@ -41,7 +39,13 @@ class SweepAnalysis:
     trend: dict[str, Any] | None
     against: list[Comparison]
     margin: float | None = None
-    equivalence_holm: list[float | None] | None = None
+
+    @property
+    def equivalence_holm(self) -> list[float | None] | None:
+        """Each point's TOST p, Holm-corrected over ``against`` (None without a margin)."""
+        if self.margin is None:
+            return None
+        return [c.p_equivalence_holm for c in self.against]
 
     def lower(self) -> list[int]:
         """The points significantly below the reference (after Holm)."""
@@ -58,13 +62,7 @@ class SweepAnalysis:
 
     def equivalent(self) -> list[int]:
         """The points not significantly apart and equivalent within ``margin`` (TOST, Holm)."""
-        if self.equivalence_holm is None:
-            return []
-        return [
-            int(c.a.split("= ")[1])
-            for c, p in zip(self.against, self.equivalence_holm, strict=True)
-            if c.verdict not in ("lower", "higher") and p is not None and p < ALPHA
-        ]
+        return [int(c.a.split("= ")[1]) for c in self.against if c.verdict == "equivalent"]
 
     def not_shown_equivalent(self) -> list[int]:
         """The points neither significantly apart nor shown equivalent."""
@@ -125,15 +123,4 @@ def analyse_sweep(
         else page_trend(values[:, order], decreasing=trend == "decreasing"),
         against=against,
         margin=margin,
-        equivalence_holm=None if margin is None else _holm_equivalence(against),
     )
-
-
-def _holm_equivalence(comparisons: Sequence[Comparison]) -> list[float | None]:
-    """Each comparison's TOST p, Holm-corrected over the family (the same step-down as the
-    difference tests': :func:`~tactilegcn.evaluation.comparison.holm` on those p)."""
-    tost = [
-        replace(c, p=float("nan") if c.p_equivalence is None else c.p_equivalence)
-        for c in comparisons
-    ]
-    return [None if math.isnan(c.p_holm) else float(c.p_holm) for c in holm(tost, family="TOST")]
