@@ -485,10 +485,14 @@ def test_adaptation_comparisons_pair_each_method_with_its_none():
     assert coral.diff == pytest.approx(want["diff"]) and coral.p == want["p"]
     assert coral.p_holm == pytest.approx(min(1.0, 2 * want["p"]))  # the smaller of two p's
     assert coral.verdict == "higher"
-    assert comps["pred:adapt/per_grasp/gin/dann"].diff == 0.0  # the same predictions as none
+    dann = comps["pred:adapt/per_grasp/gin/dann"]
+    assert dann.diff == 0.0  # the same predictions as none: every resampled difference is 0
+    # TOST p: dann 0, coral its draws'; Holm over the two: 2 x 0 and 1 x coral's (the larger)
+    assert dann.p_equivalence == 0.0 and dann.p_equivalence_holm == 0.0
+    assert coral.p_equivalence_holm == pytest.approx(want["p_equivalence"])
     table = adaptation_table(cands, comps)
-    assert list(table["verdict"]) == ["reference", "higher", comps[
-        "pred:adapt/per_grasp/gin/dann"].verdict]  # fmt: skip
+    assert list(table["verdict"]) == ["reference", "higher", "equivalent"]
+    assert list(table["TOST Holm p"]) == ["–", f"{want['p_equivalence']:.3f}", "0.000"]
 
 
 def test_calibration_finding_names_the_minimum_and_the_cost_of_a_lopsided_mix():

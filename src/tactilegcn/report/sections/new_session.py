@@ -82,6 +82,9 @@ def adaptation_table(candidates: Sequence[Mapping[str, Any]], comps: Mapping[str
                 "test all [95 % CI]": f"{c['test']['all']['acc']:.3f} [{lo:.3f}, {hi:.3f}]",
                 "test Δ vs none": "–" if comp is None else f"{comp.diff:+.3f}",
                 "Holm p": "–" if comp is None else f"{comp.p_holm:.3f}",
+                "TOST Holm p": "–"
+                if comp is None or comp.p_equivalence_holm is None
+                else f"{comp.p_equivalence_holm:.3f}",
                 "verdict": "reference" if comp is None else comp.verdict,
             }
         )
@@ -129,7 +132,8 @@ def _adaptation_lines(
         "",
         "Leave-one-session-out accuracy per held-out training file and their mean; test "
         "accuracy (95 % interval over the 10 test objects) and the paired comparison with the "
-        "same scaling and family without adaptation (Holm over that family's methods):",
+        "same scaling and family without adaptation (Holm over that family's methods, for the "
+        "difference and for the two one-sided tests at the equivalence margin):",
         "",
         to_markdown(adaptation_table(cands, comps)),
         "",
