@@ -15,7 +15,7 @@ from tactilegcn.evaluation.sweep_analysis import analyse_sweep
 from tactilegcn.report.frozen import BudgetResults
 from tactilegcn.report.provenance import provenance, run_link
 from tactilegcn.report.section import anchor
-from tactilegcn.report.sections.connectivity import rises, shape_line
+from tactilegcn.report.sections.connectivity import rise_steps, rises, shape_line, steps_text
 from tactilegcn.report.sections.depth import budget_lines, peak_verdict
 from tactilegcn.report.sections.differences import lr01_glorot_collapses
 from tactilegcn.report.sections.epoch_selection import is_current
@@ -206,6 +206,29 @@ def test_the_shape_names_each_curves_rises_and_the_k_done():
     )
     flat = _k_sweep([0, 1, 3, 5], [0.93, 0.92, 0.91, 0.90])
     assert shape_line([3], laptop, flat).endswith("the paper's budget (best epoch) at no k.")
+
+
+def test_the_steps_into_the_papers_rises_are_paired_tests_against_the_papers_steps():
+    # 5 fold-models; the step 1 -> 3 differs by 0.02, 0.03, 0.01, 0.02, 0.02: mean 0.020, SD^2
+    # 0.00005, corrected SE sqrt(0.00005 x (1/5 + 0.25)) = 0.00474, t = 4.22 (df 4, p = 0.013),
+    # half-width 2.776 x 0.00474 = 0.0132: [+0.007, +0.033]; the step 3 -> 5 is 0 at every fold.
+    k1 = np.array([0.80, 0.81, 0.82, 0.83, 0.84])
+    k3 = k1 + [0.02, 0.03, 0.01, 0.02, 0.02]
+    table = np.column_stack([k1 + 0.1, k1, k3, k3])
+    frame = pd.DataFrame({"x": [0, 1, 3, 5], "acc_best_epoch": table.mean(0)})
+    sweep = Sweep("b", "b", frame, table, 0.25, [])
+    steps = rise_steps(sweep, [3, 5])
+    assert [(c.a, c.b) for c in steps] == [("k = 3", "k = 1"), ("k = 5", "k = 3")]
+    assert steps[0].diff == pytest.approx(0.02) and steps[0].p == pytest.approx(0.0135, abs=5e-4)
+    assert steps[0].p_holm == pytest.approx(2 * steps[0].p)  # Holm over the two steps
+    paper_curve = {0: 0.9, 1: 0.86, 3: 0.866, 5: 0.80}  # the paper's steps +0.006 and -0.066
+    text = steps_text("laptop", steps, paper_curve)
+    assert text == (
+        "laptop 1→3 +0.020 [+0.007, +0.033] (paper +0.006), 3→5 +0.000 [+0.000, +0.000] "
+        "(paper -0.066): rises at k = 3; the paper's step outside our interval at k = 3, 5"
+    )
+    assert rise_steps(Sweep("b", "b", frame, table, 0.25, [7]), [3]) is None  # incomplete
+    assert rise_steps(Sweep("b", "b", frame, None, None, []), [3]) is None  # unpaired
 
 
 def test_headline_verdict():

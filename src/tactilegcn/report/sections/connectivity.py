@@ -8,6 +8,10 @@ with the overlap-corrected t-test, Holm-corrected over the twelve; Friedman is t
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from tactilegcn.evaluation.comparison import Comparison, from_corrected_t, holm
+from tactilegcn.evaluation.repeated import corrected_t
 from tactilegcn.evaluation.stats import format_p
 from tactilegcn.evaluation.sweep_analysis import SweepAnalysis, analyse_sweep
 from tactilegcn.report import paper
@@ -41,18 +45,65 @@ def _rises_text(sweep: Sweep) -> str:
     return ", ".join(map(str, found)) or "no k"
 
 
-def shape_line(paper_rises: list[int], laptop: Sweep, budget: Sweep | None) -> str:
-    """Where each curve rises again (described, not tested): the paper's, the laptop's and the
-    paper's budget's over the k done so far."""
+def shape_line(
+    paper_rises: list[int], laptop: Sweep, budget: Sweep | None, steps: Sequence[str] = ()
+) -> str:
+    """Where each curve rises again (described): the paper's, the laptop's and the paper's
+    budget's over the k done so far; ``steps``: each complete sweep's :func:`steps_text`."""
     text = (
-        f"- **Shape** (described, not tested). The paper's curve rises again at k = "
+        f"- **Shape**. The paper's curve rises again at k = "
         f"{', '.join(map(str, paper_rises))} (a zig-zag); the laptop curve (best epoch) rises "
         f"at {_rises_text(laptop)}"
     )
     if budget is not None and len(budget.points) > 1:
         done = "" if not budget.pending else f" over the k done, {_done_list(budget)}"
         text += f"; the paper's budget (best epoch{done}) at {_rises_text(budget)}"
+    if steps:
+        text += (
+            ". Our step into each of those k (final epoch, that k minus the one before it; "
+            "corrected resampled t, Holm over the steps; 95 % intervals unadjusted): "
+            + "; ".join(steps)
+        )
     return text + "."
+
+
+def rise_steps(sweep: Sweep, at: list[int]) -> list[Comparison] | None:
+    """Our step into each k where the paper's curve rises: that k minus the k before it,
+    paired over the fold-models (final epoch, corrected resampled t), Holm over the steps;
+    None while the sweep is incomplete or unpaired."""
+    if sweep.table is None or sweep.test_share is None or sweep.pending:
+        return None
+    xs = [int(x) for x in sweep.points["x"]]
+    steps = []
+    for k in at:
+        i = xs.index(k)
+        res = corrected_t(sweep.table[:, i], sweep.table[:, i - 1], sweep.test_share)
+        steps.append(from_corrected_t(res, f"k = {k}", f"k = {xs[i - 1]}", "fold-models"))
+    return holm(steps, family="the steps into the paper's rises")
+
+
+def steps_text(name: str, steps: list[Comparison], paper_curve: dict[int, float]) -> str:
+    """``laptop 1→3 -0.018 [-0.037, +0.002] (paper +0.004), ...: none rises or falls
+    significantly; the paper's step outside our interval at k = 3``."""
+    parts, outside = [], []
+    for c in steps:
+        k, prev = int(c.a.split("= ")[1]), int(c.b.split("= ")[1])
+        theirs = paper_curve[k] - paper_curve[prev]
+        lo, hi = c.ci95 if c.ci95 is not None else (c.diff, c.diff)
+        parts.append(f"{prev}→{k} {c.diff:+.3f} [{lo:+.3f}, {hi:+.3f}] (paper {theirs:+.3f})")
+        if not lo <= theirs <= hi:
+            outside.append(k)
+    moved = [
+        f"{word} at k = {', '.join(c.a.split('= ')[1] for c in steps if c.verdict == v)}"
+        for v, word in (("higher", "rises"), ("lower", "falls"))
+        if any(c.verdict == v for c in steps)
+    ]
+    where = f"k = {', '.join(map(str, outside))}" if outside else "no k"
+    return (
+        f"{name} {', '.join(parts)}: "
+        + (" and ".join(moved) if moved else "none rises or falls significantly")
+        + f"; the paper's step outside our interval at {where}"
+    )
 
 
 def _done_list(budget: Sweep) -> str:
@@ -169,7 +220,12 @@ def render(inp: ReportInputs) -> Section:
     if lap is not None:
         run = inp.run_note(inp.sweep_parent("sweep_connectivity"), "sweep run")
         lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance, run)
-        lines.append(shape_line(paper_rises, laptop, budget))
+        steps = [
+            steps_text(name, found, paper.CONNECTIVITY)
+            for name, sweep in (("laptop", laptop), ("paper's budget", budget))
+            if sweep is not None and (found := rise_steps(sweep, paper_rises)) is not None
+        ]
+        lines.append(shape_line(paper_rises, laptop, budget, steps))
     if budget is None:
         lines.append("- **Paper's budget:** not run (`results/paper_budget/` is missing).")
     elif full is None:
