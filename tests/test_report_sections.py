@@ -23,7 +23,13 @@ from tactilegcn.report.sections.models import summary_of
 from tactilegcn.report.sections.protocol import headline_verdict, rounds_of
 from tactilegcn.report.sections.test_use import champion_history
 from tactilegcn.report.sections.validation import bias_table
-from tactilegcn.report.sweep_data import Sweep, against_text, budget_sweep, laptop_sweep
+from tactilegcn.report.sweep_data import (
+    Sweep,
+    against_text,
+    budget_sweep,
+    format_tail_p,
+    laptop_sweep,
+)
 from tactilegcn.report.test_history import scoring_history
 
 NOISE = np.array([0.010, -0.020, 0.015, -0.005, 0.0, 0.020, -0.010, 0.005, -0.015, 0.010])
@@ -229,6 +235,14 @@ def test_the_steps_into_the_papers_rises_are_paired_tests_against_the_papers_ste
     )
     assert rise_steps(Sweep("b", "b", frame, table, 0.25, [7]), [3]) is None  # incomplete
     assert rise_steps(Sweep("b", "b", frame, None, None, []), [3]) is None  # unpaired
+
+
+def test_an_underflowed_p_is_a_bound_not_zero():
+    from scipy import stats
+
+    p = stats.f.sf(1109.5, 12, 588)  # the paper's-budget k sweep's RM-ANOVA: below a double
+    assert p == 0.0 and format_tail_p(p) == "p < 1e-300"
+    assert format_tail_p(0.012) == "p = 0.012" and format_tail_p(3.2e-116) == "p = 3.2e-116"
 
 
 def test_headline_verdict():

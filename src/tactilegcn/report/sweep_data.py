@@ -174,17 +174,23 @@ def _values(xs: Sequence[int]) -> str:
     return ", ".join(str(x) for x in xs) if xs else "none"
 
 
+def format_tail_p(p: float) -> str:
+    """A test's p as :func:`format_p` words it, but ``p < 1e-300`` where it underflowed to 0
+    (a parametric tail below the smallest double; never a p of exactly 0)."""
+    return "p < 1e-300" if p == 0 else format_p(p)
+
+
 def omnibus_text(a: SweepAnalysis) -> str:
     """``Friedman chi2 = 26.8 (df 9, n = 10 fold-models ...), p = 0.0015; repeated-measures
     ANOVA F = 4.20 (df 9, 81), p = 0.0002`` (no Friedman for two configurations)."""
     f, r = a.friedman, a.rm_anova
     anova = f"repeated-measures ANOVA F = {r['F']:.2f} (df {r['df'][0]}, {r['df'][1]}), "
-    anova += format_p(r["p"])
+    anova += format_tail_p(r["p"])
     if f is None:
         return f"{anova} (n = {a.n} fold-models)"
     return (
         f"Friedman chi2 = {f['chi2']:.1f} (df {f['df']}, n = {f['n']} fold-models, each "
-        f"trained at every {a.factor}), {format_p(f['p'])}; {anova}"
+        f"trained at every {a.factor}), {format_tail_p(f['p'])}; {anova}"
     )
 
 

@@ -12,7 +12,6 @@ from collections.abc import Sequence
 
 from tactilegcn.evaluation.comparison import Comparison, from_corrected_t, holm
 from tactilegcn.evaluation.repeated import corrected_t
-from tactilegcn.evaluation.stats import format_p
 from tactilegcn.evaluation.sweep_analysis import SweepAnalysis, analyse_sweep
 from tactilegcn.report import paper
 from tactilegcn.report.figures_results import plot_accuracy_vs_k
@@ -24,6 +23,7 @@ from tactilegcn.report.sweep_data import (
     analyse,
     budget_sweep,
     done_values,
+    format_tail_p,
     laptop_sweep,
     omnibus_text,
     paper_agreement,
@@ -140,7 +140,7 @@ def _sweep_lines(
     if fall is not None:
         text[0] += (
             f"; Page's trend test for a fall over k = 1–23: L = {fall['L']:.0f}, "
-            f"{format_p(fall['p'])}"
+            f"{format_tail_p(fall['p'])}"
         )
     text[0] += f"; {against_text(a)}."
     text.append(
@@ -176,7 +176,8 @@ def _claims(primary: SweepAnalysis, which: Sweep, fall: dict | None) -> list[Cla
             ours=f"{means[knn[0]]:.3f} to {means[knn[-1]]:.3f} (final epoch)",
             protocol=which.label,
             verdict="reproduced" if fall is not None and fall["p"] < 0.05 else "not reproduced",
-            test="Page's trend test over k = 1–23" + (f", {format_p(fall['p'])}" if fall else ""),
+            test="Page's trend test over k = 1–23"
+            + (f", {format_tail_p(fall['p'])}" if fall else ""),
             section=TITLE,
         ),
         Claim(
@@ -220,12 +221,6 @@ def render(inp: ReportInputs) -> Section:
     if lap is not None:
         run = inp.run_note(inp.sweep_parent("sweep_connectivity"), "sweep run")
         lines += _sweep_lines("Laptop budget", laptop, lap, lap_fall, inp.settings.tolerance, run)
-        steps = [
-            steps_text(name, found, paper.CONNECTIVITY)
-            for name, sweep in (("laptop", laptop), ("paper's budget", budget))
-            if sweep is not None and (found := rise_steps(sweep, paper_rises)) is not None
-        ]
-        lines.append(shape_line(paper_rises, laptop, budget, steps))
     if budget is None:
         lines.append("- **Paper's budget:** not run (`results/paper_budget/` is missing).")
     elif full is None:
@@ -238,6 +233,13 @@ def render(inp: ReportInputs) -> Section:
         )
     else:
         lines += _sweep_lines("Paper's budget", budget, full, full_fall, inp.settings.tolerance)
+    if lap is not None:
+        steps = [
+            steps_text(name, found, paper.CONNECTIVITY)
+            for name, sweep in (("laptop", laptop), ("paper's budget", budget))
+            if sweep is not None and (found := rise_steps(sweep, paper_rises)) is not None
+        ]
+        lines.append(shape_line(paper_rises, laptop, budget, steps))
     lines += ["- Per k: [tables/connectivity_sweep.md](tables/connectivity_sweep.md).", ""]
     primary, which, fall = (
         (full, budget, full_fall) if full is not None else (lap, laptop, lap_fall)
