@@ -223,7 +223,7 @@ def test_the_steps_into_the_papers_rises_are_paired_tests_against_the_papers_ste
     table = np.column_stack([k1 + 0.1, k1, k3, k3])
     frame = pd.DataFrame({"x": [0, 1, 3, 5], "acc_best_epoch": table.mean(0)})
     sweep = Sweep("b", "b", frame, table, 0.25, [])
-    steps = rise_steps(sweep, [3, 5])
+    steps = rise_steps(sweep, [3, 5], [0, 1, 3, 5])
     assert [(c.a, c.b) for c in steps] == [("k = 3", "k = 1"), ("k = 5", "k = 3")]
     assert steps[0].diff == pytest.approx(0.02) and steps[0].p == pytest.approx(0.0135, abs=5e-4)
     assert steps[0].p_holm == pytest.approx(2 * steps[0].p)  # Holm over the two steps
@@ -233,8 +233,14 @@ def test_the_steps_into_the_papers_rises_are_paired_tests_against_the_papers_ste
         "laptop 1→3 +0.020 [+0.007, +0.033] (paper +0.006), 3→5 +0.000 [+0.000, +0.000] "
         "(paper -0.066): rises at k = 3; the paper's step outside our interval at k = 3, 5"
     )
-    assert rise_steps(Sweep("b", "b", frame, table, 0.25, [7]), [3]) is None  # incomplete
-    assert rise_steps(Sweep("b", "b", frame, None, None, []), [3]) is None  # unpaired
+    assert rise_steps(Sweep("b", "b", frame, table, 0.25, [7]), [3], [0, 1, 3]) is None  # pending
+    assert rise_steps(Sweep("b", "b", frame, None, None, []), [3], [0, 1, 3]) is None  # unpaired
+    # a sweep without the paper's k = 7 (or its k = 5 before it) has only the other steps
+    grid = [0, 1, 3, 5, 7]
+    assert [c.a for c in rise_steps(sweep, [3, 7], grid)] == ["k = 3"]
+    assert rise_steps(sweep, [7], grid) is None
+    ci = Sweep("b", "b", frame.iloc[[0, 1, 3]], table[:, [0, 1, 3]], 0.25, [])  # k = 0, 1, 5
+    assert rise_steps(ci, [3, 5], [0, 1, 3, 5]) is None  # k = 3 missing: neither step
 
 
 def test_an_underflowed_p_is_a_bound_not_zero():

@@ -67,19 +67,23 @@ def shape_line(
     return text + "."
 
 
-def rise_steps(sweep: Sweep, at: list[int]) -> list[Comparison] | None:
-    """Our step into each k where the paper's curve rises: that k minus the k before it,
-    paired over the fold-models (final epoch, corrected resampled t), Holm over the steps;
-    None while the sweep is incomplete or unpaired."""
+def rise_steps(sweep: Sweep, at: list[int], grid: list[int]) -> list[Comparison] | None:
+    """Our step into each k where the paper's curve rises (``at``): that k minus the k before
+    it on the paper's ``grid``, paired over the fold-models (final epoch, corrected resampled
+    t), Holm over the steps. A step whose two k the sweep lacks is left out; None while the
+    sweep is incomplete or unpaired, or has none of the steps."""
     if sweep.table is None or sweep.test_share is None or sweep.pending:
         return None
     xs = [int(x) for x in sweep.points["x"]]
     steps = []
     for k in at:
-        i = xs.index(k)
-        res = corrected_t(sweep.table[:, i], sweep.table[:, i - 1], sweep.test_share)
-        steps.append(from_corrected_t(res, f"k = {k}", f"k = {xs[i - 1]}", "fold-models"))
-    return holm(steps, family="the steps into the paper's rises")
+        prev = grid[grid.index(k) - 1]
+        if k not in xs or prev not in xs:
+            continue
+        i, j = xs.index(k), xs.index(prev)
+        res = corrected_t(sweep.table[:, i], sweep.table[:, j], sweep.test_share)
+        steps.append(from_corrected_t(res, f"k = {k}", f"k = {prev}", "fold-models"))
+    return holm(steps, family="the steps into the paper's rises") if steps else None
 
 
 def steps_text(name: str, steps: list[Comparison], paper_curve: dict[int, float]) -> str:
@@ -237,7 +241,7 @@ def render(inp: ReportInputs) -> Section:
         steps = [
             steps_text(name, found, paper.CONNECTIVITY)
             for name, sweep in (("laptop", laptop), ("paper's budget", budget))
-            if sweep is not None and (found := rise_steps(sweep, paper_rises)) is not None
+            if sweep is not None and (found := rise_steps(sweep, paper_rises, ks)) is not None
         ]
         lines.append(shape_line(paper_rises, laptop, budget, steps))
     lines += ["- Per k: [tables/connectivity_sweep.md](tables/connectivity_sweep.md).", ""]
