@@ -330,8 +330,7 @@ def test_calibrate_and_predict_enforce_the_models_minimum(strict_model, raw_dir,
     with pytest.raises(InputError, match="twelve.csv: a session's calibration needs at least 15 "):
         calibrate_csv(str(tmp_path / "twelve.csv"), str(out), str(strict_model))
     assert not out.exists()
-    assert calibrate_csv(str(tmp_path / "twelve.csv"), str(out)) == 12  # no model: 10 suffice
-    assert json.loads(out.read_text())["session_grasps"] == 12
+    # (without a model calibrate takes the registered champion's minimum: test_calibrate_champion)
     assert calibrate_csv(str(tmp_path / "fifteen.csv"), str(out), str(strict_model)) == 15
     params = json.loads(out.read_text())
     assert params["session_grasps"] == 15

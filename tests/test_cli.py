@@ -89,11 +89,17 @@ def test_predict_help_names_the_store_the_columns_and_the_calibration_rule(capsy
     ranges = ", ".join(f"{READING_COLUMNS[i]}..{READING_COLUMNS[i + 23]}" for i in (0, 24, 48))
     assert f"Reads the 72 reading columns {ranges} (integers in 0..4095;" in text
     assert "Writes the input's columns plus p_slip (the probability of a slip) and label" in text
+    # the minimum is the model's, and the help says where it comes from (no number as a rule)
     assert (
-        f"by the statistics of at least {MIN_SESSION_GRASPS} unlabeled grasps of that session: "
-        f"--calibrate SESSION.csv gives them, else the input is taken as one session and must "
-        f"hold at least {MIN_SESSION_GRASPS} rows" in text
+        "by the statistics of that session's unlabeled grasps, at least the model's own minimum "
+        "number (min_calibration, saved in the model by the stage that trained it; a registered "
+        "version's calibration tag in MLflow's model registry states it; a model saved before "
+        f"minimums existed: {MIN_SESSION_GRASPS}): --calibrate SESSION.csv gives them, else the "
+        "input is taken as one session and must hold that many rows; too few are refused with "
+        "the minimum named" in text
     )
+    assert "at least the model's minimum number of rows" in text  # --calibrate's own help
+    assert not re.search(r"at least \d+ (rows|grasps)", text), text
 
 
 def test_calibrate_help_says_what_it_writes_for_what(capsys, repo_root):
@@ -103,4 +109,34 @@ def test_calibrate_help_says_what_it_writes_for_what(capsys, repo_root):
     assert text.startswith("usage: tactilegcn calibrate [-h] [--params PARAMS] [-v] [-o OUTPUT]")
     assert 'the JSON object {"session_mean": [...], "session_std": [...]}, 72 values each' in text
     assert "ready to be the params of an MLflow serving request" in text
-    assert f"unlabeled grasps (at least {MIN_SESSION_GRASPS} rows;" in text
+    # the model: --model, else the registered champion, found as predict finds it
+    assert (
+        "The model: --model URI, else the registered champion "
+        "models:/tactilegcn-stability@champion (looked up as predict looks it up: in the MLflow "
+        "store of MLFLOW_TRACKING_URI, else of tracking.uri of the --params file)" in text
+    )
+    assert f"a model saved before minimums existed: {MIN_SESSION_GRASPS})" in text
+    assert "unlabeled grasps (at least the model's minimum number of rows;" in text
+    assert not re.search(r"at least \d+ (rows|grasps)", text), text
+    assert "(default: the registered champion, models:/tactilegcn-stability@champion)" in text
+
+
+def test_the_serving_port_is_not_the_mlflow_uis(capsys):
+    """`mlflow ui` (and the tracking server) take 5000: the project serves a model on another
+    port, and calibrate's help names it in the serve command and the invocation URL."""
+    from tactilegcn.cli import SERVING_PORT
+
+    assert SERVING_PORT != 5000
+    text = help_text(capsys, "calibrate", "--help")
+    assert f"mlflow models serve -m URI -p {SERVING_PORT}:" in text
+    assert f"POST http://127.0.0.1:{SERVING_PORT}/invocations" in text
+
+
+def test_the_cli_defaults_are_the_serving_modules():
+    """The literals the CLI keeps (importing serving loads mlflow; scaling, torch) are theirs."""
+    from tactilegcn.cli import DEFAULT_MINIMUM, DEFAULT_MODEL
+    from tactilegcn.tracking.serving import CHAMPION_URI
+    from tactilegcn.training.scaling import MIN_SESSION_GRASPS
+
+    assert DEFAULT_MODEL == CHAMPION_URI
+    assert DEFAULT_MINIMUM == MIN_SESSION_GRASPS

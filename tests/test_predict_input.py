@@ -379,10 +379,15 @@ def test_the_readme_serving_example_builds_a_request_the_model_answers(
 
     from mlflow.pyfunc.scoring_server import invocations
 
+    from tactilegcn.cli import SERVING_PORT
+
     block = readme_serving_block(repo_root)
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "raw").symlink_to(raw_dir)
     monkeypatch.chdir(tmp_path)
+    # calibrate without --model reads the registered champion: here the session model
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path}/mlflow.db")
+    monkeypatch.setattr(predict, "load_model", lambda uri, store: session_loaded)
     (calibrate,) = [line for line in block.splitlines() if line.startswith("tactilegcn calib")]
     assert main(shlex.split(calibrate)[1:]) == 0
     frame, params = session
@@ -394,7 +399,9 @@ def test_the_readme_serving_example_builds_a_request_the_model_answers(
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     request = (tmp_path / "request.json").read_text()
-    assert "-d @request.json" in block and "http://127.0.0.1:5000/invocations" in block
+    # the project's serving port, not mlflow ui's 5000
+    assert f"--env-manager local -p {SERVING_PORT}\n" in block
+    assert "-d @request.json" in block and f"http://127.0.0.1:{SERVING_PORT}/invocations" in block
     answer = invocations(request, "application/json", session_loaded, None)
     want = session_loaded.predict(frame[list(COLUMNS)].head(1), params=params)["p_slip"].iloc[0]
     assert json.loads(answer.response)["predictions"][0]["p_slip"] == want
@@ -402,10 +409,25 @@ def test_the_readme_serving_example_builds_a_request_the_model_answers(
     assert missing_calibration("per_session_grasp") in readme
 
 
-def test_calibrate_writes_a_sessions_params_as_json(session, raw_dir, tmp_path, capsys):
+def test_calibrate_writes_a_sessions_params_as_json(
+    session, session_loaded, raw_dir, tmp_path, monkeypatch, capsys, caplog
+):
     frame, params = session
     out = tmp_path / "params.json"
-    assert main(["calibrate", str(raw_dir / "bts3v2_palm_45_test.csv"), "-o", str(out)]) == 0
+    # no --model: the registered champion of the store (here the session model, min 10)
+    store = f"sqlite:///{tmp_path}/mlflow.db"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", store)
+    asked = []
+    monkeypatch.setattr(
+        predict, "load_model", lambda uri, store: asked.append((uri, store)) or session_loaded
+    )
+    with caplog.at_level("INFO", logger="tactilegcn"):
+        assert main(["calibrate", str(raw_dir / "bts3v2_palm_45_test.csv"), "-o", str(out)]) == 0
+    assert asked == [("models:/tactilegcn-stability@champion", store)]
+    assert (
+        "calibrate: no --model: for models:/tactilegcn-stability@champion of the MLflow store "
+        f"{store}: its per_session_grasp statistic (mean and SD), at least 10 grasps"
+    ) in caplog.text
     written = json.loads(out.read_text())
     assert list(written) == ["session_mean", "session_std", "session_grasps"]
     assert [len(written[k]) for k in ("session_mean", "session_std")] == [72, 72]

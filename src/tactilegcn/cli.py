@@ -24,6 +24,22 @@ from tactilegcn.stages import STAGES, Stage
 
 log = logging.getLogger("tactilegcn")
 
+#: the model predict and calibrate read by default (tactilegcn.tracking.serving.CHAMPION_URI,
+#: which a test ties to this; not imported here: serving loads mlflow)
+DEFAULT_MODEL = "models:/tactilegcn-stability@champion"
+#: the port the project serves a model on (`mlflow models serve -p`): MLflow's UI and tracking
+#: server take 5000 (`mlflow ui`), so a model served beside them needs another one
+SERVING_PORT = 5001
+#: training.scaling.MIN_SESSION_GRASPS, a model's minimum where it saved none (a test ties
+#: them; not imported here: scaling loads torch)
+DEFAULT_MINIMUM = 10
+#: where a per-session model's minimum number of calibration grasps comes from
+MINIMUM_WHERE = (
+    "min_calibration, saved in the model by the stage that trained it; a registered version's "
+    "calibration tag in MLflow's model registry states it; a model saved before minimums "
+    f"existed: {DEFAULT_MINIMUM}"
+)
+
 
 def _stage(stage: Stage) -> Callable[[argparse.Namespace], None]:
     def run(args: argparse.Namespace) -> None:
@@ -117,27 +133,32 @@ PREDICT_DESCRIPTION = (
     "column, before anything is written); other columns (object, slipped, ...) are kept.",
     "Writes the input's columns plus p_slip (the probability of a slip) and label (1 = slip, "
     "0 = stable: p_slip > 0.5); with a slipped column it also logs the accuracy.",
-    "Calibration: a model trained with a per-session scaling (per_session, per_session_grasp) "
-    "standardises each recording session by the statistics of at least 10 unlabeled grasps of "
-    "that session: --calibrate SESSION.csv gives them, else the input is taken as one session "
-    "and must hold at least 10 rows (10: the default; a model registered with its own minimum "
-    "number of calibration grasps enforces that one). Models of the other scalings ignore "
-    "--calibrate. "
+    "Calibration: a model trained with a per-session scaling (per_session, "
+    "per_session_grasp and their _robust twins) standardises each recording session by the "
+    "statistics of that session's unlabeled grasps, at least the model's own minimum number "
+    f"({MINIMUM_WHERE}): --calibrate SESSION.csv gives them, else the input is taken as one "
+    "session and must hold that many rows; too few are refused with the minimum named. Models "
+    "of the other scalings ignore --calibrate. "
     "tactilegcn calibrate SESSION.csv writes a session's calibration as the params of a "
     "serving request (mlflow models serve refuses a per-session model's request without them).",
 )
 
 CALIBRATE_DESCRIPTION = (
     "Write a recording session's calibration for a per-session model (scaling per_session, "
-    'per_session_grasp): the JSON object {"session_mean": [...], "session_std": [...]}, '
-    '72 values each in the reading columns\' order, and "session_grasps" (their number of '
-    "grasps, which the model checks against its minimum), ready to be the params of an MLflow "
-    "serving request (mlflow models serve: POST /invocations with dataframe_split and params).",
-    "Reads the 72 reading columns of the session's unlabeled grasps (at least 10 rows; a bad "
-    "cell stops it with its row and column, before anything is written); other columns "
-    "(object, slipped, ...) are ignored. With --model URI: that model's statistic (mean and "
-    "SD, or median and MAD scale for the _robust scalings) and its own minimum number of "
-    "grasps.",
+    'per_session_grasp and their _robust twins): the JSON object {"session_mean": [...], '
+    '"session_std": [...]}, 72 values each in the reading columns\' order, and '
+    '"session_grasps" (their number of grasps, which the model checks against its minimum), '
+    "ready to be the params of an MLflow serving request (mlflow models serve -m URI -p "
+    f"{SERVING_PORT}: POST http://127.0.0.1:{SERVING_PORT}/invocations with dataframe_split "
+    f"and params; port {SERVING_PORT}, since mlflow ui takes 5000).",
+    f"The model: --model URI, else the registered champion {DEFAULT_MODEL} (looked up as "
+    "predict looks it up: in the MLflow store of MLFLOW_TRACKING_URI, else of tracking.uri of "
+    "the --params file); a log line names it. Its statistic (mean and SD, or median and MAD "
+    "scale for the _robust scalings) and its minimum number of grasps "
+    f"({MINIMUM_WHERE}) make the calibration.",
+    "Reads the 72 reading columns of the session's unlabeled grasps (at least the model's "
+    "minimum number of rows; a bad cell stops it with its row and column, before anything is "
+    "written); other columns (object, slipped, ...) are ignored.",
 )
 
 
@@ -181,16 +202,16 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     if name == "predict":
         p.add_argument(
             "--model",
-            default="models:/tactilegcn-stability@champion",
+            default=DEFAULT_MODEL,
             help="MLflow model URI (default: %(default)s)",
         )
         p.add_argument("input", help="CSV with the 72 reading columns, or - for stdin")
         p.add_argument(
             "--calibrate",
             metavar="SESSION.csv",
-            help="unlabeled grasps (at least 10 rows, the 72 reading columns) of the input's "
-            "recording session: a per-session model standardises the input by their "
-            "statistics (default: by the input's own rows)",
+            help="unlabeled grasps (the 72 reading columns; at least the model's minimum "
+            "number of rows) of the input's recording session: a per-session model "
+            "standardises the input by their statistics (default: by the input's own rows)",
         )
         p.add_argument("-o", "--output", help="output CSV (default: stdout)")
     if name == "calibrate":
@@ -205,8 +226,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
             "--model",
             metavar="URI",
             help="the per-session MLflow model the calibration is for (read as predict reads "
-            "it): its statistic and its minimum number of grasps (default: mean and SD, at "
-            "least 10 grasps)",
+            "it): its statistic and its minimum number of grasps (default: the registered "
+            f"champion, {DEFAULT_MODEL})",
         )
     if name == "restore-runs":
         p.add_argument("--results", help="results folder (default: pipeline.results_dir)")

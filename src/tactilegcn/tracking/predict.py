@@ -1,5 +1,6 @@
 """``tactilegcn predict``: score a CSV of readings with an MLflow model, from a named store;
-``tactilegcn calibrate``: a session's calibration as the params of a serving request.
+``tactilegcn calibrate``: a session's calibration as the params of a serving request, for a
+model (by default the registered champion, the model ``predict`` reads by default).
 
 A ``models:/`` or ``runs:/`` URI is looked up in one MLflow store: ``MLFLOW_TRACKING_URI``, else
 ``tracking.uri`` of the params file (``params.yaml``: the project's ``sqlite:///mlflow.db``).
@@ -10,11 +11,14 @@ model path (or any other artifact URI) needs no store.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
+import re
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,10 +33,14 @@ from tactilegcn.config.views import load_params, tracking_config
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.readings import COLUMNS, InputError, column_numbers, readings_from_frame
-from tactilegcn.tracking.serving import calibration_params, session_predictor
+from tactilegcn.tracking.serving import CHAMPION_URI, calibration_params, session_predictor
 from tactilegcn.tracking.store import tracking_uri
 
 STORE_SCHEMES = ("models:", "runs:")  # model URIs resolved through a tracking store
+#: MLflow's switch for the tqdm bar it draws while it copies a model's artifacts
+PROGRESS_BAR_ENV = "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR"
+#: how a calibration's statistic reads in a message (ScalingMethod.statistic)
+STATISTICS = {"mean_sd": "mean and SD", "median_mad": "median and MAD scale"}
 
 log = logging.getLogger(__name__)
 
@@ -71,13 +79,34 @@ def local_store_path(uri: str) -> Path | None:
     return Path(uri)
 
 
+@contextlib.contextmanager
+def artifacts_progress_bar_off() -> Iterator[None]:
+    """Within the block, MLflow draws no "Downloading artifacts" bar (``predict`` and
+    ``calibrate`` print one line, not a bar per model read); a value the user set for
+    :data:`PROGRESS_BAR_ENV` is kept. Warnings and errors are untouched."""
+    if PROGRESS_BAR_ENV in os.environ:
+        yield
+        return
+    os.environ[PROGRESS_BAR_ENV] = "false"  # MLflow reads it each time it would draw a bar
+    try:
+        yield
+    finally:
+        os.environ.pop(PROGRESS_BAR_ENV, None)
+
+
 def load_model(model_uri: str, store: str | None) -> Any:
-    """The pyfunc model at ``model_uri``; a ``models:/`` or ``runs:/`` URI read from ``store``.
+    """The pyfunc model at ``model_uri``; a ``models:/`` or ``runs:/`` URI read from ``store``
+    (without MLflow's progress bar: :func:`artifacts_progress_bar_off`).
 
     Raises:
         StoreError: the store is not there (nothing is created), or MLflow cannot give the model
             (the message names the store).
     """
+    with artifacts_progress_bar_off():
+        return _load_model(model_uri, store)
+
+
+def _load_model(model_uri: str, store: str | None) -> Any:
     if store is None:
         return mlflow.pyfunc.load_model(model_uri)
     path = local_store_path(store)
@@ -90,19 +119,59 @@ def load_model(model_uri: str, store: str | None) -> Any:
     with tempfile.TemporaryDirectory(prefix="tactilegcn-model-") as tmp:
         try:
             local = mlflow.artifacts.download_artifacts(
-                artifact_uri=model_uri, dst_path=tmp, tracking_uri=store, registry_uri=store
+                artifact_uri=_registered_location(model_uri, store),
+                dst_path=tmp,
+                tracking_uri=store,
+                registry_uri=store,
             )
         except MlflowException as exc:
             raise StoreError(f"{model_uri}: {exc.message} (MLflow store {store})") from None
         return mlflow.pyfunc.load_model(local)  # loads the weights: the folder may go
 
 
+_REGISTERED = re.compile(r"^models:/(?P<name>[^/@]+)(?:@(?P<alias>[^/]+)|/(?P<version>\d+))$")
+
+
+def _registered_location(model_uri: str, store: str) -> str:
+    """A registered version's URI (``models:/<name>@<alias>``, ``models:/<name>/<version>``) as
+    the location of its files, looked up in ``store``; any other URI as it is.
+
+    MLflow resolves a ``models:/`` URI through its process-wide registry URI, whatever
+    ``registry_uri`` ``download_artifacts`` is given: a process that had used another store
+    (a test, a notebook) would read that store's champion. The public client takes the store.
+
+    Raises:
+        MlflowException: the store holds no such model, alias or version.
+    """
+    match = _REGISTERED.match(model_uri)
+    if match is None:
+        return model_uri
+    client = mlflow.MlflowClient(tracking_uri=store, registry_uri=store)
+    name, version = match["name"], match["version"]
+    if match["alias"] is not None:
+        version = client.get_model_version_by_alias(name, match["alias"]).version
+    return client.get_model_version_download_uri(name, version)
+
+
 def _read_csv(path: str) -> tuple[Any, str]:
+    """The CSV at ``path`` (``-``: stdin) and its name in messages; an empty file, or one of a
+    header and no grasps, is refused here in the project's words (not pandas')."""
     source = "stdin" if path == "-" else path
     try:
-        return pd.read_csv(sys.stdin if path == "-" else path), source
-    except (OSError, ValueError) as exc:  # pandas' parser and empty-file errors, bad bytes
+        frame = pd.read_csv(sys.stdin if path == "-" else path)
+    except pd.errors.EmptyDataError:  # no bytes, or blank lines only
+        raise InputError(
+            f"{source}: empty: expected a CSV with a header line naming the {len(COLUMNS)} "
+            f"reading columns ({COLUMNS[0]} .. {COLUMNS[-1]}) and one line per grasp"
+        ) from None
+    except (OSError, ValueError) as exc:  # pandas' parser errors, bad bytes, no such file
         raise InputError(f"{source}: cannot read a CSV: {exc}") from None
+    if len(frame) == 0:
+        raise InputError(
+            f"{source}: a header line and no grasps: expected one line of {len(COLUMNS)} "
+            "readings per grasp below the header"
+        )
+    return frame, source
 
 
 def _labels(frame: Any, source: str) -> np.ndarray | None:
@@ -198,25 +267,43 @@ def calibrate_csv(
     to ``output_path`` (atomically; stdout when None). Returns the number of grasps.
 
     ``model_uri``: the per-session model the calibration is for (read as :func:`predict_csv`
-    reads it): its statistic (mean and SD, or median and MAD scale) and its
-    ``min_calibration``; None: mean and SD, at least ``MIN_SESSION_GRASPS`` grasps.
+    reads it); None: the registered champion, :data:`~tactilegcn.tracking.serving.CHAMPION_URI`
+    of the store :func:`predict_store` names (the model ``predict`` reads by default). The
+    calibration takes that model's statistic (mean and SD, or median and MAD scale) and its
+    ``min_calibration``; one log line says which model, statistic and minimum.
 
     Raises:
         InputError: a bad cell (named by row and column), fewer grasps than the minimum, or a
             model that takes no calibration.
+        StoreError: no such model (without ``model_uri``: no registered champion, the message
+            naming ``--model``).
     """
     frame, source = _read_csv(input_path)
     readings = readings_from_frame(frame, source)
-    if model_uri is None:
-        params = calibration_params(readings, source)
-    else:
-        store = predict_store(params_path) if model_uri.startswith(STORE_SCHEMES) else None
-        predictor = session_predictor(load_model(model_uri, store))
-        if predictor is None:
-            raise InputError(
-                f"{model_uri}: not a per-session model of this project: it takes no calibration"
-            )
-        params = predictor.calibration_params(readings, source)
+    uri = model_uri or CHAMPION_URI
+    try:
+        store = predict_store(params_path) if uri.startswith(STORE_SCHEMES) else None
+        model = load_model(uri, store)
+    except StoreError as exc:
+        if model_uri is not None:
+            raise
+        raise StoreError(
+            f"no --model, and no registered champion to calibrate for ({exc}): name the model "
+            "the calibration is for with --model URI (models:/, runs:/ or a model folder)"
+        ) from None
+    predictor = session_predictor(model)
+    if predictor is None:
+        raise InputError(f"{uri}: not a per-session model of this project: it takes no calibration")
+    log.info(  # before the count is checked: a refusal's minimum is then the model's, named
+        "calibrate: %sfor %s%s: its %s statistic (%s), at least %d grasps",
+        "" if model_uri else "no --model: ",
+        uri,
+        f" of the MLflow store {store}" if store else "",
+        predictor.scaling,
+        STATISTICS.get(predictor.method.statistic, predictor.method.statistic),
+        predictor.min_calibration,
+    )
+    params = predictor.calibration_params(readings, source)
     text = json.dumps(params) + "\n"  # floats exact (repr)
     if output_path is None:
         sys.stdout.write(text)

@@ -70,6 +70,7 @@ from tactilegcn.tracking.readings import (
 
 MODEL_NAME = "tactilegcn-stability"
 ALIAS = "champion"
+CHAMPION_URI = f"models:/{MODEL_NAME}@{ALIAS}"  # what predict and calibrate read by default
 BUNDLE = "tactilegcn_model.pt"
 
 
@@ -228,8 +229,8 @@ def missing_calibration(scaling: str, minimum: int | None = None) -> str:
         f"session_mean and session_std, {len(COLUMNS)} values each in column order "
         f"({COLUMNS[0]} .. {COLUMNS[-1]}), from at least {minimum} grasps of the "
         "input's session, and their number as session_grasps: tactilegcn calibrate "
-        "SESSION.csv -o params.json writes them as a request's params (with --model URI, by "
-        "that model's statistic and minimum; in Python: "
+        "SESSION.csv -o params.json writes them as a request's params (by the registered "
+        "champion's statistic and minimum; --model URI: by another model's; in Python: "
         "tactilegcn.tracking.serving.calibration_params); see the README's section Serving"
     )
 
