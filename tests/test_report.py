@@ -385,3 +385,23 @@ def test_report_fails_without_generalization_run(store, tmp_path):
     with pytest.raises(MissingRunError, match=r"run `dvc repro generalization`"):
         report_stage(params)
     assert not out.exists()
+
+
+def test_readme_headline_from_a_claims_table():
+    """The headline keeps four columns of the report's table and links each claim to its
+    section; a report without the table is named."""
+    from tactilegcn.errors import ProjectError
+    from tactilegcn.report.readme import headline_table
+
+    report = (
+        "# r\n\n## Summary\n\ntext\n\n| the paper's claim | paper | ours | measured with | verdict"
+        " | test | detail |\n|---|---|---|---|---|---|---|\n| depth 5 best | 0.927 | 0.903 | m |"
+        " not reproduced | t | [Depth](#depth) |\n\n## Next\n| x |\n"
+    )
+    assert headline_table(report).splitlines() == [
+        "| the paper's claim | paper | ours | verdict |",
+        "|---|---|---|---|",
+        "| [depth 5 best](reports/README.md#depth) | 0.927 | 0.903 | not reproduced |",
+    ]
+    with pytest.raises(ProjectError, match="no claims table"):
+        headline_table("# r\n## Summary\nnone\n")

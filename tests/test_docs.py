@@ -1,0 +1,286 @@
+"""README.md and the manual (docs/): the site builds with ``mkdocs build --strict`` and every code
+block runs as written (tests/docblocks.py says how a block is marked)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+from docblocks import Block, DocError, Page, commands, doc_pages, parse_page
+from filelock import FileLock
+
+REPO = Path(__file__).resolve().parents[1]
+VENV = REPO / ".venv"
+CI_SCRIPTS = (".ci/run", "scripts/ci-pipeline.sh")
+BLOCK_TIMEOUT_S = 600
+PAGES = [parse_page(REPO / p) for p in doc_pages(REPO)]
+
+
+def _page_param(page: Page):
+    name = str(page.path.relative_to(REPO))
+    return pytest.param(page, id=name, marks=[pytest.mark.slow] if page.slow else [])
+
+
+def test_pages_parse():
+    """Every page's directives are known and complete (a DocError names the line)."""
+    for path in doc_pages(REPO):
+        parse_page(REPO / path)
+    assert len(PAGES) > 5, "the manual has pages"
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("<!-- test: skip -->\n```bash\nls\n```\n", "needs a reason"),
+        ("<!-- test: sometimes -->\n```bash\nls\n```\n", "unknown test directive"),
+        ("```bash\nls\n", "never closed"),
+        ("<!-- test: output -->\n```text\nx\n```\n", "follows no block"),
+        ("<!-- test-page: gpu -->\n", "test-page needs .'gpu'."),
+    ],
+)
+def test_bad_directives_are_named(text, message):
+    with pytest.raises(DocError, match=message):
+        parse_page(Path("page.md"), text)
+
+
+def test_blocks_and_directives_are_read():
+    text = (
+        "<!-- test-page: store -->\n# t\n<!-- test: skip needs a robot hand -->\n```bash\n"
+        "grasp\n```\n\n```python\nprint(1)\n```\n<!-- test: output -->\n```text\n1\n```\n"
+        "```yaml\na: 1\n```\n"
+    )
+    page = parse_page(Path("p.md"), text)
+    assert page.needs == ("store",) and page.slow
+    assert [(b.lang, b.key, b.line) for b in page.blocks] == [
+        ("bash", "skip", 4),
+        ("python", None, 8),
+        ("text", "output", 12),
+        ("yaml", None, 15),
+    ]
+    assert [b.lang for b in page.runnable] == ["python"]
+    assert commands("a \\\n  b  # c\n# d\n\nsource x\n") == ["a b", "source x"]
+
+
+def test_ci_blocks_are_what_ci_runs():
+    """A block marked `ci` is not run here because CI runs it: each of its commands must appear
+    in .ci/run or scripts/ci-pipeline.sh (`source .venv/bin/activate` needs the venv those make)."""
+    ci = "\n".join((REPO / s).read_text() for s in CI_SCRIPTS)
+    marked = [b for page in PAGES for b in page.blocks if b.key == "ci"]
+    assert marked, "README's two commands are marked `ci`"
+    for block in marked:
+        for cmd in commands(block.code):
+            if cmd == "source .venv/bin/activate":
+                continue
+            assert cmd in ci, f"{block.where}: `{cmd}` is in no CI script ({', '.join(CI_SCRIPTS)})"
+
+
+def test_readme_is_a_front_door():
+    text = (REPO / "README.md").read_text()
+    lines = text.splitlines()
+    assert len(lines) <= 200, f"README.md is {len(lines)} lines (at most 200: the rest is docs/)"
+    first_screen = "\n".join(lines[:25])
+    for word in ("TactileGCN", "grasp", "slip", "DVC", "MLflow"):
+        assert word in first_screen, f"README's first screen does not say {word!r}"
+    two = [b for b in PAGES[0].blocks if b.key == "ci"]
+    assert two and "source .venv/bin/activate" in commands(two[0].code), (
+        "README's two-commands block activates the venv"
+    )
+
+
+def test_mkdocs_build_strict(tmp_path):
+    """The manual builds with every link, page and include in place (warnings fail)."""
+    done = subprocess.run(
+        [str(VENV / "bin" / "mkdocs"), "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},  # material 9.8 announces MkDocs 2
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert (tmp_path / "site" / "index.html").is_file()
+
+
+# --- running the blocks -----------------------------------------------------------------------
+
+
+def _copy_tree(dest: Path) -> Path:
+    """The working tree (tracked and not-ignored files) as a git repository of its own, with the
+    project's .venv linked in: what a clone of this checkout would hold, uncommitted edits too."""
+    files = (
+        subprocess.run(
+            ["git", "ls-files", "-z", "-co", "--exclude-standard"],
+            cwd=REPO,
+            capture_output=True,
+            check=True,
+        )
+        .stdout.decode()
+        .split("\0")
+    )
+    for name in filter(None, files):
+        src = REPO / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+    (dest / ".venv").symlink_to(VENV)
+    git = ["git", "-c", "user.name=docs", "-c", "user.email=docs@localhost"]
+    for cmd in (["init", "-q"], ["add", "-A"], ["commit", "-q", "-m", "docs test"]):
+        subprocess.run([*git, *cmd], cwd=dest, check=True, capture_output=True)
+    return dest
+
+
+def _env(project: Path, mirror: Path) -> dict[str, str]:
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k != "MLFLOW_TRACKING_URI" and not k.startswith("PYTEST_")
+    }
+    env.update(
+        PATH=f"{VENV / 'bin'}:{env.get('PATH', '')}",
+        VIRTUAL_ENV=str(VENV),
+        PYTHONPATH=str(project / "src"),  # the copy's code, not the checkout's editable install
+        TACTILEGCN_DATA_URL=str(mirror),
+        CI="true",
+    )
+    return env
+
+
+def _prepare(dest: Path, needs: tuple[str, ...], mirror: Path) -> None:
+    _copy_tree(dest)
+    env = _env(dest, mirror)
+    steps = [["dvc", "repro", "-q", "download", "graphs"]]
+    if "store" in needs:
+        steps.append(["tactilegcn", "restore-runs"])
+    for step in steps:
+        done = subprocess.run(step, cwd=dest, env=env, capture_output=True, text=True)
+        assert done.returncode == 0, (
+            f"{' '.join(step)}:\n{done.stdout[-3000:]}{done.stderr[-3000:]}"
+        )
+
+
+@pytest.fixture(scope="session")
+def prepared(tmp_path_factory, mirror_dir):
+    """A project copy per kind of need, made once for all workers (a file lock), copied per page."""
+    shared = tmp_path_factory.getbasetemp().parent / "docs-projects"
+    shared.mkdir(exist_ok=True)
+
+    def get(needs: tuple[str, ...]) -> Path:
+        name = "-".join(sorted(needs)) or "plain"
+        dest = shared / name
+        with FileLock(str(shared / f"{name}.lock")):
+            if not (dest / ".prepared").is_file():
+                shutil.rmtree(dest, ignore_errors=True)
+                dest.mkdir()
+                if needs:
+                    _prepare(dest, needs, mirror_dir)
+                else:
+                    _copy_tree(dest)
+                (dest / ".prepared").write_text("ok\n")
+        return dest
+
+    return get
+
+
+def _fail(block: Block, message: str, out: str = "") -> None:
+    pytest.fail(
+        f"{block.where}: {message}\n--- block ---\n{block.code}--- output ---\n{out[-4000:]}",
+        pytrace=False,
+    )
+
+
+def _start(block: Block, script: Path, cwd: Path, env: dict, log: Path) -> subprocess.Popen:
+    proc = subprocess.Popen(
+        ["bash", "-euo", "pipefail", str(script)],
+        cwd=cwd,
+        env=env,
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    deadline = time.time() + 180
+    while True:
+        try:
+            urllib.request.urlopen(block.arg, timeout=2)
+            return proc
+        except urllib.error.HTTPError:
+            return proc  # it answers
+        except OSError:
+            if proc.poll() is not None or time.time() > deadline:
+                _stop(proc)
+                _fail(block, "the server never answered at " + block.arg, log.read_text())
+            time.sleep(0.5)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("page", [_page_param(p) for p in PAGES])
+def test_page_blocks_run(page: Page, prepared, mirror_dir, tmp_path):
+    if not page.runnable:
+        pytest.skip(f"{page.path.name}: no block to run")
+    project = tmp_path / "project"
+    shutil.copytree(prepared(page.needs), project, symlinks=True)
+    env = _env(project, mirror_dir)
+    servers: list[subprocess.Popen] = []
+    last_out = ""
+    try:
+        for n, block in enumerate(page.blocks):
+            if block.key == "output":
+                want = [ln.rstrip() for ln in block.code.rstrip().splitlines()]
+                got = [ln.rstrip() for ln in last_out.rstrip().splitlines()]
+                if got != want:
+                    _fail(block, "the block before it printed something else", last_out)
+                continue
+            if not block.runs:
+                continue
+            script = tmp_path / f"block{n}.{'sh' if block.lang == 'bash' else 'py'}"
+            script.write_text(block.code)
+            if block.key == "background":
+                servers.append(_start(block, script, project, env, tmp_path / f"block{n}.log"))
+                continue
+            cmd = (
+                ["bash", "-euo", "pipefail", str(script)]
+                if block.lang == "bash"
+                else [sys.executable, str(script)]
+            )
+            try:
+                done = subprocess.run(
+                    cmd,
+                    cwd=project,
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    timeout=BLOCK_TIMEOUT_S,
+                    stdin=subprocess.DEVNULL,
+                )
+            except subprocess.TimeoutExpired as exc:
+                _fail(block, f"still running after {BLOCK_TIMEOUT_S} s", str(exc.stdout or ""))
+            if done.returncode != 0:
+                _fail(block, f"exit {done.returncode}", done.stdout + done.stderr)
+            last_out = done.stdout
+    finally:
+        for proc in servers:
+            _stop(proc)
+
+
+def test_readme_headline_is_the_reports():
+    """README's headline table is the report's claims table (python -m tactilegcn.report.readme
+    rewrites it): the numbers are never typed."""
+    from tactilegcn.report.readme import headline_table, readme_block
+
+    report = (REPO / "reports" / "README.md").read_text()
+    assert readme_block((REPO / "README.md").read_text()) == headline_table(report)
