@@ -287,10 +287,16 @@ def test_a_restore_of_an_old_archive_warns_of_nothing_known_and_passes_others_th
     assert counts == {"restored": 2, "present": 0, "models": 0}
     assert [str(w.message) for w in shown] == ["an unrelated warning"] * 2  # one per run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
-    # the parent, archived without params or metrics, is restored as it was
+    # the parent, archived without a name of its own, params or metrics, gets them derived from
+    # its one configuration run, as a sweep ending now derives them, and says so
     client = mlflow.MlflowClient(target.uri)
     parent = client.get_run("a" * 32)
-    assert (parent.info.run_name, parent.data.params, parent.data.metrics) == ("depth", {}, {})
+    assert parent.info.run_name == "depth1-k0"  # its one configuration
+    assert parent.data.tags["tactilegcn.sweep"] == "depth"  # the sweep's own name, kept
+    assert parent.data.metrics == {"sweep/runs": 1.0, "best/acc_final": 0.75}
+    assert parent.data.tags["tactilegcn.best_run_id"] == "b" * 32
+    derived = parent.data.tags["tactilegcn.restore.derived"]
+    assert "name (archived as 'depth')" in derived and "best/* metrics" in derived
     assert client.get_run("b" * 32).data.metrics == {"val/acc_final": 0.75}
 
 

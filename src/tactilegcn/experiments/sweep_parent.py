@@ -6,8 +6,10 @@ the parent carries the multirun's overrides as params (``model.depth = 1,2,3,4,5
 list where its children hold one value each), a name derived from them when ``sweep.name`` is
 unset (``depth=1..5 k=0``), and, once the sweep ends, the best configuration by final
 validation accuracy: its numbers as ``best/...`` metrics, its swept values as ``best.<key>``
-params and its run as tags. Parents of archives written before this have none of it; the
-restore takes them as they are.
+params and its run as tags. A sweep of one configuration (the paper's budget: one multirun per
+point) is renamed after it when it ends (``depth5-k0``, not ``paper_budget`` 22 times; the sweep's
+own name stays in the tag ``tactilegcn.sweep``). Parents of archives written before this lack
+some of it; the restore derives it the same way (:func:`fill_parent`) and says so on the run.
 """
 
 from __future__ import annotations
@@ -119,15 +121,18 @@ def best_configuration(runs: Iterable[Any]) -> Any | None:
     return min(scored, key=rank)
 
 
-def log_sweep_result(client: Any, parent_run_id: str, overrides: Iterable[str]) -> Any | None:
+def log_sweep_result(
+    client: Any, parent_run_id: str, overrides: Iterable[str], rename: bool = True
+) -> Any | None:
     """Log on the parent how many configurations finished and the best of them (metrics, the
-    values of the swept keys as ``best.<key>`` params, tags with its run); the best run."""
+    values of the swept keys as ``best.<key>`` params, tags with its run), and with ``rename``
+    name it by :func:`parent_run_name`; the best run."""
     parent = client.get_run(parent_run_id)
-    runs = client.search_runs(
-        [parent.info.experiment_id],
-        filter_string=f"tags.`{PARENT_TAG}` = '{parent_run_id}'",
-        max_results=50_000,
-    )
+    runs = _children(client, parent)
+    if rename:
+        name = parent_run_name(parent.info.run_name, runs)
+        if name != parent.info.run_name:
+            client.update_run(parent_run_id, name=name)
     finished = [r for r in runs if r.info.status == "FINISHED"]
     now = int(time.time() * 1000)
     metrics = [Metric(RUNS_METRIC, float(len(finished)), now, 0)]
@@ -145,6 +150,67 @@ def log_sweep_result(client: Any, parent_run_id: str, overrides: Iterable[str]) 
         )
     client.log_batch(parent_run_id, metrics=metrics, tags=tags)
     return best
+
+
+def parent_run_name(name: str, children: Iterable[Any]) -> str:
+    """What a sweep's parent is called: its one configuration's name (``depth5-k0``) when every
+    configuration run under it is that one run, else ``name`` (the sweep's: ``depth``)."""
+    kind = "tactilegcn.kind"
+    configurations = [
+        c for c in children if c.data.tags.get(kind, "configuration") == "configuration"
+    ]
+    if len(configurations) == 1 and configurations[0].info.run_name:
+        return str(configurations[0].info.run_name)
+    return name
+
+
+def _children(client: Any, parent: Any) -> list[Any]:
+    return client.search_runs(
+        [parent.info.experiment_id],
+        filter_string=f"tags.`{PARENT_TAG}` = '{parent.info.run_id}'",
+        max_results=50_000,
+    )
+
+
+def name_parent(client: Any, parent_run_id: str) -> str:
+    """Rename the parent by :func:`parent_run_name` (from its current name); the name."""
+    parent = client.get_run(parent_run_id)
+    name = parent_run_name(parent.info.run_name, _children(client, parent))
+    if name != parent.info.run_name:
+        client.update_run(parent_run_id, name=name)
+    return name
+
+
+FILLED_TAG = "tactilegcn.restore.derived"  # what the restore derived for an archived parent
+
+
+def fill_parent(client: Any, parent_run_id: str) -> list[str]:
+    """Give a restored sweep parent what parents got later, derived as a new sweep derives it:
+    its name (:func:`parent_run_name`), its overrides as params (from the tag
+    ``tactilegcn.overrides``) and its best configuration (:func:`log_sweep_result`); tagged
+    :data:`FILLED_TAG` with what was derived. What it has already is kept. The parts derived."""
+    parent = client.get_run(parent_run_id)
+    overrides = parent.data.tags.get("tactilegcn.overrides", "").split()
+    done = []
+    name = parent.info.run_name
+    if name_parent(client, parent_run_id) != name:
+        done.append(f"name (archived as {name!r})")
+    if not parent.data.params and sweep_params(overrides):
+        log_sweep_params(client, parent_run_id, overrides)
+        done.append("params (its overrides)")
+    if "best/acc_final" not in parent.data.metrics and log_sweep_result(
+        client, parent_run_id, overrides, rename=False
+    ):
+        swept = " and best.* params" if sweep_params(overrides) else ""
+        done.append(f"best/* metrics{swept} (from its configuration runs)")
+    if done:
+        client.set_tag(
+            parent_run_id,
+            FILLED_TAG,
+            "archived before sweep parents carried them; derived by restore-runs: "
+            + "; ".join(done),
+        )
+    return done
 
 
 def log_sweep_params(client: Any, run_id: str, overrides: Iterable[str]) -> None:

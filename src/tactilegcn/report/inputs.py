@@ -15,7 +15,7 @@ from typing import Any
 
 import pandas as pd
 
-from tactilegcn.config.views import data_config
+from tactilegcn.config.views import data_config, tracking_config
 from tactilegcn.data.drift import baseline_drift
 from tactilegcn.report.collect import BaselineResults, collect, collect_baselines
 from tactilegcn.report.frozen import (
@@ -28,9 +28,10 @@ from tactilegcn.report.frozen import (
     load_protocol,
     load_search,
 )
-from tactilegcn.report.provenance import Provenance, provenance, run_link
+from tactilegcn.report.provenance import Provenance, provenance, run_experiment, run_link
 from tactilegcn.report.tables import dataset_mismatches, dataset_table
 from tactilegcn.report.test_history import scoring_history
+from tactilegcn.tracking.store import tracking_uri
 from tactilegcn.tracking.summaries import read_json
 
 
@@ -85,7 +86,8 @@ class ReportInputs:
         return self.out / "figures"
 
     def link(self, run_id: str) -> str:
-        return run_link(run_id, self.settings.mlflow_ui)
+        uri = tracking_uri(tracking_config(self.params["tracking"]))
+        return run_link(run_id, self.settings.mlflow_ui, run_experiment(uri, run_id))
 
     def sweep_parent(self, stage: str) -> str | None:
         """A pipeline sweep's parent run id (its configurations nested under it), if it ran."""

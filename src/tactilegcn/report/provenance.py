@@ -8,6 +8,7 @@ tree it runs in; a dirty tree gets a warning box at the top of the report, and
 
 from __future__ import annotations
 
+import functools
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,8 +65,33 @@ def provenance(cwd: str | Path | None = None) -> Provenance:
     return Provenance(head, code_dirty, results_commit, results_dirty)
 
 
-def run_link(run_id: str, ui: str) -> str:
-    """A Markdown link to a run's page in the MLflow UI at ``ui`` (its machine-learning view),
-    by run id alone (the UI finds the experiment), so it works in any store the runs were
-    restored into."""
-    return f"[`{run_id[:8]}`]({ui.rstrip('/')}/#/runs/{run_id}?workflowType=machine_learning)"
+def run_link(run_id: str, ui: str, experiment_id: str | None = None) -> str:
+    """A Markdown link to a run's page in the MLflow UI at ``ui``, in its machine-learning view.
+
+    MLflow 3.18 redirects ``/#/runs/<id>`` to ``/#/experiments/<experiment>/runs/<id>`` and drops
+    the query, so that form opens in the GenAI view (seen in Chromium); with the run's
+    ``experiment_id`` the link names the experiment itself and keeps ``workflowType``. Without
+    it (a run the store does not hold) the link falls back to the run id alone.
+    """
+    base = ui.rstrip("/")
+    if experiment_id is None:
+        return f"[`{run_id[:8]}`]({base}/#/runs/{run_id}?workflowType=machine_learning)"
+    return (
+        f"[`{run_id[:8]}`]({base}/#/experiments/{experiment_id}/runs/{run_id}"
+        "?workflowType=machine_learning)"
+    )
+
+
+@functools.cache
+def run_experiment(uri: str, run_id: str) -> str | None:
+    """The experiment id of run ``run_id`` in the store at ``uri``, or None if it lacks it.
+
+    A fresh clone's store numbers the study experiments alike every time (``tactilegcn
+    restore-runs``), so the ids in a committed report hold there too.
+    """
+    import mlflow  # lazy: the store only when a report links a run
+
+    from tactilegcn.tracking.runs import find_run
+
+    run = find_run(mlflow.MlflowClient(uri), run_id)
+    return None if run is None else str(run.info.experiment_id)

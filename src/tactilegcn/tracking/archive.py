@@ -15,6 +15,14 @@ artifacts go to the run's own artifact URI. Those three steps reach past the pub
 through :mod:`tactilegcn.tracking.mlflow_internals` (which says why each is needed); everything
 else goes through the public ``MlflowClient``. A run counts as present only if the store finds
 it; any other store error stops the restore.
+
+Each archive's runs go to its study's experiment (``conf/tracking/studies.yaml``, created in the
+order listed); a nested run stays with its parent. What the archives cannot change is added at
+restore and said on the run: a sweep parent archived before parents carried a name, params and
+best metrics gets them derived from its children
+(:func:`tactilegcn.experiments.sweep_parent.fill_parent`), and a run whose checkout had
+uncommitted changes (``tactilegcn.git.dirty: true``) gets :data:`DIRTY_NOTE_TAG` saying what that
+means for it.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ import io
 import json
 import logging
 import os
+import re
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -46,12 +55,19 @@ from tactilegcn.tracking.mlflow_internals import (
     log_artifacts_at,
     sql_store,
 )
-from tactilegcn.tracking.provenance import datasets_of, log_datasets
+from tactilegcn.tracking.provenance import DIRTY_TAG, GIT_COMMIT_TAG, datasets_of, log_datasets
 from tactilegcn.tracking.quiet import known_mlflow_warnings_silenced
 from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import PARENT_TAG, find_run
 from tactilegcn.tracking.serving import BUNDLE, log_bundle
-from tactilegcn.tracking.store import setup_experiment, tracking_uri
+from tactilegcn.tracking.store import (
+    Study,
+    load_studies,
+    setup_experiment,
+    setup_studies,
+    study_of_archive,
+    tracking_uri,
+)
 from tactilegcn.tracking.summaries import MissingRunError
 
 log = logging.getLogger(__name__)
@@ -206,19 +222,24 @@ def find_archives(results_dir: str | Path) -> list[Path]:
     return sorted(Path(results_dir).rglob(FILENAME))
 
 
+RUN_ID = re.compile(r"[0-9a-f]{32}")  # what MLflow's run ids are (uuid4 hex)
+
+
 def cited_run_ids(results_dir: str | Path) -> dict[str, list[str]]:
-    """Run ids that the results files cite: ``*run_id`` keys of metrics.json / runs.json."""
+    """Run ids that the results files cite, by file: every string of metrics.json / runs.json
+    that is a whole MLflow run id (32 hex digits), under any key (``run_id``,
+    ``generalization_run``, ``run_ids``, lists), in the order found."""
     out: dict[str, list[str]] = {}
 
     def walk(node: Any, found: list[str]) -> None:
         if isinstance(node, Mapping):
-            for key, value in node.items():
-                if isinstance(value, str) and (key.endswith("run_id")):
-                    found.append(value)
-                elif key == "run_ids" and isinstance(value, Mapping):
-                    found.extend(str(v) for v in value.values())
-                else:
-                    walk(value, found)
+            for value in node.values():
+                walk(value, found)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value, found)
+        elif isinstance(node, str) and RUN_ID.fullmatch(node):
+            found.append(node)
 
     for name in ("metrics.json", "runs.json"):
         for path in sorted(Path(results_dir).rglob(name)):
@@ -326,25 +347,108 @@ def _register(client: Any, run: Mapping, model: Mapping) -> str:
     return version
 
 
-def restore_archives(paths: Sequence[str | Path], tracking: TrackingConfig) -> dict[str, int]:
+def restore_archives(
+    paths: Sequence[str | Path],
+    tracking: TrackingConfig,
+    results_dir: str | Path | None = None,
+    studies: Sequence[Study] = (),
+) -> dict[str, int]:
     """Recreate every archived run the store lacks, with its id; counts restored and present.
 
-    MLflow's known warnings about what a restore does on purpose are silenced meanwhile
+    With ``results_dir`` and ``studies``, an archive goes to the experiment of the first study
+    whose ``archives`` match its folder under ``results_dir`` (every study's experiment is
+    created first, in order); any other archive to ``tracking.experiment``. MLflow's known
+    warnings about what a restore does on purpose are silenced meanwhile
     (:mod:`tactilegcn.tracking.quiet`), any other warning shown.
     """
 
     archives = [(Path(p), read_archive(p)) for p in paths]  # all readable before writing any
     with known_mlflow_warnings_silenced():
-        return _restore(archives, tracking)
+        return _restore(archives, tracking, results_dir, studies)
 
 
-def _restore(archives: Sequence[tuple[Path, Mapping]], tracking: TrackingConfig) -> dict[str, int]:
+DIRTY_NOTE_TAG = "tactilegcn.git.dirty_note"  # what tactilegcn.git.dirty = true means for a run
+CODE_KEY_TAG = "tactilegcn.config_key"  # hashes the bytes of the training code a run executed
+
+
+def dirty_note(run: Mapping) -> str | None:
+    """For a run whose checkout had uncommitted changes, what that means for it; else None.
+
+    The tag itself is kept: it is what ``git status`` said when the run started. A configuration
+    run's config key hashes the bytes of the training code it ran (not the commit), so it tells
+    whether the changes touched that code: tests/test_provenance.py recomputes every committed
+    dirty run's key from its commit's clean tree and finds it equal.
+    """
+    tags = run["tags"]
+    if tags.get(DIRTY_TAG) != "true":
+        return None
+    commit = tags.get(GIT_COMMIT_TAG, "?")[:7]
+    said = (
+        f"the checkout at {commit} had uncommitted changes when this run started (git status, "
+        "outside dvc.lock, results/ and reports/; which files is not recorded)"
+    )
+    if CODE_KEY_TAG in tags:
+        return (
+            f"{said}. They were outside the code this run executed: its {CODE_KEY_TAG}, which "
+            f"hashes that code's bytes, equals the key of {commit}'s clean tree "
+            "(checked by tests/test_provenance.py)"
+        )
+    if tags.get("tactilegcn.kind") == "sweep":
+        return f"{said}. A sweep's parent run trains nothing; its configuration runs say theirs"
+    return (
+        f"{said}. This run records no digest of its code, so whether they touched it is unknown"
+    )
+
+
+def _with_restore_tags(run: Mapping) -> Mapping:
+    note = dirty_note(run)
+    if note is None or DIRTY_NOTE_TAG in run["tags"]:
+        return run
+    return {**run, "tags": {**run["tags"], DIRTY_NOTE_TAG: note}}
+
+
+def _study_experiments(
+    archives: Sequence[tuple[Path, Mapping]],
+    tracking: TrackingConfig,
+    results_dir: str | Path | None,
+    studies: Sequence[Study],
+) -> list[str]:
+    """Each archive's experiment id: its study's (all studies created first, in order), else
+    ``tracking.experiment``'s."""
+    ids = setup_studies(tracking, studies) if studies else {}
+    default: str | None = None
+    out = []
+    for path, _ in archives:
+        study = None
+        if results_dir is not None and studies:
+            try:
+                folder = path.parent.resolve().relative_to(Path(results_dir).resolve())
+            except ValueError:
+                folder = None
+            study = study_of_archive(folder.as_posix(), studies) if folder else None
+        if study is None:
+            default = default or setup_experiment(tracking)
+            out.append(default)
+            log.info("%s: in no study; restored into %r", path, tracking.experiment)
+        else:
+            out.append(ids[study.experiment])
+    return out
+
+
+def _restore(
+    archives: Sequence[tuple[Path, Mapping]],
+    tracking: TrackingConfig,
+    results_dir: str | Path | None = None,
+    studies: Sequence[Study] = (),
+) -> dict[str, int]:
+    from tactilegcn.experiments.sweep_parent import fill_parent  # lazy: a layer above
+
     uri = tracking_uri(tracking)
     _require_sql_store(uri)  # before creating anything
-    experiment_id = setup_experiment(tracking)
+    experiments = _study_experiments(archives, tracking, results_dir, studies)
     client = mlflow.MlflowClient(uri)
-    artifact_location = client.get_experiment(experiment_id).artifact_location
-    store = sql_store(uri, artifact_location)
+    locations = {e: client.get_experiment(e).artifact_location for e in set(experiments)}
+    stores = {e: sql_store(uri, loc) for e, loc in locations.items()}
     # the runs the store lacks, then all their figures at once (in parallel), then each run
     seen: set[str] = set()  # a run in two archives is restored once, from the first
 
@@ -363,18 +467,14 @@ def _restore(archives: Sequence[tuple[Path, Mapping]], tracking: TrackingConfig)
         if (c := _configuration_curves(run)) is not None
     }
     counts = {"restored": 0, "present": 0, "models": 0}
+    filled = 0
     with tempfile.TemporaryDirectory() as figures:
         drawn = draw_learning_curves(curves, Path(figures))
-        for path, payload, runs in missing:
-            if payload.get("experiment") and payload["experiment"] != tracking.experiment:
-                log.info(
-                    "%s: runs of experiment %r restored into %r",
-                    path,
-                    payload["experiment"],
-                    tracking.experiment,
-                )
+        for (path, payload, runs), experiment_id in zip(missing, experiments, strict=True):
+            store, location = stores[experiment_id], locations[experiment_id]
             for run in runs:
-                insert_run(store, experiment_id, artifact_location, run)
+                run = _with_restore_tags(run)
+                insert_run(store, experiment_id, location, run)
                 try:
                     _log_data(client, run)
                     _log_artifacts(client, run, drawn.get(run["run_id"]))
@@ -387,10 +487,19 @@ def _restore(archives: Sequence[tuple[Path, Mapping]], tracking: TrackingConfig)
                     # never leave a half-restored run that a later restore would take as present
                     hard_delete_run(store, run["run_id"])
                     raise
+            for run in runs:  # its children are in the store now
+                if run["tags"].get("tactilegcn.kind") == "sweep":
+                    try:
+                        filled += bool(fill_parent(client, run["run_id"]))
+                    except BaseException:
+                        hard_delete_run(store, run["run_id"])
+                        raise
             present = len(payload["runs"]) - len(runs)
             counts["restored"] += len(runs)
             counts["present"] += present
             log.info("%s: %d run(s) restored, %d already in the store", path, len(runs), present)
+    if filled:
+        log.info("%d archived sweep parent(s) given a name, params or best metrics", filled)
     return counts
 
 
@@ -416,7 +525,7 @@ def restore_results(results_dir: str | Path, tracking: TrackingConfig) -> dict[s
     """Restore every archive under ``results_dir``, then check that the store holds every run
     that the results files cite (:class:`MissingRunError` listing those it lacks)."""
     archives = find_archives(results_dir)
-    counts = restore_archives(archives, tracking)
+    counts = restore_archives(archives, tracking, results_dir, load_studies())
     uri = tracking_uri(tracking)
     log.info(
         "restore-runs: %d archive(s), %d run(s) restored, %d already in %s, %d model version(s)",

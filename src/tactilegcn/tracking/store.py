@@ -3,6 +3,11 @@
 The default store is an embedded SQLite database in the project (``sqlite:///mlflow.db``,
 artifacts under ``mlruns/``), so nothing has to be started; ``MLFLOW_TRACKING_URI`` overrides it
 (e.g. a shared ``mlflow server``).
+
+Runs are grouped into one experiment per study (``conf/tracking/studies.yaml``: the laptop
+sweeps, the paper's budget, the authors' protocol, the recipe search, baselines,
+generalization), each with its description; :func:`setup_studies` creates them in the order
+listed, so a fresh store numbers them the same every time.
 """
 
 from __future__ import annotations
@@ -14,7 +19,9 @@ import logging
 import os
 import tempfile
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 
 from tactilegcn.config.views import TrackingConfig
@@ -137,15 +144,20 @@ def _store_setup_lock(uri: str) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _setup_experiment(tracking: TrackingConfig, uri: str) -> str:
+def _setup_experiment(
+    tracking: TrackingConfig, uri: str, name: str | None = None, note: str | None = None
+) -> str:
+    """The experiment ``name`` (default ``tracking.experiment``) with its kind and description
+    (``note``, default :data:`EXPERIMENT_NOTE`'s), created if missing; its id."""
     import mlflow  # lazy: mlflow only once a store is used
     from mlflow.exceptions import MlflowException
 
     mlflow.set_tracking_uri(uri)
-    name = tracking.experiment
+    name = name or tracking.experiment
+    tags = dict([EXPERIMENT_KIND, (EXPERIMENT_NOTE[0], note or EXPERIMENT_NOTE[1])])
     exp = mlflow.get_experiment_by_name(name)
     if exp is not None:
-        for key, value in (EXPERIMENT_KIND, EXPERIMENT_NOTE):
+        for key, value in tags.items():
             if exp.tags.get(key) is None:
                 mlflow.MlflowClient(uri).set_experiment_tag(exp.experiment_id, key, value)
         return exp.experiment_id
@@ -155,11 +167,86 @@ def _setup_experiment(tracking: TrackingConfig, uri: str) -> str:
         # Only a local store gets a local artifact root; a server keeps its own.
         location = Path(artifact_root).resolve().as_uri()
     try:
-        return mlflow.create_experiment(
-            name, artifact_location=location, tags=dict([EXPERIMENT_KIND, EXPERIMENT_NOTE])
-        )
+        return mlflow.create_experiment(name, artifact_location=location, tags=tags)
     except MlflowException:  # created meanwhile by another worker
         exp = mlflow.get_experiment_by_name(name)
         if exp is None:
             raise
         return exp.experiment_id
+
+
+STUDIES_FILE = Path("conf") / "tracking" / "studies.yaml"  # under the checkout
+
+
+@dataclass(frozen=True)
+class Study:
+    """One study's MLflow experiment: its name, the stages and archives whose runs it holds,
+    its description (``conf/tracking/studies.yaml``)."""
+
+    experiment: str
+    stages: tuple[str, ...]
+    archives: tuple[str, ...]  # fnmatch patterns of archive folders under pipeline.results_dir
+    description: str
+
+    def holds(self, folder: str) -> bool:
+        """Whether the archive in ``folder`` (relative to the results dir) belongs here."""
+        return any(fnmatchcase(folder, pattern) for pattern in self.archives)
+
+
+def studies_path() -> Path:
+    """``conf/tracking/studies.yaml`` of this checkout (else of the working directory)."""
+    root = Path(__file__).resolve().parents[3]
+    return root / STUDIES_FILE if (root / STUDIES_FILE).is_file() else STUDIES_FILE
+
+
+def load_studies(path: str | Path | None = None) -> list[Study]:
+    """The studies in their order; :class:`ProjectError` naming the file and the entry when one
+    is malformed or two share an experiment name."""
+    import yaml  # lazy: as mlflow
+
+    path = Path(path) if path is not None else studies_path()
+    try:
+        entries = (yaml.safe_load(path.read_text()) or {}).get("studies")
+    except (OSError, yaml.YAMLError) as exc:
+        raise ProjectError(f"{path}: cannot read the studies ({exc})") from None
+    if not isinstance(entries, list):
+        raise ProjectError(f"{path}: expected a list under `studies`")
+    out: list[Study] = []
+    for i, entry in enumerate(entries):
+        keys = {"experiment", "stages", "archives", "description"}
+        if not isinstance(entry, dict) or set(entry) != keys:
+            raise ProjectError(f"{path}: studies[{i}]: expected exactly the keys {sorted(keys)}")
+        study = Study(
+            experiment=str(entry["experiment"]),
+            stages=tuple(str(s) for s in entry["stages"]),
+            archives=tuple(str(a) for a in entry["archives"]),
+            description=str(entry["description"]).strip(),
+        )
+        if not study.description or any(s.experiment == study.experiment for s in out):
+            raise ProjectError(
+                f"{path}: studies[{i}] ({study.experiment}): empty description or a name twice"
+            )
+        out.append(study)
+    return out
+
+
+def study_of_stage(stage: str, studies: Sequence[Study] | None = None) -> Study | None:
+    """The first study that lists the DVC stage ``stage``, or None."""
+    return next((s for s in studies or load_studies() if stage in s.stages), None)
+
+
+def study_of_archive(folder: str, studies: Sequence[Study]) -> Study | None:
+    """The first study whose ``archives`` match ``folder`` (relative to the results dir)."""
+    return next((s for s in studies if s.holds(folder)), None)
+
+
+def setup_studies(tracking: TrackingConfig, studies: Sequence[Study]) -> dict[str, str]:
+    """Create every study's experiment that the store lacks, in the order given (a fresh store
+    numbers them alike every time), each with its description; {experiment name: id}."""
+    uri = tracking_uri(tracking)
+    configure_http(tracking)
+    with _store_setup_lock(uri):
+        return {
+            s.experiment: _setup_experiment(tracking, uri, s.experiment, s.description)
+            for s in studies
+        }
