@@ -100,7 +100,8 @@ def parse_page(path: Path, text: str | None = None) -> Page:
         body = []
         i += 1
         while i < len(lines) and not lines[i].strip().startswith(fence):
-            body.append(lines[i][indent:] if lines[i][:indent].isspace() else lines[i].lstrip())
+            line = lines[i]  # a fence indented by n spaces (in a list) indents its lines by n
+            body.append(line[indent:] if not line[:indent].strip() else line.lstrip())
             i += 1
         if i == len(lines):
             raise DocError(f"{path}:{start + 1}: a code block that is never closed")

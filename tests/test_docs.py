@@ -67,6 +67,10 @@ def test_blocks_and_directives_are_read():
     ]
     assert [b.lang for b in page.runnable] == ["python"]
     assert commands("a \\\n  b  # c\n# d\n\nsource x\n") == ["a b", "source x"]
+    nested = parse_page(
+        Path("p.md"), "```python\nif x:\n    y()\n```\n- item\n\n  ```bash\n  a\n    b\n  ```\n"
+    )
+    assert [b.code for b in nested.blocks] == ["if x:\n    y()\n", "a\n  b\n"]
 
 
 def test_ci_blocks_are_what_ci_runs():
