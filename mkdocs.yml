@@ -20,7 +20,11 @@ markdown_extensions:
   - attr_list
   - toc:
       permalink: true
-  - pymdownx.superfences
+  - pymdownx.superfences:
+      custom_fences:       # ```mermaid blocks drawn as diagrams (Mermaid's script, online)
+        - name: mermaid
+          class: mermaid
+          format: !!python/name:pymdownx.superfences.fence_code_format
   - pymdownx.details
   - pymdownx.snippets:     # `--8<-- "reports/tables/x.md"`: numbers from results, never typed
       base_path: ["."]

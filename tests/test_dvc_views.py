@@ -1,7 +1,7 @@
 """DVC's views read at a glance: `dvc plots show` draws offline (its page, vega/plots.html, set in
 .dvc/config, loads vega, vega-lite and vega-embed from vega/node_modules, installed from
-vega/package-lock.json by scripts/setup-env.sh, never from a CDN), README's `dvc exp show` command
-fits 200 columns and README's stage graph is what `dvc dag --md` prints.
+vega/package-lock.json by scripts/setup-env.sh, never from a CDN), the manual's `dvc exp show` command
+fits 200 columns and its stage graph (docs/reproduce.md) is what `dvc dag --md` prints.
 
 The browser test is skipped where Chromium, its driver or the installed libraries are missing,
 unless ``TACTILEGCN_REQUIRE_BROWSER`` is set (``.ci/run`` sets it).
@@ -176,7 +176,7 @@ def readme_block(readme: str, language: str) -> str:
 
 def test_readme_shows_the_stage_graph_dvc_dag_prints(repo_root):
     printed = dvc(repo_root, "dag", "--md")
-    block = readme_block((repo_root / "README.md").read_text(), "mermaid")
+    block = readme_block((repo_root / "docs" / "reproduce.md").read_text(), "mermaid")
     assert f"```mermaid\n{block}```\n" == printed
     assert 'node3["download"]' in block and "node3-->node5" in block  # download feeds graphs
 
@@ -202,7 +202,7 @@ def test_readme_exp_show_fits_200_columns(repo_root, tmp_path):
     """In a clone, what an experiment leaves in the workspace (other epochs, every headline
     number changed, a changed dep hash in dvc.lock) against the commit: README's command shows
     the changed param and the two test accuracies, nothing else."""
-    command = readme_exp_show((repo_root / "README.md").read_text())
+    command = readme_exp_show((repo_root / "docs" / "reproduce.md").read_text())
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(repo_root), str(clone)], check=True)
     params = (clone / "params.yaml").read_text()
