@@ -1,7 +1,7 @@
 """DVC's views read at a glance: `dvc plots show` draws offline (its page, vega/plots.html, set in
 .dvc/config, loads vega, vega-lite and vega-embed from vega/node_modules, installed from
-vega/package-lock.json by scripts/setup-env.sh, never from a CDN), the manual's `dvc exp show` command
-fits 200 columns and its stage graph (docs/reproduce.md) is what `dvc dag --md` prints.
+vega/package-lock.json by scripts/setup-env.sh, never from a CDN), the manual's `dvc exp show`
+command fits 200 columns and its stage graph (docs/reproduce.md) is what `dvc dag --md` prints.
 
 The browser test is skipped where Chromium, its driver or the installed libraries are missing,
 unless ``TACTILEGCN_REQUIRE_BROWSER`` is set (``.ci/run`` sets it).
