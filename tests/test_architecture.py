@@ -280,39 +280,37 @@ def test_the_console_script_and_train_py_parse_their_arguments_without_torch_or_
     assert out.stdout.strip() == "[]", out.stdout
 
 
-def layout_paragraphs(readme: str) -> dict[str, str]:
-    """README's "Layout" block, cut into the paragraph of each wing of src/tactilegcn/
-    (``  wing/ ...`` and its continuation lines) plus ``""``: the whole block."""
-    block = readme.split("## Layout", 1)[1].split("```")[1]
-    paragraphs: dict[str, str] = {"": block}
-    wing = None
-    for line in block.splitlines():
-        head = re.match(r"^  ([a-z_]+)/\s", line)
-        if head:
-            wing = head.group(1)
-        elif not line.startswith("   "):
-            wing = None
-        if wing is not None:
-            paragraphs[wing] = paragraphs.get(wing, "") + line + "\n"
-    return paragraphs
+def layout_wings(page: str) -> list[tuple[list[str], list[str]]]:
+    """docs/layout.md's wings table: per row, the wings or top-level modules it names (first
+    column, ``config/`` -> ``config``, ``files.py`` -> ``files``) and its "start at" column."""
+    table = page.split("## The library's wings", 1)[1].split("| wing |", 1)[1]
+    rows = []
+    for line in table.splitlines()[2:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        names = [re.sub(r"(/|\.py)$", "", n) for n in re.findall(r"`([^`]+)`", cells[0])]
+        rows.append((names, re.findall(r"`([^`]+)`", cells[-1])))
+    return rows
 
 
-def test_readme_layout_names_every_module_in_its_wing():
-    paragraphs = layout_paragraphs((REPO / "README.md").read_text())
-    missing = []
-    for module in MODULES:
-        parts = module.split(".")[1:]  # tactilegcn.<wing>.<module>
-        if not parts:
-            continue
-        wing = parts[0] if len(parts) > 1 else ""
-        if not re.search(rf"\b{re.escape(parts[-1])}\b", paragraphs.get(wing, "")):
-            missing.append(module)
-    assert not missing, f"README's Layout does not name: {missing}"
+def test_layout_page_names_every_wing_in_floor_order():
+    """The manual's layout table names each wing and top-level module once, in the order
+    imports run (FLOORS), and each module it says to start at exists in that wing."""
+    rows = layout_wings((REPO / "docs" / "layout.md").read_text())
+    named = [n for names, _ in rows for n in names]
+    assert sorted(named) == sorted(FLOORS), f"docs/layout.md's wings table names {named}"
+    floors = [FLOORS[n] for n in named]
+    assert floors == sorted(floors), f"docs/layout.md lists wings out of floor order: {named}"
+    for names, starts in rows:
+        if len(names) == 1 and (PACKAGE / names[0]).is_dir():
+            missing = [s for s in starts if f"tactilegcn.{names[0]}.{s.rstrip('/')}" not in MODULES]
+            assert not missing, f"docs/layout.md: start at {missing}: not modules of {names[0]}/"
 
 
-def test_layout_paragraphs_are_cut_at_each_wing():
-    block = "src/\n  files.py  a\n  data/  x, y\n         z\n  models/  w\ntests/\n"
-    readme = f"## Layout\n\n```\n{block}```\n"
-    got = layout_paragraphs(readme)
-    assert got["data"] == "  data/  x, y\n         z\n" and got["models"] == "  models/  w\n"
-    assert "files.py" in got[""] and "files" not in got["data"]
+def test_layout_wings_are_read_from_the_table():
+    page = (
+        "## The library's wings\n\n| wing | what | start at |\n|---|---|---|\n"
+        "| `files.py`, `errors.py` | a | – |\n| `config/` | b | `views`, `checks` |\n\nafter\n"
+    )
+    assert layout_wings(page) == [(["files", "errors"], []), (["config"], ["views", "checks"])]
