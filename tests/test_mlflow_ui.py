@@ -193,3 +193,87 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     wait_for_text(browser, "best/acc_final", "best/model.depth")  # the section "best", drawn
     WebDriverWait(browser, 60).until(lambda d: d.find_elements(By.CSS_SELECTOR, "svg.main-svg"))
     browser.save_screenshot(str(tmp / "charts.png"))
+
+
+@pytest.fixture(scope="module")
+def restored_ui(tmp_path_factory):
+    """The committed archives restored into a new store (as `tactilegcn restore-runs` does) and
+    `mlflow ui` over it."""
+    from tactilegcn.config.views import TrackingConfig
+    from tactilegcn.tracking.archive import restore_archives
+    from tactilegcn.tracking.store import load_studies
+
+    tmp = tmp_path_factory.mktemp("restored_ui")
+    uri = f"sqlite:///{tmp}/mlflow.db"
+    tracking = TrackingConfig(uri, "tactilegcn", str(tmp / "mlruns"), True, 1, 1, 10)
+    saved = os.environ.pop("MLFLOW_TRACKING_URI", None)
+    try:
+        from tactilegcn.tracking.archive import find_archives
+
+        results = REPO / "results"
+        restore_archives(find_archives(results), tracking, results, load_studies())
+    finally:
+        if saved is not None:
+            os.environ["MLFLOW_TRACKING_URI"] = saved
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | SERVER_ENV
+    log = open(tmp / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri]
+        + ["--host", "127.0.0.1", "--port", str(port)],
+        cwd=tmp,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 180
+        while True:
+            try:
+                urllib.request.urlopen(f"{url}/health", timeout=2)
+                break
+            except OSError:
+                if server.poll() is not None or time.time() > deadline:
+                    raise RuntimeError((tmp / "ui.log").read_text()[-3000:]) from None
+                time.sleep(1)
+        yield url, uri, tmp
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+        log.close()
+
+
+@pytest.mark.slow
+def test_the_reports_run_link_opens_the_runs_view_of_a_study_experiment(restored_ui, browser):
+    """Over the committed archives: every experiment is described, no two top-level runs of one
+    experiment share a name, and the report's first run link (the laptop depth sweep) opens the
+    classic runs view (not GenAI) with the parent's params and metrics."""
+    import collections
+
+    from tactilegcn.report.provenance import run_experiment, run_link
+
+    url, uri, tmp = restored_ui
+    client = mlflow.MlflowClient(uri)
+    for exp in client.search_experiments():
+        if exp.name == "Default":
+            continue
+        assert exp.tags.get("mlflow.note.content"), exp.name
+        top = [
+            r.info.run_name
+            for r in client.search_runs([exp.experiment_id], max_results=50_000)
+            if "mlflow.parentRunId" not in r.data.tags
+        ]
+        assert [n for n, k in collections.Counter(top).items() if k > 1] == [], exp.name
+
+    readme = (REPO / "reports" / "README.md").read_text()
+    first = re.search(r"\(http://127\.0\.0\.1:5000/#/\S*?runs/([0-9a-f]{32})", readme).group(1)
+    link = run_link(first, url, run_experiment(uri, first))
+    target = re.search(r"\]\((\S+)\)$", link).group(1)
+    assert f"/#/experiments/{run_experiment(uri, first)}/runs/{first}?" in target
+    browser.get(target)
+    body = wait_for_text(browser, "Parameters (", "Metrics (", "best/acc_final", "model.depth")
+    assert "workflowType=machine_learning" in browser.current_url
+    assert "Model registry" in body and "Observability" not in body  # the ML sidebar, not GenAI
+    assert "Parameters (0)" not in body and "Metrics (0)" not in body
+    browser.save_screenshot(str(tmp / "report_link.png"))

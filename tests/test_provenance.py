@@ -144,3 +144,65 @@ def test_a_dataset_another_job_inserted_first_is_linked_on_a_retry(monkeypatch):
     with pytest.raises(MlflowException, match="any words"):
         log_datasets(always, "run", [record])
     assert always.calls == provenance.DATASET_RETRIES
+
+
+@pytest.mark.slow
+def test_every_archived_dirty_configuration_run_ran_its_commits_clean_training_code(tmp_path):
+    """``tactilegcn.git.dirty: true`` says the checkout had uncommitted changes; the run's config
+    key hashes the bytes of the training code it ran, so recomputing it from its commit's clean
+    tree (its params and data as logged) tells whether the changes touched that code. The
+    restore's note (archive.dirty_note) says they did not: this holds it to that."""
+    import hashlib
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tactilegcn.tracking.archive import CODE_KEY_TAG, find_archives, read_archive
+
+    repo = Path(__file__).resolve().parents[1]
+    dirty = [
+        run
+        for path in find_archives(repo / "results")
+        for run in read_archive(path)["runs"]
+        if run["tags"].get("tactilegcn.git.dirty") == "true" and CODE_KEY_TAG in run["tags"]
+    ]
+    assert dirty
+    probe = (
+        "import json, tactilegcn.{m}.identity as i; "
+        "print(json.dumps([i.training_code_digest(), list(i.NOT_IN_KEY)]))"
+    )
+    digests = {}
+    for commit in sorted({r["tags"]["mlflow.source.git.commit"] for r in dirty}):
+        tree = tmp_path / commit[:7]
+        subprocess.run(
+            ["git", "worktree", "add", "-q", "--detach", str(tree), commit], cwd=repo, check=True
+        )
+        try:
+            moved = (tree / "src/tactilegcn/experiments/identity.py").is_file()
+            module = "experiments" if moved else "tracking"
+            out = subprocess.run(
+                [sys.executable, "-c", probe.format(m=module)],
+                cwd=tree,
+                env={"PYTHONPATH": str(tree / "src"), "PATH": "/usr/bin:/bin"},
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+            digests[commit] = json.loads(out)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=repo)
+    for run in dirty:
+        tags = run["tags"]
+        code, not_in_key = digests[tags["mlflow.source.git.commit"]]
+        payload = {
+            "params": {k: v for k, v in run["params"].items() if k not in not_in_key},
+            "code": code,
+            "data": {
+                k.removeprefix("data.sha256."): v
+                for k, v in sorted(tags.items())
+                if k.startswith("data.sha256.")
+            },
+        }
+        key = hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+        assert key == tags[CODE_KEY_TAG], (run["run_id"], run["run_name"])
