@@ -46,6 +46,66 @@ def test_an_unknown_key_is_named_with_the_closest_keys(repo_root, argv, message)
     assert str(info.value).startswith(message)
 
 
+GROUP_CHOICES = [
+    # a profile that does not exist: the group and its profiles, not the shared base
+    (["train=fast"], "train=fast: no such profile; the train profiles are authors, ci, laptop, "
+                     "paper"),
+    # in a sweep, any value of the list
+    (["-m", "train=ci,fast"], "train=fast: no such profile; the train profiles are authors, ci,"),
+    (["model=gnc"], "model=gnc: no such option; the model options are cheb, gcn, gin, resgcn, "
+                    "sage, tactile_cnn"),
+    # a group at another package, an addition: its options, without the _-prefixed base
+    (["model@models.gin=gim"], "model@models.gin=gim: no such option; the model options are cheb,"),
+    (["+experiment=paper"], "+experiment=paper: no such option; the experiment options are "
+                            "authors_partial, paper_budget,"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"), GROUP_CHOICES, ids=[" ".join(a) for a, _ in GROUP_CHOICES]
+)
+def test_a_group_choice_that_does_not_exist_is_one_line_naming_the_options(
+    repo_root, argv, message
+):
+    with pytest.raises(ConfigError) as info:
+        check_command_line(argv, repo_root)
+    text = str(info.value)
+    assert text.startswith(message) and "\n" not in text
+    assert "base" not in text.split("; ", 1)[1].split(", ") and "_recipe_protocol" not in text
+
+
+def test_the_listed_profiles_are_the_files_of_conf_train_but_the_shared_base(repo_root):
+    """What the message lists comes from conf/: every train/*.yaml but base.yaml, which the
+    profiles start from (`defaults: [base, ...]`)."""
+    with pytest.raises(ConfigError) as info:
+        check_command_line(["train=fast"], repo_root)
+    listed = str(info.value).rsplit(" are ", 1)[1].split(", ")
+    files = sorted(p.stem for p in (repo_root / "conf" / "train").glob("*.yaml"))
+    assert listed == [f for f in files if f != "base"]
+    profiles = [
+        yaml.safe_load((repo_root / "conf" / "train" / f"{f}.yaml").read_text()) for f in listed
+    ]
+    assert any("base" in (cfg.get("defaults") or []) for cfg in profiles)
+    # the base itself stays composable (tests compose it), and a good choice passes
+    assert check_command_line(["train=base"], repo_root) == ["train=base"]
+    assert check_command_line(["-m", "model=gcn,gin", "train=ci"], repo_root)
+
+
+def test_train_py_refuses_a_profile_that_does_not_exist_in_one_line(repo_root):
+    proc = subprocess.run(
+        [sys.executable, "train.py", "train=fast"],
+        cwd=repo_root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == (
+        "train.py: error: train=fast: no such profile; the train profiles are authors, ci, "
+        "laptop, paper\n"
+    )
+
+
 def dvc_train_commands(repo_root) -> list[list[str]]:
     """Every ``train.py`` command of dvc.yaml as DVC runs it: ``${…}`` from params.yaml,
     ``\\${…}`` kept literal, ``$(tactilegcn recipe-winner …)`` as its output, split as a shell."""

@@ -7,8 +7,10 @@ then composes the configuration the command line names as Hydra will (its config
 its group choices such as ``model=gin`` or ``hydra/launcher=joblib``, its ``+``/``++`` additions
 and ``~`` deletions; a sweep's first value, and each value of a swept group) and checks that every
 plain ``key=value`` names a key there: "unknown key model.dept; did you mean model.depth?".
-Whatever Hydra itself rejects otherwise (a group option that does not exist, bad syntax) is left
-for Hydra to report. Hydra and OmegaConf only: nothing here loads torch or MLflow.
+A group choice that does not exist (``train=fast``) is one line naming the group and its options
+(:func:`check_group_choices`), where Hydra prints a multi-line error that also lists the shared
+bases (``train/base.yaml``) as if they were choices. Whatever Hydra itself rejects otherwise (bad
+syntax) is left for Hydra to report. Hydra and OmegaConf only: nothing here loads torch or MLflow.
 """
 
 from __future__ import annotations
@@ -42,8 +44,62 @@ def check_command_line(argv: Sequence[str], script_dir: str | Path) -> list[str]
 
         config_dir = (script_dir / (args.config_path or "conf")).resolve()
         with initialize_config_dir(str(config_dir), version_base="1.3"):
+            check_group_choices(expand_ranges(args.overrides))
             check_keys(expand_ranges(args.overrides), args.config_name or "config")
     return checked
+
+
+#: what a group's options are called in messages (default: option)
+GROUP_WORDS = {"train": "profile"}
+#: options a group's choices start from (``defaults: [base, _self_]``), not choices of their own:
+#: Hydra accepts ``train=base``, but it lists no budget of its own (tests compose it); an option
+#: whose name starts with ``_`` (``experiment/_recipe_protocol``) is one too
+SHARED_BASES = {"train": ("base",)}
+
+
+def check_group_choices(overrides: Sequence[str]) -> None:
+    """Every group choice of ``overrides`` (``train=ci``, ``-m model=gcn,gin``,
+    ``+experiment=x``, ``model@models.gin=gin``) names an option of its group.
+
+    Hydra must be initialised on the config folder. Raises :class:`ConfigError` in one line
+    naming the choice, the group and its options, without the shared bases
+    (:func:`group_choices`), where Hydra prints a multi-line error listing them all.
+    """
+    from hydra.core.global_hydra import GlobalHydra  # lazy: hydra only for train.py
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import OverrideType
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except Exception:  # Hydra's grammar refuses it: Hydra says so in its own words
+        return
+    lines = [o.input_line for o in parsed if o.key_or_group == "hydra.searchpath"]
+    loader = GlobalHydra.instance().config_loader()
+    for override in parsed:
+        group = override.key_or_group
+        if "." in group or override.type == OverrideType.DEL or override.is_interval_sweep():
+            continue
+        options = loader.get_group_options(group, overrides=lines)
+        if not options:
+            continue  # a plain key, not a group
+        if override.is_sweep_override():
+            values = list(override.sweep_string_iterator())
+        else:
+            values = [override.value()]
+        for value in values:
+            if isinstance(value, str) and value not in options:
+                word = GROUP_WORDS.get(group, "option")
+                key = override.input_line.split("=", 1)[0]
+                choices = ", ".join(group_choices(group, options))
+                raise ConfigError(
+                    f"{key}={value}: no such {word}; the {group} {word}s are {choices}"
+                )
+
+
+def group_choices(group: str, options: Sequence[str]) -> list[str]:
+    """A group's options less its shared bases (:data:`SHARED_BASES`, a leading ``_``)."""
+    bases = SHARED_BASES.get(group, ())
+    return [o for o in options if o not in bases and not o.rpartition("/")[2].startswith("_")]
 
 
 def _hydra_args(argv: Sequence[str]) -> argparse.Namespace | None:
