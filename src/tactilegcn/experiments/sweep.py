@@ -137,6 +137,7 @@ def close_sweep(config: Any, run_id: str) -> None:
     summary, fmt = config.sweep.summary, str(config.sweep.summary_format)
     try:
         log_sweep_result(client, run_id, _overrides(config))
+        log.info("%s", best_line(client.get_run(run_id)))
         if summary:
             if fmt not in writers:
                 raise ValueError(f"sweep.summary_format: expected one of {sorted(writers)}")
@@ -150,6 +151,32 @@ def close_sweep(config: Any, run_id: str) -> None:
     if summary:
         # the finished parent and its configuration runs, restorable into a fresh clone's store
         export_runs(client, [run_id], Path(str(summary)) / FILENAME)
+
+
+def best_line(parent: Any) -> str:
+    """The line a finished sweep ends with: its best configuration as its parent run holds it
+    (``best/acc_final``, ``best/acc_final_std`` and the best run's tags, logged by
+    :func:`~tactilegcn.experiments.sweep_parent.log_sweep_result`), e.g. ``sweep depth: best
+    depth5-k0 acc_final 0.851 ± 0.012 (run 1a2b3c4d), of 10 finished configurations``."""
+    from tactilegcn.experiments.sweep_parent import (  # lazy: as in close_sweep
+        BEST_NAME_TAG,
+        BEST_RUN_TAG,
+        RUNS_METRIC,
+    )
+
+    metrics, tags = parent.data.metrics, parent.data.tags
+    name = parent.info.run_name or parent.info.run_id[:8]
+    finished = int(metrics.get(RUNS_METRIC, 0))
+    plural = "" if finished == 1 else "s"
+    if "best/acc_final" not in metrics or BEST_RUN_TAG not in tags:
+        return f"sweep {name}: no best configuration ({finished} finished configuration{plural})"
+    std = metrics.get("best/acc_final_std")
+    spread = f" ± {std:.3f}" if std is not None else ""
+    return (
+        f"sweep {name}: best {tags.get(BEST_NAME_TAG) or tags[BEST_RUN_TAG][:8]} acc_final "
+        f"{metrics['best/acc_final']:.3f}{spread} (run {tags[BEST_RUN_TAG][:8]}), of {finished} "
+        f"finished configuration{plural}"
+    )
 
 
 class MlflowSweepCallback(Callback):
