@@ -963,18 +963,20 @@ stages:
 
 # `dvc plots show` draws both sweep curves (paths as in pipeline.results_dir).
 plots:
-  - Validation accuracy vs network depth:
-      template: linear
+  # vega/templates/sweep_lines.json: the points as lines, one colour per series with its whole
+  # name in the legend (DVC's linear template smooths, colours by revision only, cuts labels)
+  - Validation accuracy vs network depth (GCN, k = 0):
+      template: vega/templates/sweep_lines.json
       x: depth
       y:
         results/sweep_depth/points.csv: [acc_best_epoch, acc_final]
       x_label: Network depth [layers]
-      y_label: Accuracy
-  - Validation accuracy vs connectivity:
-      template: linear
+      y_label: Validation accuracy
+  - Validation accuracy vs connectivity (GCN and GIN):
+      template: vega/templates/sweep_lines.json
       x: k
       y:
         results/sweep_connectivity/points.csv: [acc_best_epoch, acc_final]
         results/sweep_gin_connectivity/points.csv: [acc_final]
       x_label: Connectivity [k]
-      y_label: Accuracy
+      y_label: Validation accuracy

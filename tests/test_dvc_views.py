@@ -71,10 +71,12 @@ def test_dvc_config_names_the_page_template():
 
 
 def scratch_repo(tmp_path: Path, repo_root: Path, libraries: bool) -> Path:
-    """What `dvc plots show` reads, copied: dvc.yaml, params.yaml, .dvc/config, the page and the
-    committed points tables; the installed libraries linked, not copied (47 MB)."""
+    """What `dvc plots show` reads, copied: dvc.yaml, params.yaml, .dvc/config, the page, the plot
+    templates (vega/templates/) and the committed points tables; the installed libraries linked,
+    not copied (47 MB)."""
     root = tmp_path / ("with" if libraries else "without")
-    for rel in ("dvc.yaml", "params.yaml", ".dvc/config", "vega/plots.html"):
+    templates = [p.relative_to(repo_root) for p in (repo_root / "vega" / "templates").glob("*")]
+    for rel in ("dvc.yaml", "params.yaml", ".dvc/config", "vega/plots.html", *templates):
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(repo_root / rel, root / rel)
     for points in repo_root.glob("results/*/points.csv"):
