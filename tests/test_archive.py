@@ -20,13 +20,13 @@ from mlflow.entities import Metric
 from stores import sqlite_tracking
 
 from tactilegcn.config.views import data_config
-from tactilegcn.tracking import archive, curves
+from tactilegcn.experiments.sweep_parent import fill_parent
+from tactilegcn.tracking import archive, curves, restore
 from tactilegcn.tracking.archive import (
     ArchiveError,
     cited_run_ids,
     export_runs,
     read_archive,
-    restore_archives,
 )
 from tactilegcn.tracking.provenance import (
     CV_CONTEXTS,
@@ -36,6 +36,7 @@ from tactilegcn.tracking.provenance import (
     log_datasets,
 )
 from tactilegcn.tracking.quiet import known_mlflow_warnings_silenced
+from tactilegcn.tracking.restore import restore_archives
 from tactilegcn.tracking.runs import PARENT_TAG
 from tactilegcn.tracking.store import setup_experiment
 
@@ -213,7 +214,7 @@ def test_a_failed_restore_leaves_no_half_run(source, tmp_path, monkeypatch):
     def boom(client, run, figure=None):
         raise OSError("disk full")
 
-    monkeypatch.setattr(archive, "_log_artifacts", boom)
+    monkeypatch.setattr(restore, "_log_artifacts", boom)
     with pytest.raises(OSError, match="disk full"):
         restore_archives([path], target)
     client = mlflow.MlflowClient(target.uri)
@@ -273,17 +274,19 @@ def test_a_restore_of_an_old_archive_warns_of_nothing_known_and_passes_others_th
     """MLflow's known warnings are silenced while a restore runs (here SQLAlchemy's, raised from
     MLflow's store); an unrelated warning raised during the restore still shows."""
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    log_artifacts = archive._log_artifacts
+    log_artifacts = restore._log_artifacts
 
     def unrelated(client, run, figure=None):
         warnings.warn("an unrelated warning", UserWarning, stacklevel=1)
         log_artifacts(client, run, figure)
 
-    monkeypatch.setattr(archive, "_log_artifacts", unrelated)
+    monkeypatch.setattr(restore, "_log_artifacts", unrelated)
     target = tracking(tmp_path, "target")
     with warnings.catch_warnings(record=True) as shown:
         warnings.simplefilter("always")
-        counts = restore_archives([old_sweep_archive(tmp_path / "old.json.gz")], target)
+        counts = restore_archives(
+            [old_sweep_archive(tmp_path / "old.json.gz")], target, fill_parent=fill_parent
+        )
     assert counts == {"restored": 2, "present": 0, "models": 0}
     assert [str(w.message) for w in shown] == ["an unrelated warning"] * 2  # one per run
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]

@@ -23,7 +23,7 @@ from mlflow.exceptions import MlflowException, RestException
 from stores import sqlite_tracking
 
 from tactilegcn.tracking import provenance
-from tactilegcn.tracking.archive import FORMAT, VERSION, restore_archives
+from tactilegcn.tracking.archive import FORMAT, VERSION
 from tactilegcn.tracking.mlflow_internals import (
     NotASqlStore,
     hard_delete_run,
@@ -32,6 +32,7 @@ from tactilegcn.tracking.mlflow_internals import (
     log_artifacts_at,
     sql_store,
 )
+from tactilegcn.tracking.restore import restore_archives
 from tactilegcn.tracking.runs import find_run, is_not_found
 
 # SQLite turns a trigger's RAISE(ABORT) into a constraint error (IntegrityError), worded as the

@@ -200,7 +200,8 @@ def restored_ui(tmp_path_factory):
     """The committed archives restored into a new store (as `tactilegcn restore-runs` does) and
     `mlflow ui` over it."""
     from tactilegcn.config.views import TrackingConfig
-    from tactilegcn.tracking.archive import restore_archives
+    from tactilegcn.experiments.sweep_parent import fill_parent
+    from tactilegcn.tracking.restore import restore_archives
     from tactilegcn.tracking.store import load_studies
 
     tmp = tmp_path_factory.mktemp("restored_ui")
@@ -211,7 +212,7 @@ def restored_ui(tmp_path_factory):
         from tactilegcn.tracking.archive import find_archives
 
         results = REPO / "results"
-        restore_archives(find_archives(results), tracking, results, load_studies())
+        restore_archives(find_archives(results), tracking, results, load_studies(), fill_parent)
     finally:
         if saved is not None:
             os.environ["MLFLOW_TRACKING_URI"] = saved

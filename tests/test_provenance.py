@@ -151,14 +151,15 @@ def test_every_archived_dirty_configuration_run_ran_its_commits_clean_training_c
     """``tactilegcn.git.dirty: true`` says the checkout had uncommitted changes; the run's config
     key hashes the bytes of the training code it ran, so recomputing it from its commit's clean
     tree (its params and data as logged) tells whether the changes touched that code. The
-    restore's note (archive.dirty_note) says they did not: this holds it to that."""
+    restore's note (restore.dirty_note) says they did not: this holds it to that."""
     import hashlib
     import json
     import subprocess
     import sys
     from pathlib import Path
 
-    from tactilegcn.tracking.archive import CODE_KEY_TAG, find_archives, read_archive
+    from tactilegcn.tracking.archive import find_archives, read_archive
+    from tactilegcn.tracking.restore import CODE_KEY_TAG
 
     repo = Path(__file__).resolve().parents[1]
     dirty = [

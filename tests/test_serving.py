@@ -340,7 +340,8 @@ def test_registered_champion_predicts_what_its_run_logged(
 
     # the stage's archive, restored into an empty store (a fresh clone): same run id, and the
     # champion there predicts exactly what the original predicted
-    from tactilegcn.tracking.archive import FILENAME, restore_archives
+    from tactilegcn.tracking.archive import FILENAME
+    from tactilegcn.tracking.restore import restore_archives
 
     fresh = sqlite_tracking(tmp_path, "fresh").uri
     monkeypatch.delenv("MLFLOW_TRACKING_URI")

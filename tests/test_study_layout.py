@@ -13,7 +13,9 @@ import pytest
 import yaml
 
 from tactilegcn.config.views import TrackingConfig
-from tactilegcn.tracking.archive import cited_run_ids, find_archives, restore_results
+from tactilegcn.experiments.sweep_parent import fill_parent
+from tactilegcn.tracking.archive import cited_run_ids, find_archives
+from tactilegcn.tracking.restore import restore_results
 from tactilegcn.tracking.store import load_studies, study_of_archive
 
 REPO = Path(__file__).resolve().parents[1]
@@ -68,7 +70,7 @@ def restored(tmp_path_factory):
     try:
         error = None
         try:
-            restore_results(RESULTS, tracking)
+            restore_results(RESULTS, tracking, fill_parent)
         except Exception as exc:  # the layout tests still look at what was restored
             error = exc
         yield mlflow.MlflowClient(tracking.uri), error

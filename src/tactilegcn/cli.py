@@ -68,11 +68,13 @@ def _calibrate(args: argparse.Namespace) -> None:
 
 
 def _restore_runs(args: argparse.Namespace) -> None:
-    from tactilegcn.tracking.archive import restore_results  # lazy: mlflow only to restore
+    # lazy: mlflow only to restore
+    from tactilegcn.experiments.sweep_parent import fill_parent
+    from tactilegcn.tracking.restore import restore_results
 
     params = load_params(args.params)
     results_dir = args.results or str(params["pipeline"]["results_dir"])
-    restore_results(results_dir, tracking_config(params["tracking"]))
+    restore_results(results_dir, tracking_config(params["tracking"]), fill_parent)
 
 
 def _recipe_winner(args: argparse.Namespace) -> None:

@@ -21,8 +21,8 @@ from typing import Any
 import tactilegcn
 from tactilegcn.closure import import_closure
 from tactilegcn.config.views import TrainConfig
-from tactilegcn.tracking.archive import copy_run
 from tactilegcn.tracking.provenance import source_tags
+from tactilegcn.tracking.restore import copy_run
 from tactilegcn.tracking.runs import PARENT_RUN_ENV, PARENT_TAG, flatten, process_tags
 from tactilegcn.tracking.summaries import SUMMARY
 from tactilegcn.training.checkpoints import Checkpoint

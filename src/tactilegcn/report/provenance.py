@@ -13,7 +13,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from tactilegcn.tracking.runs import PIPELINE_OUTPUTS
+from tactilegcn.tracking.runs import PIPELINE_OUTPUTS, find_run
 
 RESULTS = "results"
 
@@ -90,8 +90,6 @@ def run_experiment(uri: str, run_id: str) -> str | None:
     restore-runs``), so the ids in a committed report hold there too.
     """
     import mlflow  # lazy: the store only when a report links a run
-
-    from tactilegcn.tracking.runs import find_run
 
     run = find_run(mlflow.MlflowClient(uri), run_id)
     return None if run is None else str(run.info.experiment_id)

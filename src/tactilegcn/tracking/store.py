@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from pathlib import Path
 
+import yaml
+
 from tactilegcn.config.views import TrackingConfig
 from tactilegcn.errors import ProjectError
 
@@ -202,8 +204,6 @@ def studies_path() -> Path:
 def load_studies(path: str | Path | None = None) -> list[Study]:
     """The studies in their order; :class:`ProjectError` naming the file and the entry when one
     is malformed or two share an experiment name."""
-    import yaml  # lazy: as mlflow
-
     path = Path(path) if path is not None else studies_path()
     try:
         entries = (yaml.safe_load(path.read_text()) or {}).get("studies")
