@@ -68,6 +68,7 @@ stages:
       hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
       train.threads=${pipeline.threads_per_job}
       sweep.name=depth sweep.summary=${pipeline.results_dir}/sweep_depth
+      tracking.experiment=tactilegcn-sweeps
       sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
@@ -154,6 +155,7 @@ stages:
       hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
       train.threads=${pipeline.threads_per_job}
       sweep.name=connectivity sweep.summary=${pipeline.results_dir}/sweep_connectivity
+      tracking.experiment=tactilegcn-sweeps
       sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}
@@ -243,6 +245,7 @@ stages:
       hydra/launcher=joblib hydra.launcher.n_jobs=${pipeline.jobs}
       train.threads=${pipeline.threads_per_job}
       sweep.name=gin_connectivity sweep.summary=${pipeline.results_dir}/sweep_gin_connectivity
+      tracking.experiment=tactilegcn-sweeps
       sweep.reuse=${pipeline.reuse}
     deps:
       - ${graph.root}

@@ -134,3 +134,52 @@ def test_every_restored_dirty_run_says_what_its_dirt_means(restored):
         note = run.data.tags["tactilegcn.git.dirty_note"]
         if "tactilegcn.config_key" in run.data.tags:
             assert "outside the code this run executed" in note, run.info.run_id
+
+
+def _experiment_of(overrides: list[str]) -> str:
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return str(compose(config_name="config", overrides=overrides).tracking.experiment)
+
+
+def test_every_stage_logs_into_a_study_that_lists_it():
+    """New runs land where restored ones do: each stage's runs go to the experiment of a study
+    that lists the stage (a sweep's `tracking.experiment=` in dvc.yaml, an experiment config's
+    `tracking.experiment`, the stage functions' stage_tracking), and every experiment config
+    names a study."""
+    import re
+
+    from stores import sqlite_tracking
+
+    from tactilegcn.tracking.store import stage_tracking
+
+    studies = {s.experiment: s for s in load_studies()}
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    seen = collections.defaultdict(set)
+    for stage, spec in stages.items():
+        cmds = spec["cmd"] if isinstance(spec["cmd"], list) else [spec["cmd"]]
+        for cmd in cmds:
+            if "train.py" in cmd:
+                named = re.findall(r"\+experiment=(\w+)", cmd)
+                override = re.findall(r"\btracking\.experiment=([\w-]+)", cmd)
+                if override:
+                    got = override[0]
+                elif named:
+                    got = _experiment_of([f"+experiment={named[0]}"])
+                else:  # the default experiment, outside every study
+                    got = yaml.safe_load((REPO / "params.yaml").read_text())["tracking"][
+                        "experiment"
+                    ]
+                seen[stage].add(got)
+    base = sqlite_tracking(Path("unused"))
+    for stage in ("generalization", "baselines"):
+        seen[stage].add(stage_tracking(base, stage).experiment)
+    for path in sorted((REPO / "conf" / "experiment").glob("[!_]*.yaml")):
+        seen[f"+experiment={path.stem}"].add(_experiment_of([f"+experiment={path.stem}"]))
+    assert {"sweep_depth", "recipe_search", "generalization", "baselines"} <= set(seen)
+    for stage, experiments in seen.items():
+        for name in experiments:
+            assert name in studies, f"{stage}: logs into {name!r}, no study of studies.yaml"
+            if not stage.startswith("+"):
+                assert stage in studies[name].stages, f"{stage}: {name!r} does not list it"

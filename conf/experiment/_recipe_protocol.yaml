@@ -27,6 +27,7 @@ graph:
   k: 0
 tracking:
   log_fold_curves: false
+  experiment: tactilegcn-recipe-search  # its study (conf/tracking/studies.yaml)
 sweep:
   summary_format: trials
 

@@ -31,3 +31,5 @@ hydra:
   sweeper:
     params:
       train.lr: 0.01,0.0001
+tracking:
+  experiment: tactilegcn-authors-protocol  # its study (conf/tracking/studies.yaml)

@@ -18,3 +18,5 @@ train:
 sweep:
   name: paper_budget
   summary_format: trials
+tracking:
+  experiment: tactilegcn-paper-budget  # its study (conf/tracking/studies.yaml)

@@ -22,3 +22,5 @@ train:
 sweep:
   name: paper_budget_authors
   summary_format: trials
+tracking:
+  experiment: tactilegcn-authors-protocol  # its study (conf/tracking/studies.yaml)

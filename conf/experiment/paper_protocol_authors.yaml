@@ -32,3 +32,5 @@ hydra:
   sweeper:
     params:
       +authors_setting: code,paper
+tracking:
+  experiment: tactilegcn-authors-protocol  # its study (conf/tracking/studies.yaml)

@@ -22,3 +22,5 @@ hydra:
   sweeper:
     params:
       model.depth: "5"
+tracking:
+  experiment: tactilegcn-paper-budget  # its study (conf/tracking/studies.yaml)

@@ -26,7 +26,7 @@ studies:
       one configuration per run, named `depth{D}-k{K}`, with its configuration run nested under
       it; `depth5-k0` is the paper_protocol stage's run with this recipe.
   - experiment: tactilegcn-authors-protocol
-    stages: [authors_protocol]  # and the authors' sweeps of paper_budget, paper_protocol
+    stages: [authors_protocol, paper_budget, paper_protocol]  # the last two: their authors' runs
     archives: [paper_budget/authors/*, paper_protocol/authors, authors_protocol]
     description: >-
       The authors' own training protocol (train=authors: batch 1, raw readings, their code's

@@ -70,7 +70,7 @@ from tactilegcn.tracking.archive import FILENAME, export_runs
 from tactilegcn.tracking.headlines import rebuild
 from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_datasets, source_tags
 from tactilegcn.tracking.runs import PARENT_TAG, log_metric_series
-from tactilegcn.tracking.store import setup_experiment
+from tactilegcn.tracking.store import setup_experiment, stage_tracking
 from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.members import check_model
 from tactilegcn.training.runtime import resolve_device
@@ -253,7 +253,7 @@ def baselines_stage(params: Mapping[str, Any]) -> dict[str, Any]:
     jobs = int(cfg["pipeline"]["jobs"])
     device = resolve_device(setup.train.device)
     data = load_data(setup.graph.root)
-    experiment_id = setup_experiment(setup.tracking)
+    experiment_id = setup_experiment(stage_tracking(setup.tracking, "baselines"))
     client = mlflow.MlflowClient()
     common_tags = {
         "tactilegcn.profile": str(cfg["train"]["profile"]),

@@ -56,7 +56,7 @@ from tactilegcn.tracking.provenance import TEST_CONTEXTS, dataset_records, log_d
 from tactilegcn.tracking.registry import describe_version
 from tactilegcn.tracking.runs import log_metric_series
 from tactilegcn.tracking.serving import log_and_register
-from tactilegcn.tracking.store import setup_experiment
+from tactilegcn.tracking.store import setup_experiment, stage_tracking
 from tactilegcn.tracking.summaries import write_json
 from tactilegcn.training.cv import FittedMembers, fit_on_all
 from tactilegcn.training.members import model_widths
@@ -223,7 +223,7 @@ def generalization_stage(cfg: Any) -> dict[str, Any]:
     )
     calibration_rows = calibration_rows + winner_rows
     families["preregistration"] = preregistration(gen)  # before any test file is read
-    experiment_id = setup_experiment(setup.tracking)
+    experiment_id = setup_experiment(stage_tracking(setup.tracking, "generalization"))
     client = mlflow.MlflowClient()
     out_dir = Path(conf["pipeline"]["results_dir"]) / "generalization"
     entries, fits, frames = _gcn_models(

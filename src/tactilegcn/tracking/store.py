@@ -13,6 +13,7 @@ listed, so a fresh store numbers them the same every time.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import hashlib
 import logging
@@ -122,8 +123,18 @@ def setup_experiment(tracking: TrackingConfig) -> str:
     """
     uri = tracking_uri(tracking)
     configure_http(tracking)
+    study = next((s for s in load_studies() if s.experiment == tracking.experiment), None)
     with _store_setup_lock(uri):
-        return _setup_experiment(tracking, uri)
+        return _setup_experiment(tracking, uri, note=study.description if study else None)
+
+
+def stage_tracking(tracking: TrackingConfig, stage: str) -> TrackingConfig:
+    """``tracking`` pointed at the experiment of ``stage``'s study (:func:`study_of_stage`);
+    :class:`ProjectError` if no study lists the stage."""
+    study = study_of_stage(stage)
+    if study is None:
+        raise ProjectError(f"{studies_path()}: no study lists the stage {stage!r}")
+    return dataclasses.replace(tracking, experiment=study.experiment)
 
 
 @contextlib.contextmanager
