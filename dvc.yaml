@@ -110,6 +110,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -197,6 +198,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -288,6 +290,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -379,6 +382,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -463,14 +467,11 @@ stages:
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
       - src/tactilegcn/tracking/archive.py
-      - src/tactilegcn/tracking/curves.py
       - src/tactilegcn/tracking/headlines.py
       - src/tactilegcn/tracking/mlflow_internals.py
       - src/tactilegcn/tracking/payloads.py
       - src/tactilegcn/tracking/provenance.py
-      - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
-      - src/tactilegcn/tracking/registry.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -587,6 +588,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -661,6 +663,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -746,6 +749,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
@@ -831,6 +835,7 @@ stages:
       - src/tactilegcn/tracking/quiet.py
       - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/registry.py
+      - src/tactilegcn/tracking/restore.py
       - src/tactilegcn/tracking/runs.py
       - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
