@@ -204,7 +204,7 @@ def one_line_error(err: str, why: str, no_mirror: Path) -> str:
     line = lines[0]
     assert line.startswith("tactilegcn download: error: no data source reachable"), line
     assert why in line and f"{no_mirror}: no such folder" in line
-    assert "TACTILEGCN_DATA_URL" in line and 'README.md, "Data source"' in line
+    assert "TACTILEGCN_DATA_URL" in line and 'docs/reproduce.md, "The data"' in line
     return line
 
 

@@ -361,18 +361,19 @@ def test_serving_answers_a_one_grasp_request_and_refuses_one_without_params(
         assert "row 1, column th_biotac_24: None is not an integer reading" in err.value.message
 
 
-def readme_serving_block(repo_root: Path) -> str:
-    """The README's serving example (the bash block with `tactilegcn calibrate`)."""
-    text = (repo_root / "README.md").read_text()
-    serving = text[text.index("### Serving") :]
-    return serving[serving.index("```bash\n") + 8 : serving.index("\n```\n")]
+def docs_serving_block(repo_root: Path) -> tuple[str, str]:
+    """The manual's serving page and its request example (the bash block with `tactilegcn
+    calibrate`); tests/test_docs.py runs the page against a real server, this test in-process."""
+    page = (repo_root / "docs" / "serving.md").read_text()
+    start = page.index("```bash\ntactilegcn calibrate")
+    return page, page[start + 8 : page.index("\n```\n", start)]
 
 
-def test_the_readme_serving_example_builds_a_request_the_model_answers(
+def test_the_docs_serving_example_builds_a_request_the_model_answers(
     repo_root, raw_dir, session_loaded, session, tmp_path, monkeypatch, capsys
 ):
-    """The README's commands but the server's: calibrate, then its python builds request.json,
-    which the model answers as it answers the grasp in-process; and its refusal message."""
+    """The manual's commands but the server's: calibrate, then its python builds request.json,
+    which the model answers as it answers the grasp in-process; the refusal names the page."""
     import shlex
     import subprocess
     import sys
@@ -381,7 +382,7 @@ def test_the_readme_serving_example_builds_a_request_the_model_answers(
 
     from tactilegcn.cli import SERVING_PORT
 
-    block = readme_serving_block(repo_root)
+    page, block = docs_serving_block(repo_root)
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "raw").symlink_to(raw_dir)
     monkeypatch.chdir(tmp_path)
@@ -394,19 +395,18 @@ def test_the_readme_serving_example_builds_a_request_the_model_answers(
     assert json.loads((tmp_path / "params.json").read_text()) == params
     start = block.index("python - ")
     script = block[start : block.index("\nEOF\n", start) + 4]
-    assert "mlflow models serve -m models:/tactilegcn-stability@champion" in block
+    assert "mlflow models serve -m models:/tactilegcn-stability@champion" in page
     proc = subprocess.run(["bash", "-c", sys.executable + script[len("python") :]],
                           capture_output=True, text=True, timeout=60)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     request = (tmp_path / "request.json").read_text()
     # the project's serving port, not mlflow ui's 5000
-    assert f"--env-manager local -p {SERVING_PORT}\n" in block
+    assert f"--env-manager local -p {SERVING_PORT}\n" in page
     assert "-d @request.json" in block and f"http://127.0.0.1:{SERVING_PORT}/invocations" in block
     answer = invocations(request, "application/json", session_loaded, None)
     want = session_loaded.predict(frame[list(COLUMNS)].head(1), params=params)["p_slip"].iloc[0]
     assert json.loads(answer.response)["predictions"][0]["p_slip"] == want
-    readme = " ".join((repo_root / "README.md").read_text().split())
-    assert missing_calibration("per_session_grasp") in readme
+    assert missing_calibration("per_session_grasp").endswith("see docs/serving.md")
 
 
 def test_calibrate_writes_a_sessions_params_as_json(

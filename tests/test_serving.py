@@ -155,7 +155,7 @@ def test_a_session_model_refuses_readings_without_calibration_however_many(raw_d
     assert str(err.value) == message
     for part in ("params session_mean and session_std, 72 values each in column order",
                  "at least 10 grasps", "tactilegcn calibrate SESSION.csv -o params.json",
-                 "the README's section Serving"):  # fmt: skip
+                 "see docs/serving.md"):  # fmt: skip
         assert part in message
     # a model of another scaling needs none
     assert random_predictor("per_grasp").predict_readings({c: 100 for c in COLUMNS}).shape == (1,)

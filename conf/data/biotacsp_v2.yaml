@@ -1,7 +1,7 @@
 # biotacsp-stability-set-v2 at a pinned upstream commit. The checksums are the data's identity;
 # base_url and mirrors are only transport, tried in order: base_url, then each local folder of
 # mirrors (relative to the project root) that exists; TACTILEGCN_DATA_URL (an http(s) URL or a
-# local folder) replaces them all. README, "Data source".
+# local folder) replaces them all. docs/reproduce.md, "The data".
 # rows/stable/slip/objects are the paper's dataset table, checked on every download.
 base_url: https://raw.githubusercontent.com/3dperceptionlab/biotacsp-stability-set-v2/50245a427e522bbe476039b203a408767195e065
 raw_dir: data/raw

@@ -4,7 +4,7 @@
 # CPU), on the search protocol (_recipe_protocol.yaml: 1 x 5-fold object-grouped CV, seed 1000,
 # 64 epochs, batch 64, weight decay 5e-4, 2-epoch warm-up). Run it with
 #   python train.py -m +experiment=recipe_search_a
-# (the `recipe_search` DVC stage runs stages A, A23, B, B23 and B1; see README).
+# (the `recipe_search` DVC stage runs stages A, A23, B, B23 and B1; see docs/reproduce.md).
 defaults:
   - _recipe_protocol
   - _self_

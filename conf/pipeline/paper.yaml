@@ -148,7 +148,7 @@ paper_budget:
   authors: [depth5-k0, depth2-k0, depth5-k19, depth10-k0]
   # the stage trains the points without a results folder (false: only summarise the done ones)
   train: true
-# The report's statistics, fixed before the numbers they judge (README, "The report")
+# The report's statistics, fixed before the numbers they judge (reports/README.md)
 statistics:
   equivalence_margin: 0.02  # "equivalent" only when two one-sided tests reject a difference of +-2 points
   paper_tolerance: 0.015    # a point "matches the paper" when within +-1.5 points of its value

@@ -1,7 +1,7 @@
 # SLURM via submitit: `python train.py -m hydra/launcher=slurm hydra.launcher.partition=gpu ...`
 # One job array, a task per configuration; each trains all rounds x folds fold-models of it on
 # one GPU (a CPU partition: hydra.launcher.gpus_per_node=0). Point MLFLOW_TRACKING_URI at a
-# shared `mlflow server` (see README, "Scaling out") so that jobs on other nodes log to one
+# shared `mlflow server` (see docs/scaling-out.md) so that jobs on other nodes log to one
 # store; the sweep's parent run id reaches them via the environment (sbatch passes the
 # submitting shell's on). tests/test_slurm.py runs this file on a real single-node cluster.
 defaults:

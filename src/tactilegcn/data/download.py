@@ -35,8 +35,8 @@ from tactilegcn.files import atomic_path, progress_enabled, sha256_file
 log = logging.getLogger(__name__)
 
 SOURCE_ENV = "TACTILEGCN_DATA_URL"
-#: Where README explains the data sources (named in the message when none can be reached).
-README_SECTION = 'README.md, "Data source"'
+#: Where the manual explains the data sources (named in the message when none can be reached).
+DOCS_SECTION = 'docs/reproduce.md, "The data"'
 _CHUNK = 1 << 16
 # no network at all: retrying will not help (a timeout or a 5xx might pass, and is retried)
 _UNREACHABLE_ERRNOS = {errno.ECONNREFUSED, errno.ENETUNREACH, errno.EHOSTUNREACH}
@@ -95,7 +95,7 @@ class _Sources:
         tried = "; ".join(f"{_label(src)}: {self.dropped[src]}" for src in self.order)
         return NoSourceError(
             f"no data source reachable ({tried}): without network, set {SOURCE_ENV} to a folder "
-            f"holding the {n_files} CSVs, or list one in data.mirrors ({README_SECTION})"
+            f"holding the {n_files} CSVs, or list one in data.mirrors ({DOCS_SECTION})"
         )
 
 

@@ -231,7 +231,7 @@ def missing_calibration(scaling: str, minimum: int | None = None) -> str:
         "input's session, and their number as session_grasps: tactilegcn calibrate "
         "SESSION.csv -o params.json writes them as a request's params (by the registered "
         "champion's statistic and minimum; --model URI: by another model's; in Python: "
-        "tactilegcn.tracking.serving.calibration_params); see the README's section Serving"
+        "tactilegcn.tracking.serving.calibration_params); see docs/serving.md"
     )
 
 

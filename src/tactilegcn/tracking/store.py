@@ -33,7 +33,7 @@ from tactilegcn.errors import ProjectError
 log = logging.getLogger(__name__)
 
 # Marks the experiment as model training for MLflow 3's UI. Its experiment page still opens on
-# the GenAI overview in 3.18 (seen in Chromium), so README links to /#/experiments/<id>/runs.
+# the GenAI overview in 3.18 (seen in Chromium), so links go to /#/experiments/<id>/runs.
 EXPERIMENT_KIND = ("mlflow.experimentKind", "custom_model_development")
 # The experiment's description (MLflow's note tag, shown on the experiment page): what its runs
 # are and how they are tagged. Set once; a note written in the UI is never overwritten.
