@@ -3,7 +3,8 @@
     python train.py                                   # conf/config.yaml as it is
     python train.py -m model.depth=1..10 graph.k=0,1,3   # a..b is an inclusive range
 
-Every job is one MLflow run; a multirun adds a parent run. See docs/sweeps.md for profiles and launchers.
+Every job is one MLflow run; a multirun adds a parent run. Profiles and launchers:
+docs/sweeps.md.
 """
 
 import signal

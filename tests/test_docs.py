@@ -173,20 +173,28 @@ def _prepare(dest: Path, needs: tuple[str, ...], mirror: Path) -> None:
 @pytest.fixture(scope="session")
 def prepared(tmp_path_factory, mirror_dir):
     """A project copy per kind of need, made once for all workers (a file lock), copied per page."""
-    shared = tmp_path_factory.getbasetemp().parent / "docs-projects"
+    base = tmp_path_factory.getbasetemp()  # this session's; under xdist, its workers' parent
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "docs-projects"
     shared.mkdir(exist_ok=True)
 
     def get(needs: tuple[str, ...]) -> Path:
         name = "-".join(sorted(needs)) or "plain"
         dest = shared / name
         with FileLock(str(shared / f"{name}.lock")):
+            failed = shared / f"{name}.failed"
+            if failed.is_file():  # another page's try: fail fast with its message
+                pytest.fail(failed.read_text(), pytrace=False)
             if not (dest / ".prepared").is_file():
                 shutil.rmtree(dest, ignore_errors=True)
                 dest.mkdir()
-                if needs:
-                    _prepare(dest, needs, mirror_dir)
-                else:
-                    _copy_tree(dest)
+                try:
+                    if needs:
+                        _prepare(dest, needs, mirror_dir)
+                    else:
+                        _copy_tree(dest)
+                except BaseException as exc:
+                    failed.write_text(f"preparing the project copy ({name}) failed: {exc}")
+                    raise
                 (dest / ".prepared").write_text("ok\n")
         return dest
 
@@ -200,7 +208,19 @@ def _fail(block: Block, message: str, out: str = "") -> None:
     )
 
 
+def _answers(url: str) -> bool:
+    try:
+        urllib.request.urlopen(url, timeout=2)
+    except urllib.error.HTTPError:
+        return True
+    except OSError:
+        return False
+    return True
+
+
 def _start(block: Block, script: Path, cwd: Path, env: dict, log: Path) -> subprocess.Popen:
+    if _answers(block.arg):  # another server holds the page's port: its answers are not ours
+        _fail(block, f"{block.arg} answers before the block starts its server: free the port")
     proc = subprocess.Popen(
         ["bash", "-euo", "pipefail", str(script)],
         cwd=cwd,
@@ -210,17 +230,12 @@ def _start(block: Block, script: Path, cwd: Path, env: dict, log: Path) -> subpr
         start_new_session=True,
     )
     deadline = time.time() + 180
-    while True:
-        try:
-            urllib.request.urlopen(block.arg, timeout=2)
-            return proc
-        except urllib.error.HTTPError:
-            return proc  # it answers
-        except OSError:
-            if proc.poll() is not None or time.time() > deadline:
-                _stop(proc)
-                _fail(block, "the server never answered at " + block.arg, log.read_text())
-            time.sleep(0.5)
+    while not _answers(block.arg):
+        if proc.poll() is not None or time.time() > deadline:
+            _stop(proc)
+            _fail(block, "the server never answered at " + block.arg, log.read_text())
+        time.sleep(0.5)
+    return proc
 
 
 def _stop(proc: subprocess.Popen) -> None:
