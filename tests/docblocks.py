@@ -21,9 +21,12 @@ A page's first line may say what its blocks need, as ``<!-- test-page: NEEDS -->
     the downloaded CSVs and graph caches (``dvc repro download graphs``);
 ``store``
     the data and the MLflow store a fresh clone's main command restores (``tactilegcn
-    restore-runs``).
+    restore-runs``);
+``ui``
+    ``mlflow ui`` already running on its port 5000, as a user has it open while following the
+    page (so the page's own servers must take other ports).
 
-A page that needs either runs in the slow tier; a page that needs nothing runs in the fast tier
+A page that needs any of them runs in the slow tier; a page that needs nothing runs in the fast tier
 and its blocks must be quick. Each page's blocks run in order in one scratch copy of the project
 (its working tree, a git repository of its own), one process a block, in the activated
 ``.venv``.
@@ -37,7 +40,7 @@ from pathlib import Path
 
 RUN_LANGUAGES = ("bash", "python")
 BLOCK_KEYS = ("skip", "ci", "background", "output")
-PAGE_NEEDS = ("data", "store")
+PAGE_NEEDS = ("data", "store", "ui")
 _FENCE = re.compile(r"^(?P<indent> *)(?P<fence>`{3,}|~{3,})(?P<info>[^`]*)$")
 _DIRECTIVE = re.compile(r"^\s*<!--\s*test:\s*(?P<key>[\w-]+)\s*(?P<arg>.*?)\s*-->\s*$")
 _PAGE = re.compile(r"^\s*<!--\s*test-page:\s*(?P<needs>[\w ,-]*?)\s*-->\s*$")

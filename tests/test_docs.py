@@ -3,6 +3,7 @@ block runs as written (tests/docblocks.py says how a block is marked)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -20,6 +21,7 @@ from filelock import FileLock
 REPO = Path(__file__).resolve().parents[1]
 VENV = REPO / ".venv"
 CI_SCRIPTS = (".ci/run", "scripts/ci-pipeline.sh")
+UI_URL = "http://127.0.0.1:5000/"  # where `mlflow ui` serves: the `ui` need and docs/mlflow.md
 BLOCK_TIMEOUT_S = 600
 PAGES = [parse_page(REPO / p) for p in doc_pages(REPO)]
 
@@ -178,6 +180,7 @@ def prepared(tmp_path_factory, mirror_dir):
     shared.mkdir(exist_ok=True)
 
     def get(needs: tuple[str, ...]) -> Path:
+        needs = tuple(n for n in needs if n in ("data", "store"))  # what a copy holds
         name = "-".join(sorted(needs)) or "plain"
         dest = shared / name
         with FileLock(str(shared / f"{name}.lock")):
@@ -255,6 +258,20 @@ def test_page_blocks_run(page: Page, prepared, mirror_dir, tmp_path):
     shutil.copytree(prepared(page.needs), project, symlinks=True)
     env = _env(project, mirror_dir)
     servers: list[subprocess.Popen] = []
+    # pages that start servers take turns: their ports are the ones users type, not free ones
+    serves = "ui" in page.needs or any(b.key == "background" for b in page.blocks)
+    lock = FileLock(str(tmp_path.parent.parent / "docs-servers.lock"))
+    with lock if serves else contextlib.nullcontext():
+        if "ui" in page.needs:
+            ui = Block(page.path, 1, "bash", "mlflow ui --port 5000\n", "background", UI_URL)
+            (tmp_path / "ui.sh").write_text(ui.code)
+            servers.append(_start(ui, tmp_path / "ui.sh", project, env, tmp_path / "ui.log"))
+        _run_blocks(page, project, env, servers, tmp_path)
+
+
+def _run_blocks(
+    page: Page, project: Path, env: dict, servers: list[subprocess.Popen], tmp_path: Path
+) -> None:
     last_out = ""
     try:
         for n, block in enumerate(page.blocks):
