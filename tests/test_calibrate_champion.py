@@ -68,6 +68,7 @@ def test_calibrate_without_model_takes_the_registered_champions_minimum(
     champion_store, session_rows, tmp_path, monkeypatch, capsys, caplog
 ):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", champion_store)
+    monkeypatch.delenv(predict.PROGRESS_BAR_ENV, raising=False)  # unset, as a user's shell has it
     out = tmp_path / "params.json"
     with caplog.at_level("INFO", logger="tactilegcn"):
         assert main(["calibrate", str(session_rows[12]), "-o", str(out)]) == 1
@@ -86,7 +87,7 @@ def test_calibrate_without_model_takes_the_registered_champions_minimum(
         assert main(["calibrate", str(session_rows[MINIMUM]), "-o", str(out)]) == 0
     assert line in caplog.text
     assert json.loads(out.read_text())["session_grasps"] == MINIMUM
-    # no bar of MLflow's, and the variable is as it was (unset) afterwards
+    # no bar of MLflow's, and the variable is as it was (unset: the test's start) afterwards
     assert "Downloading artifacts" not in capsys.readouterr().err
     assert predict.PROGRESS_BAR_ENV not in os.environ
     # what calibrate wrote, the served champion accepts; 12 counted grasps it refuses

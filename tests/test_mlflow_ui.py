@@ -137,10 +137,10 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
     assert "workflowType=machine_learning" in browser.current_url
     browser.save_screenshot(str(tmp / "from_list_model_training.png"))
 
-    # what README links to: the experiment's runs table, the sweep's parent run in it
-    readme = (REPO / "README.md").read_text()
-    (link,) = re.findall(r"open (http://127\.0\.0\.1:5000/\S+)", readme)
-    browser.get(link.replace("http://127.0.0.1:5000", url).replace("/1/", f"/{exp.experiment_id}/"))
+    # the runs table's address as docs/mlflow.md gives it, the sweep's parent run in it
+    page = (REPO / "docs" / "mlflow.md").read_text()
+    (path,) = re.findall(r"runs table is at\s+`(/#/experiments/<id>/runs\?\S+)`", page)
+    browser.get(url + path.replace("<id>", exp.experiment_id))
     wait_for_text(browser, "Run Name", "depth")
     link = browser.find_element(By.XPATH, "//a[normalize-space()='depth']")
     row = link.find_element(By.XPATH, "./ancestor::div[@role='row'][1]")
@@ -213,7 +213,8 @@ def restored_ui(tmp_path_factory):
 
         results = REPO / "results"
         restore_archives(find_archives(results), tracking, results, load_studies(), fill_parent)
-    finally:
+    finally:  # as it was: mlflow.set_tracking_uri exported the restore's store
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
         if saved is not None:
             os.environ["MLFLOW_TRACKING_URI"] = saved
     port = free_port()

@@ -279,15 +279,20 @@ def test_report_is_a_paper_summary_first_then_reproduction_beyond_appendix(built
 @pytest.mark.slow
 def test_report_links_the_runs_it_cites_to_the_mlflow_ui(built):
     """The sweeps' parent runs, the paper protocol's runs and the authors' sweep are links to
-    their pages at ``pipeline.statistics.mlflow_ui``, in its machine-learning view."""
+    their pages at ``pipeline.statistics.mlflow_ui``, in its machine-learning view: a run the
+    store holds by its experiment (MLflow's redirect from /#/runs/<id> drops the view)."""
     params, _, _, readme = built
     ui = params["pipeline"]["statistics"]["mlflow_ui"]
     assert ui == "http://127.0.0.1:5000"
 
-    def link(run_id):
-        return (
-            f"[`{run_id[:8]}`](http://127.0.0.1:5000/#/runs/{run_id}?workflowType=machine_learning)"
-        )
+    client = mlflow.MlflowClient(params["tracking"]["uri"])
+
+    def link(run_id):  # a run the store holds: by its experiment (the ML view); else by id
+        try:
+            where = f"experiments/{client.get_run(run_id).info.experiment_id}/runs"
+        except mlflow.exceptions.MlflowException:
+            where = "runs"
+        return f"[`{run_id[:8]}`]({ui}/#/{where}/{run_id}?workflowType=machine_learning)"
 
     results = Path(params["pipeline"]["results_dir"])
     for stage in ("sweep_depth", "sweep_connectivity"):

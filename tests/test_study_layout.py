@@ -65,8 +65,8 @@ def restored(tmp_path_factory):
         http_backoff_factor=1,
         http_timeout_s=10,
     )
-    mp = pytest.MonkeyPatch()
-    mp.delenv("MLFLOW_TRACKING_URI", raising=False)
+    mp = pytest.MonkeyPatch()  # undone at the end: mlflow.set_tracking_uri exports the URI
+    mp.setenv("MLFLOW_TRACKING_URI", tracking.uri)
     try:
         error = None
         try:
