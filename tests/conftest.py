@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import copy
 import os
+import shutil
 from pathlib import Path
 
 import pytest
 import yaml
+from filelock import FileLock
+from projects import NEEDS, prepare
 
 from tactilegcn.config.views import data_config
 from tactilegcn.data.download import fetch_dataset
@@ -113,3 +116,35 @@ def graph_root(raw_dir: Path, tmp_path_factory, project_params: dict) -> Path:
     params["graph"].update(root=str(root), cache_ks=[0, 3])
     build_graph_caches(data_config(params), graph_config(params), progress=False)
     return root
+
+
+@pytest.fixture(scope="session")
+def project_copy(tmp_path_factory, mirror_dir):
+    """A factory: the project copy for a tuple of needs (``projects.NEEDS``), made once for all
+    workers of the session (a file lock); a failed one fails every later ask with its message.
+    Treat it as read-only: copy it to change it."""
+    base = tmp_path_factory.getbasetemp()  # this session's; under xdist, its workers' parent
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "projects"
+    shared.mkdir(exist_ok=True)
+
+    def get(needs: tuple[str, ...]) -> Path:
+        # one full copy serves every test that needs the data or the store (made once)
+        needs = NEEDS if set(needs) & set(NEEDS) else ()
+        name = "-".join(sorted(needs)) or "plain"
+        dest = shared / name
+        with FileLock(str(shared / f"{name}.lock")):
+            failed = shared / f"{name}.failed"
+            if failed.is_file():  # another test's try: fail fast with its message
+                pytest.fail(failed.read_text(), pytrace=False)
+            if not (dest / ".prepared").is_file():
+                shutil.rmtree(dest, ignore_errors=True)
+                dest.mkdir()
+                try:
+                    prepare(dest, needs, mirror_dir)
+                except BaseException as exc:
+                    failed.write_text(f"preparing the project copy ({name}) failed: {exc}")
+                    raise
+                (dest / ".prepared").write_text("ok\n")
+        return dest
+
+    return get

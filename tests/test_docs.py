@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 from docblocks import Block, DocError, Page, commands, doc_pages, parse_page
 from filelock import FileLock
+from projects import VENV, project_env
 
 REPO = Path(__file__).resolve().parents[1]
-VENV = REPO / ".venv"
 CI_SCRIPTS = (".ci/run", "scripts/ci-pipeline.sh")
 UI_URL = "http://127.0.0.1:5000/"  # where `mlflow ui` serves: the `ui` need and docs/mlflow.md
 BLOCK_TIMEOUT_S = 600
@@ -118,92 +118,6 @@ def test_mkdocs_build_strict(tmp_path):
 # --- running the blocks -----------------------------------------------------------------------
 
 
-def _copy_tree(dest: Path) -> Path:
-    """The working tree (tracked and not-ignored files) as a git repository of its own, with the
-    project's .venv linked in: what a clone of this checkout would hold, uncommitted edits too."""
-    files = (
-        subprocess.run(
-            ["git", "ls-files", "-z", "-co", "--exclude-standard"],
-            cwd=REPO,
-            capture_output=True,
-            check=True,
-        )
-        .stdout.decode()
-        .split("\0")
-    )
-    for name in filter(None, files):
-        src = REPO / name
-        if src.is_file():
-            (dest / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / name)
-    (dest / ".venv").symlink_to(VENV)
-    git = ["git", "-c", "user.name=docs", "-c", "user.email=docs@localhost"]
-    for cmd in (["init", "-q"], ["add", "-A"], ["commit", "-q", "-m", "docs test"]):
-        subprocess.run([*git, *cmd], cwd=dest, check=True, capture_output=True)
-    return dest
-
-
-def _env(project: Path, mirror: Path) -> dict[str, str]:
-    env = {
-        k: v
-        for k, v in os.environ.items()
-        if k != "MLFLOW_TRACKING_URI" and not k.startswith("PYTEST_")
-    }
-    env.update(
-        PATH=f"{VENV / 'bin'}:{env.get('PATH', '')}",
-        VIRTUAL_ENV=str(VENV),
-        PYTHONPATH=str(project / "src"),  # the copy's code, not the checkout's editable install
-        TACTILEGCN_DATA_URL=str(mirror),
-        CI="true",
-    )
-    return env
-
-
-def _prepare(dest: Path, needs: tuple[str, ...], mirror: Path) -> None:
-    _copy_tree(dest)
-    env = _env(dest, mirror)
-    steps = [["dvc", "repro", "-q", "download", "graphs"]]
-    if "store" in needs:
-        steps.append(["tactilegcn", "restore-runs"])
-    for step in steps:
-        done = subprocess.run(step, cwd=dest, env=env, capture_output=True, text=True)
-        assert done.returncode == 0, (
-            f"{' '.join(step)}:\n{done.stdout[-3000:]}{done.stderr[-3000:]}"
-        )
-
-
-@pytest.fixture(scope="session")
-def prepared(tmp_path_factory, mirror_dir):
-    """A project copy per kind of need, made once for all workers (a file lock), copied per page."""
-    base = tmp_path_factory.getbasetemp()  # this session's; under xdist, its workers' parent
-    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "docs-projects"
-    shared.mkdir(exist_ok=True)
-
-    def get(needs: tuple[str, ...]) -> Path:
-        needs = tuple(n for n in needs if n in ("data", "store"))  # what a copy holds
-        name = "-".join(sorted(needs)) or "plain"
-        dest = shared / name
-        with FileLock(str(shared / f"{name}.lock")):
-            failed = shared / f"{name}.failed"
-            if failed.is_file():  # another page's try: fail fast with its message
-                pytest.fail(failed.read_text(), pytrace=False)
-            if not (dest / ".prepared").is_file():
-                shutil.rmtree(dest, ignore_errors=True)
-                dest.mkdir()
-                try:
-                    if needs:
-                        _prepare(dest, needs, mirror_dir)
-                    else:
-                        _copy_tree(dest)
-                except BaseException as exc:
-                    failed.write_text(f"preparing the project copy ({name}) failed: {exc}")
-                    raise
-                (dest / ".prepared").write_text("ok\n")
-        return dest
-
-    return get
-
-
 def _fail(block: Block, message: str, out: str = "") -> None:
     pytest.fail(
         f"{block.where}: {message}\n--- block ---\n{block.code}--- output ---\n{out[-4000:]}",
@@ -235,29 +149,33 @@ def _start(block: Block, script: Path, cwd: Path, env: dict, log: Path) -> subpr
     deadline = time.time() + 180
     while not _answers(block.arg):
         if proc.poll() is not None or time.time() > deadline:
-            _stop(proc)
+            _stop(proc, block.arg)
             _fail(block, "the server never answered at " + block.arg, log.read_text())
         time.sleep(0.5)
     return proc
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+def _stop(proc: subprocess.Popen, url: str) -> None:
+    """The server's whole process group (its workers outlive the shell), until ``url`` is
+    silent: the next page may take the same port."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        deadline = time.time() + 30
+        while (proc.poll() is None or _answers(url)) and time.time() < deadline:
+            time.sleep(0.5)
+        if proc.poll() is not None and not _answers(url):
+            return
 
 
 @pytest.mark.parametrize("page", [_page_param(p) for p in PAGES])
-def test_page_blocks_run(page: Page, prepared, mirror_dir, tmp_path):
+def test_page_blocks_run(page: Page, project_copy, mirror_dir, tmp_path):
     if not page.runnable:
         pytest.skip(f"{page.path.name}: no block to run")
     project = tmp_path / "project"
-    shutil.copytree(prepared(page.needs), project, symlinks=True)
-    env = _env(project, mirror_dir)
-    servers: list[subprocess.Popen] = []
+    shutil.copytree(project_copy(page.needs), project, symlinks=True)
+    env = project_env(project, mirror_dir)
+    servers: list[tuple[subprocess.Popen, str]] = []
     # pages that start servers take turns: their ports are the ones users type, not free ones
     serves = "ui" in page.needs or any(b.key == "background" for b in page.blocks)
     lock = FileLock(str(tmp_path.parent.parent / "docs-servers.lock"))
@@ -265,12 +183,18 @@ def test_page_blocks_run(page: Page, prepared, mirror_dir, tmp_path):
         if "ui" in page.needs:
             ui = Block(page.path, 1, "bash", "mlflow ui --port 5000\n", "background", UI_URL)
             (tmp_path / "ui.sh").write_text(ui.code)
-            servers.append(_start(ui, tmp_path / "ui.sh", project, env, tmp_path / "ui.log"))
+            servers.append(
+                (_start(ui, tmp_path / "ui.sh", project, env, tmp_path / "ui.log"), UI_URL)
+            )
         _run_blocks(page, project, env, servers, tmp_path)
 
 
 def _run_blocks(
-    page: Page, project: Path, env: dict, servers: list[subprocess.Popen], tmp_path: Path
+    page: Page,
+    project: Path,
+    env: dict,
+    servers: list[tuple[subprocess.Popen, str]],
+    tmp_path: Path,
 ) -> None:
     last_out = ""
     try:
@@ -286,7 +210,8 @@ def _run_blocks(
             script = tmp_path / f"block{n}.{'sh' if block.lang == 'bash' else 'py'}"
             script.write_text(block.code)
             if block.key == "background":
-                servers.append(_start(block, script, project, env, tmp_path / f"block{n}.log"))
+                log = tmp_path / f"block{n}.log"
+                servers.append((_start(block, script, project, env, log), block.arg))
                 continue
             cmd = (
                 ["bash", "-euo", "pipefail", str(script)]
@@ -309,8 +234,8 @@ def _run_blocks(
                 _fail(block, f"exit {done.returncode}", done.stdout + done.stderr)
             last_out = done.stdout
     finally:
-        for proc in servers:
-            _stop(proc)
+        for proc, url in servers:
+            _stop(proc, url)
 
 
 def test_readme_headline_is_the_reports():

@@ -196,27 +196,11 @@ def test_ui_shows_sweep_runs_summary_curves_and_learning_curve(ui, browser):
 
 
 @pytest.fixture(scope="module")
-def restored_ui(tmp_path_factory):
-    """The committed archives restored into a new store (as `tactilegcn restore-runs` does) and
-    `mlflow ui` over it."""
-    from tactilegcn.config.views import TrackingConfig
-    from tactilegcn.experiments.sweep_parent import fill_parent
-    from tactilegcn.tracking.restore import restore_archives
-    from tactilegcn.tracking.store import load_studies
-
+def restored_ui(tmp_path_factory, project_copy):
+    """`mlflow ui` over the store a fresh clone's `tactilegcn restore-runs` makes from the
+    committed archives (the session's shared copy)."""
     tmp = tmp_path_factory.mktemp("restored_ui")
-    uri = f"sqlite:///{tmp}/mlflow.db"
-    tracking = TrackingConfig(uri, "tactilegcn", str(tmp / "mlruns"), True, 1, 1, 10)
-    saved = os.environ.pop("MLFLOW_TRACKING_URI", None)
-    try:
-        from tactilegcn.tracking.archive import find_archives
-
-        results = REPO / "results"
-        restore_archives(find_archives(results), tracking, results, load_studies(), fill_parent)
-    finally:  # as it was: mlflow.set_tracking_uri exported the restore's store
-        os.environ.pop("MLFLOW_TRACKING_URI", None)
-        if saved is not None:
-            os.environ["MLFLOW_TRACKING_URI"] = saved
+    uri = f"sqlite:///{project_copy(('store',))}/mlflow.db"
     port = free_port()
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | SERVER_ENV
     log = open(tmp / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)

@@ -12,10 +12,7 @@ import mlflow
 import pytest
 import yaml
 
-from tactilegcn.config.views import TrackingConfig
-from tactilegcn.experiments.sweep_parent import fill_parent
 from tactilegcn.tracking.archive import cited_run_ids, find_archives
-from tactilegcn.tracking.restore import restore_results
 from tactilegcn.tracking.store import load_studies, study_of_archive
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,30 +49,11 @@ def test_every_committed_archive_belongs_to_one_study_and_every_study_is_describ
 
 
 @pytest.fixture(scope="module")
-def restored(tmp_path_factory):
-    """Every committed archive restored into a new store, as `tactilegcn restore-runs` does
-    (the cited-id check included: restore_results raises on a cited id no archive holds)."""
-    tmp = tmp_path_factory.mktemp("restored")
-    tracking = TrackingConfig(
-        uri=f"sqlite:///{tmp}/mlflow.db",
-        experiment="tactilegcn",
-        artifact_root=str(tmp / "mlruns"),
-        log_fold_curves=True,
-        http_retries=1,
-        http_backoff_factor=1,
-        http_timeout_s=10,
-    )
-    mp = pytest.MonkeyPatch()  # undone at the end: mlflow.set_tracking_uri exports the URI
-    mp.setenv("MLFLOW_TRACKING_URI", tracking.uri)
-    try:
-        error = None
-        try:
-            restore_results(RESULTS, tracking, fill_parent)
-        except Exception as exc:  # the layout tests still look at what was restored
-            error = exc
-        yield mlflow.MlflowClient(tracking.uri), error
-    finally:
-        mp.undo()
+def restored(project_copy):
+    """The store a fresh clone's `tactilegcn restore-runs` makes from the committed archives
+    (the session's shared copy: the docs pages read the same), and the restore's error: none,
+    or the copy would not exist (restore_results raises on a cited id no archive holds)."""
+    return mlflow.MlflowClient(f"sqlite:///{project_copy(('store',))}/mlflow.db"), None
 
 
 @pytest.mark.slow
