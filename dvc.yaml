@@ -888,6 +888,12 @@ stages:
       - src/tactilegcn/experiments/__init__.py
       - src/tactilegcn/experiments/trials.py
       - src/tactilegcn/files.py
+      - src/tactilegcn/models/__init__.py
+      - src/tactilegcn/models/backward.py
+      - src/tactilegcn/models/ensemble.py
+      - src/tactilegcn/models/gcn.py
+      - src/tactilegcn/models/stack.py
+      - src/tactilegcn/models/stacked_gcn.py
       - src/tactilegcn/report/__init__.py
       - src/tactilegcn/report/authors_gap.py
       - src/tactilegcn/report/build.py
@@ -929,12 +935,20 @@ stages:
       - src/tactilegcn/runner.py
       - src/tactilegcn/stages.py
       - src/tactilegcn/tracking/__init__.py
+      - src/tactilegcn/tracking/archive.py
       - src/tactilegcn/tracking/headlines.py
+      - src/tactilegcn/tracking/mlflow_internals.py
+      - src/tactilegcn/tracking/payloads.py
+      - src/tactilegcn/tracking/provenance.py
+      - src/tactilegcn/tracking/readings.py
       - src/tactilegcn/tracking/runs.py
+      - src/tactilegcn/tracking/serving.py
       - src/tactilegcn/tracking/store.py
       - src/tactilegcn/tracking/summaries.py
       - src/tactilegcn/training/__init__.py
+      - src/tactilegcn/training/members.py
       - src/tactilegcn/training/runtime.py
+      - src/tactilegcn/training/scaling.py
       - src/tactilegcn/data/resources
       - ${data.raw_dir}
       - ${pipeline.results_dir}/sweep_depth/metrics.json

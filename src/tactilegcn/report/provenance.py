@@ -13,6 +13,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from tactilegcn.tracking.archive import RUN_ID
 from tactilegcn.tracking.runs import PIPELINE_OUTPUTS, find_run
 
 RESULTS = "results"
@@ -91,5 +92,7 @@ def run_experiment(uri: str, run_id: str) -> str | None:
     """
     import mlflow  # lazy: the store only when a report links a run
 
+    if not RUN_ID.fullmatch(run_id):  # not an MLflow run id: no store holds it
+        return None
     run = find_run(mlflow.MlflowClient(uri), run_id)
     return None if run is None else str(run.info.experiment_id)
