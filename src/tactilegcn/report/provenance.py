@@ -13,8 +13,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from tactilegcn.tracking.archive import RUN_ID
-from tactilegcn.tracking.runs import PIPELINE_OUTPUTS, find_run
+from tactilegcn.tracking.runs import PIPELINE_OUTPUTS, RUN_ID, find_run
 
 RESULTS = "results"
 

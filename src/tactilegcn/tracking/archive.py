@@ -21,7 +21,6 @@ import gzip
 import json
 import logging
 import os
-import re
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -32,7 +31,7 @@ import mlflow
 from tactilegcn.errors import ProjectError
 from tactilegcn.files import atomic_path
 from tactilegcn.tracking.provenance import datasets_of
-from tactilegcn.tracking.runs import PARENT_TAG
+from tactilegcn.tracking.runs import PARENT_TAG, RUN_ID
 from tactilegcn.tracking.serving import BUNDLE
 
 log = logging.getLogger(__name__)
@@ -185,9 +184,6 @@ def read_archive(path: str | Path) -> dict[str, Any]:
 def find_archives(results_dir: str | Path) -> list[Path]:
     """Every archive under ``results_dir``, in a stable order."""
     return sorted(Path(results_dir).rglob(FILENAME))
-
-
-RUN_ID = re.compile(r"[0-9a-f]{32}")  # what MLflow's run ids are (uuid4 hex)
 
 
 def cited_run_ids(results_dir: str | Path) -> dict[str, list[str]]:

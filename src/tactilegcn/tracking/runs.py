@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import socket
 import subprocess
 import time
@@ -13,6 +14,7 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
+RUN_ID = re.compile(r"[0-9a-f]{32}")  # what MLflow's run ids are (uuid4 hex)
 PARENT_RUN_ENV = "TACTILEGCN_MLFLOW_PARENT_RUN_ID"
 PARENT_TAG = "mlflow.parentRunId"  # what MLflow's own nested runs set; the UI nests on it
 _BATCH = 1000  # MLflow's per-request cap on metrics in log_batch
