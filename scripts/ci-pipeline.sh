@@ -151,6 +151,7 @@ from urllib.parse import urlparse
 
 import mlflow
 from tactilegcn.tracking.archive import find_archives, read_archive
+from tactilegcn.tracking.restore import DIRTY_NOTE_TAG
 
 def files(run):
     root = Path(urlparse(run.info.artifact_uri).path)
@@ -163,7 +164,12 @@ for path in find_archives(os.environ["FRESH_RESULTS"]):  # the archives the fres
     for record in read_archive(path)["runs"]:
         rid = record["run_id"]
         a, b = old.get_run(rid), new.get_run(rid)
-        assert (a.data.params, a.data.tags, a.data.metrics) == (b.data.params, b.data.tags,
+        # the restore adds one tag by design: what a dirty checkout meant for the run
+        added = {k: v for k, v in b.data.tags.items() if k not in a.data.tags}
+        assert set(added) <= {DIRTY_NOTE_TAG}, (rid, added)
+        assert (DIRTY_NOTE_TAG in added) == (a.data.tags.get("tactilegcn.git.dirty") == "true"), rid
+        tags = {k: v for k, v in b.data.tags.items() if k not in added}
+        assert (a.data.params, a.data.tags, a.data.metrics) == (b.data.params, tags,
                                                                b.data.metrics), rid
         ia, ib = a.info, b.info
         assert (ia.run_name, ia.status, ia.start_time, ia.end_time) == (
