@@ -8,6 +8,7 @@ metrics.png, val_acc.png, artifact.png, charts.png).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
@@ -32,30 +33,18 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-@pytest.fixture
-def ui(repo_root, graph_root, tmp_path):
-    """A 2-configuration sweep (ci profile, 2 epochs) and `mlflow ui` over its store."""
-    run_train(
-        repo_root, tmp_path, graph_root, "-m", "model.depth=1,2", "graph.k=0", "sweep.name=depth"
-    )
+@contextlib.contextmanager
+def mlflow_ui(uri: str, cwd: Path):
+    """`mlflow ui` over the store ``uri`` on a free port, its log in ``cwd/ui.log``; its URL
+    once /health answers."""
     port = free_port()
     url = f"http://127.0.0.1:{port}"
     env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | SERVER_ENV
-    log = open(tmp_path / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
+    log = open(cwd / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
     server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "mlflow",
-            "ui",
-            "--backend-store-uri",
-            f"sqlite:///{tmp_path}/mlflow.db",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-        ],
-        cwd=tmp_path,
+        [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri]
+        + ["--host", "127.0.0.1", "--port", str(port)],
+        cwd=cwd,
         env=env,
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -68,13 +57,23 @@ def ui(repo_root, graph_root, tmp_path):
                 break
             except OSError:
                 if server.poll() is not None or time.time() > deadline:
-                    raise RuntimeError((tmp_path / "ui.log").read_text()[-3000:]) from None
+                    raise RuntimeError((cwd / "ui.log").read_text()[-3000:]) from None
                 time.sleep(1)
-        yield url, tmp_path
+        yield url
     finally:
         server.terminate()
         server.wait(timeout=30)
         log.close()
+
+
+@pytest.fixture
+def ui(repo_root, graph_root, tmp_path):
+    """A 2-configuration sweep (ci profile, 2 epochs) and `mlflow ui` over its store."""
+    run_train(
+        repo_root, tmp_path, graph_root, "-m", "model.depth=1,2", "graph.k=0", "sweep.name=depth"
+    )
+    with mlflow_ui(f"sqlite:///{tmp_path}/mlflow.db", tmp_path) as url:
+        yield url, tmp_path
 
 
 @pytest.fixture
@@ -201,33 +200,8 @@ def restored_ui(tmp_path_factory, project_copy):
     committed archives (the session's shared copy)."""
     tmp = tmp_path_factory.mktemp("restored_ui")
     uri = f"sqlite:///{project_copy(('store',))}/mlflow.db"
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"} | SERVER_ENV
-    log = open(tmp / "ui.log", "w")  # noqa: SIM115 (the server writes it until teardown)
-    server = subprocess.Popen(
-        [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri]
-        + ["--host", "127.0.0.1", "--port", str(port)],
-        cwd=tmp,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    url = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.time() + 180
-        while True:
-            try:
-                urllib.request.urlopen(f"{url}/health", timeout=2)
-                break
-            except OSError:
-                if server.poll() is not None or time.time() > deadline:
-                    raise RuntimeError((tmp / "ui.log").read_text()[-3000:]) from None
-                time.sleep(1)
+    with mlflow_ui(uri, tmp) as url:
         yield url, uri, tmp
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
-        log.close()
 
 
 @pytest.mark.slow
